@@ -1,0 +1,43 @@
+"""tacitarm: tacit learning for redundant multijoint arms.
+
+A reference implementation of Hayashibe & Shimoda (2014), "Synergetic motor
+control paradigm for optimizing energy efficiency of multijoint reaching via
+tacit learning", with a compiled physics engine and blind controllers.
+"""
+
+from tacitarm._validation import ParameterError, TacitarmWarning
+from tacitarm.arm import ArmParams, Segment, de_leva_arm
+from tacitarm.controllers import (
+    ControlOutput,
+    Controller,
+    FeedbackController,
+    Observation,
+    TacitLearningController,
+    TaskSpaceGains,
+)
+from tacitarm.metrics import cycle_metrics
+from tacitarm.simulation import SimulationDiverged, SimulationResult, simulate
+from tacitarm.tasks import LineTask, multidirectional
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "ArmParams",
+    "ControlOutput",
+    "Controller",
+    "FeedbackController",
+    "LineTask",
+    "Observation",
+    "ParameterError",
+    "Segment",
+    "SimulationDiverged",
+    "SimulationResult",
+    "TacitLearningController",
+    "TacitarmWarning",
+    "TaskSpaceGains",
+    "__version__",
+    "cycle_metrics",
+    "de_leva_arm",
+    "multidirectional",
+    "simulate",
+]

@@ -1,0 +1,181 @@
+"""Validation of parameters, in one place.
+
+Every parameter dataclass of tacitarm calls these helpers from its
+``__post_init__``. Each helper either returns the value in its canonical,
+immutable form (a ``float`` or a ``tuple`` of floats) or raises
+:class:`ParameterError` naming the field, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+
+class ParameterError(ValueError):
+    """A parameter is out of its allowed range or of the wrong shape.
+
+    The message names the field, the offending value and what is allowed.
+    """
+
+
+class TacitarmWarning(UserWarning):
+    """Base class of the warnings tacitarm emits (for example a target out of reach)."""
+
+
+def _fmt(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 80 else text[:77] + "..."
+
+
+def real(
+    field: str,
+    value: Any,
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    maximum: float | None = None,
+) -> float:
+    """Return ``value`` as a finite float or raise :class:`ParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{field} must be a real number, got {_fmt(value)}")
+    out = float(value)
+    if not math.isfinite(out):
+        raise ParameterError(f"{field} must be finite, got {out!r}")
+    if positive and out <= 0.0:
+        raise ParameterError(f"{field} must be > 0, got {out!r}")
+    if nonnegative and out < 0.0:
+        raise ParameterError(f"{field} must be >= 0, got {out!r}")
+    if maximum is not None and out > maximum:
+        raise ParameterError(f"{field} must be <= {maximum!r}, got {out!r}")
+    return out
+
+
+def integer(field: str, value: Any, *, minimum: int | None = None) -> int:
+    """Return ``value`` as an int or raise :class:`ParameterError`."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ParameterError(f"{field} must be an integer, got {_fmt(value)}")
+    out = int(value)
+    if minimum is not None and out < minimum:
+        raise ParameterError(f"{field} must be >= {minimum}, got {out}")
+    return out
+
+
+def vector(
+    field: str,
+    value: Any,
+    *,
+    length: int | None = None,
+    positive: bool = False,
+    nonnegative: bool = False,
+) -> tuple[float, ...]:
+    """Return ``value`` as a tuple of finite floats of the given length."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{field} must be a sequence of numbers, got {_fmt(value)}") from None
+    if arr.ndim != 1:
+        raise ParameterError(
+            f"{field} must be one-dimensional, got shape {arr.shape} from {_fmt(value)}"
+        )
+    if length is not None and arr.shape[0] != length:
+        raise ParameterError(f"{field} must have length {length}, got length {arr.shape[0]}")
+    if not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{field} must be finite, got {_fmt(value)}")
+    if positive and np.any(arr <= 0.0):
+        raise ParameterError(f"{field} must be > 0 everywhere, got {_fmt(value)}")
+    if nonnegative and np.any(arr < 0.0):
+        raise ParameterError(f"{field} must be >= 0 everywhere, got {_fmt(value)}")
+    return tuple(float(x) for x in arr)
+
+
+def diagonal(field: str, value: Any, n: int, *, nonnegative: bool = True) -> tuple[float, ...]:
+    """Return a diagonal gain as a tuple of ``n`` floats.
+
+    A scalar is a documented shorthand for the same gain on every joint. A
+    square matrix is accepted only when it is diagonal.
+    """
+    arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
+    if arr is None:
+        raise ParameterError(f"{field} must be a number or a sequence, got {_fmt(value)}")
+    if arr.ndim == 0:
+        arr = np.full(n, float(arr))
+    elif arr.ndim == 2:
+        if arr.shape != (n, n) or np.any(arr - np.diag(np.diag(arr)) != 0.0):
+            raise ParameterError(
+                f"{field} must be a scalar, a length-{n} diagonal or a diagonal {n}x{n} "
+                f"matrix, got {_fmt(value)}"
+            )
+        arr = np.diag(arr)
+    return vector(field, arr, length=n, nonnegative=nonnegative)
+
+
+def choice(field: str, value: Any, allowed: tuple[str, ...]) -> str:
+    """Return ``value`` if it is one of ``allowed`` or raise :class:`ParameterError`."""
+    if value not in allowed:
+        raise ParameterError(f"{field} must be one of {list(allowed)}, got {_fmt(value)}")
+    return str(value)
+
+
+def array(
+    field: str, value: Any, shape: tuple[int | None, ...], *, finite: bool = True
+) -> np.ndarray:
+    """Return ``value`` as a float array of the given shape (``None`` = any size)."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{field} must be numeric, got {_fmt(value)}") from None
+    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    if not ok:
+        want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
+        raise ParameterError(f"{field} must have shape {want}, got shape {arr.shape}")
+    if finite and not np.all(np.isfinite(arr)):
+        raise ParameterError(f"{field} must be finite, got {_fmt(value)}")
+    return arr
+
+
+def from_mapping(cls: type, data: Mapping[str, Any], *, nested: Mapping[str, Any] | None = None):
+    """Build the dataclass ``cls`` from ``data``; unknown keys raise.
+
+    Parameters
+    ----------
+    cls
+        A dataclass type.
+    data
+        Field values by name.
+    nested
+        For fields that are themselves parameter objects (or tuples of them),
+        a callable turning the stored mapping back into that object.
+    """
+    if not isinstance(data, Mapping):
+        raise ParameterError(f"{cls.__name__} expects a mapping, got {_fmt(data)}")
+    names = {f.name for f in dataclasses.fields(cls) if f.init}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ParameterError(
+            f"{cls.__name__} got unknown key(s) {unknown}; allowed keys are {sorted(names)}"
+        )
+    kwargs = dict(data)
+    for key, build in (nested or {}).items():
+        if key in kwargs and kwargs[key] is not None:
+            kwargs[key] = build(kwargs[key])
+    return cls(**kwargs)
+
+
+def to_mapping(obj: Any) -> dict[str, Any]:
+    """Return the init fields of a parameter dataclass as plain JSON-ready values."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v) and not isinstance(v, type):
+            return to_mapping(v)
+        if isinstance(v, (tuple, list)):
+            return [plain(x) for x in v]
+        if isinstance(v, np.ndarray):
+            return v.tolist()
+        return v
+
+    return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}

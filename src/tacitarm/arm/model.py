@@ -1,0 +1,199 @@
+"""The arm model: a planar serial chain of revolute joints in the vertical plane.
+
+Conventions
+-----------
+* The base (shoulder) is at the origin; gravity points along ``-y``.
+* ``theta[0]`` is the absolute angle of the first segment measured from the
+  downward vertical; every other ``theta[i]`` is relative to segment ``i-1``.
+  Counterclockwise is positive. The absolute angle of segment ``i`` is
+  ``phi[i] = theta[0] + ... + theta[i]`` and its direction is
+  ``(sin phi[i], -cos phi[i])``.
+* A point load may sit at the endpoint (the tip of the last segment).
+
+The model holds physical parameters only. Controllers never see it: they
+receive observations (see :mod:`tacitarm.controllers`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tacitarm import _validation as v
+
+__all__ = ["ArmParams", "Segment"]
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One rigid segment of the arm.
+
+    Parameters
+    ----------
+    length : float
+        Distance from the proximal to the distal joint [m], > 0.
+    mass : float
+        Segment mass [kg], > 0.
+    com : float
+        Distance of the centre of mass from the proximal joint along the
+        segment [m], in ``[0, length]``.
+    inertia : float
+        Moment of inertia about the centre of mass, for rotation in the
+        plane of motion [kg m^2], >= 0.
+    name : str
+        Label used in tables and plots.
+    """
+
+    length: float
+    mass: float
+    com: float
+    inertia: float
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        label = f"segment {self.name!r}" if self.name else "segment"
+        length = v.real(f"{label}.length [m]", self.length, positive=True)
+        mass = v.real(f"{label}.mass [kg]", self.mass, positive=True)
+        com = v.real(f"{label}.com [m]", self.com, nonnegative=True)
+        if com > length:
+            raise v.ParameterError(
+                f"{label}.com [m] must lie within the segment, in [0, {length!r}], got {com!r}"
+            )
+        inertia = v.real(f"{label}.inertia [kg m^2]", self.inertia, nonnegative=True)
+        if not isinstance(self.name, str):
+            raise v.ParameterError(f"{label}.name must be a string, got {self.name!r}")
+        for key, val in (("length", length), ("mass", mass), ("com", com), ("inertia", inertia)):
+            object.__setattr__(self, key, val)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Segment:
+        """Build a segment from a mapping; unknown keys raise :class:`ParameterError`."""
+        return v.from_mapping(cls, data)
+
+
+@dataclass(frozen=True)
+class ArmParams:
+    """Physical parameters of a planar n-link arm in the vertical plane.
+
+    Parameters
+    ----------
+    segments : sequence of Segment
+        The segments from the base outwards; at least two.
+    load_mass : float
+        Point mass at the endpoint [kg], >= 0.
+    gravity : float
+        Gravitational acceleration along ``-y`` [m/s^2], >= 0.
+    joint_names : sequence of str, optional
+        One name per joint; defaults to ``joint1`` ... ``jointN``.
+    """
+
+    segments: tuple[Segment, ...]
+    load_mass: float = 0.0
+    gravity: float = 9.81
+    joint_names: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        segs = self.segments
+        if isinstance(segs, Segment) or not isinstance(segs, Sequence):
+            raise v.ParameterError(
+                f"segments must be a sequence of Segment objects, got {segs!r}"
+            )
+        segs = tuple(segs)
+        if len(segs) < 2:
+            raise v.ParameterError(f"segments must hold at least 2 segments, got {len(segs)}")
+        for i, s in enumerate(segs):
+            if not isinstance(s, Segment):
+                raise v.ParameterError(f"segments[{i}] must be a Segment, got {s!r}")
+        object.__setattr__(self, "segments", segs)
+        object.__setattr__(
+            self, "load_mass", v.real("load_mass [kg]", self.load_mass, nonnegative=True)
+        )
+        object.__setattr__(
+            self, "gravity", v.real("gravity [m/s^2]", self.gravity, nonnegative=True)
+        )
+        names = tuple(self.joint_names) or tuple(f"joint{i + 1}" for i in range(len(segs)))
+        if len(names) != len(segs) or not all(isinstance(x, str) for x in names):
+            raise v.ParameterError(
+                f"joint_names must hold {len(segs)} strings, got {self.joint_names!r}"
+            )
+        object.__setattr__(self, "joint_names", names)
+
+    # --- derived, read-only views -------------------------------------------------
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (and segments)."""
+        return len(self.segments)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Segment lengths [m], shape ``(n,)``."""
+        return np.array([s.length for s in self.segments])
+
+    @property
+    def masses(self) -> np.ndarray:
+        """Segment masses [kg], shape ``(n,)``."""
+        return np.array([s.mass for s in self.segments])
+
+    @property
+    def coms(self) -> np.ndarray:
+        """Centre-of-mass distances from the proximal joints [m], shape ``(n,)``."""
+        return np.array([s.com for s in self.segments])
+
+    @property
+    def inertias(self) -> np.ndarray:
+        """Inertias about the centres of mass [kg m^2], shape ``(n,)``."""
+        return np.array([s.inertia for s in self.segments])
+
+    @property
+    def reach(self) -> float:
+        """Largest distance from the base the endpoint can reach [m]."""
+        return float(self.lengths.sum())
+
+    @property
+    def total_mass(self) -> float:
+        """Mass of the segments plus the load [kg]."""
+        return float(self.masses.sum() + self.load_mass)
+
+    # --- modified copies ------------------------------------------------------------
+    def scaled(self, factor: float, *, include_load: bool = True) -> ArmParams:
+        """Return a copy with masses and inertias (and, by default, the load) scaled.
+
+        Parameters
+        ----------
+        factor : float
+            Multiplier on every segment mass [kg] and inertia [kg m^2], > 0.
+            The paper uses 0.3.
+        include_load : bool
+            Scale the endpoint load too (the paper does).
+        """
+        f = v.real("factor", factor, positive=True)
+        segs = tuple(
+            dataclasses.replace(s, mass=s.mass * f, inertia=s.inertia * f) for s in self.segments
+        )
+        load = self.load_mass * f if include_load else self.load_mass
+        return dataclasses.replace(self, segments=segs, load_mass=load)
+
+    def with_load(self, load_mass: float) -> ArmParams:
+        """Return a copy with the endpoint load set to ``load_mass`` [kg]."""
+        return dataclasses.replace(self, load_mass=load_mass)
+
+    # --- serialisation --------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        """Return the parameters as plain JSON-ready values."""
+        return v.to_mapping(self)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> ArmParams:
+        """Build from :meth:`to_dict` output; unknown keys raise :class:`ParameterError`."""
+        return v.from_mapping(
+            cls,
+            data,
+            nested={
+                "segments": lambda segs: tuple(Segment.from_dict(s) for s in segs),
+                "joint_names": tuple,
+            },
+        )

@@ -1,0 +1,76 @@
+"""tacitarm's own compiled engine."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm.arm.kinematics import trig_kernel
+from tacitarm.arm.model import ArmParams
+from tacitarm.engines.base import Engine
+from tacitarm.engines.native import _kernels
+from tacitarm.engines.native.dynamics import lumped
+
+__all__ = ["NativeEngine"]
+
+INTEGRATOR_CODES = {"semi_implicit_euler": _kernels.SEMI_IMPLICIT_EULER, "rk4": _kernels.RK4}
+
+
+class NativeEngine(Engine):
+    """Exact rigid-body dynamics of the n-link chain, compiled with numba.
+
+    Parameters
+    ----------
+    arm : ArmParams
+        The plant.
+    dt : float
+        Integration step [s] (the paper's setting is 0.001).
+    integrator : {"semi_implicit_euler", "rk4"}
+        Semi-implicit (symplectic) Euler updates the velocity first and moves
+        the position with the new velocity (first order); ``"rk4"`` is the
+        classical fourth-order Runge-Kutta method. In both the torque is held
+        constant over the step.
+    """
+
+    name = "native"
+    integrators = tuple(INTEGRATOR_CODES)
+
+    def __init__(self, arm: ArmParams, dt: float = 1e-3, integrator: str = "semi_implicit_euler"):
+        super().__init__(arm, dt, integrator)
+        lp = lumped(arm)
+        n = arm.n_joints
+        self.model_arrays = (
+            np.ascontiguousarray(lp.H),
+            np.ascontiguousarray(lp.G),
+            np.ascontiguousarray(lp.inertia),
+            float(lp.gravity),
+        )
+        self.integrator_code = INTEGRATOR_CODES[self.integrator]
+        self._q = np.zeros(n)
+        self._qd = np.zeros(n)
+        self._s = np.empty(n)
+        self._c = np.empty(n)
+        self._scratch = np.empty((9, n))
+        self._work = np.empty((n + 2, n))
+        self._tau = np.zeros(n)
+
+    def reset(self, q, qd) -> None:
+        self._q[:] = self._check_state("q [rad]", q)
+        self._qd[:] = self._check_state("qd [rad/s]", qd)
+
+    def step(self, tau) -> None:
+        self._tau[:] = v.array("tau [N m]", tau, (self.arm.n_joints,))
+        H, G, inertia, g = self.model_arrays
+        trig_kernel(self._q, self._s, self._c)
+        _kernels.step_kernel(
+            H, G, inertia, g, self.integrator_code, self.dt,
+            self._q, self._qd, self._tau, self._s, self._c, self._scratch, self._work,
+        )  # fmt: skip
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._q.copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self._qd.copy()
