@@ -8,8 +8,8 @@ tacit learning", with a compiled physics engine and blind controllers.
 from tacitarm._validation import ParameterError, TacitarmWarning
 from tacitarm.arm import ArmParams, Segment, de_leva_arm
 from tacitarm.controllers import (
-    ControlOutput,
     Controller,
+    ControlOutput,
     FeedbackController,
     Observation,
     TacitLearningController,

@@ -129,7 +129,9 @@ def array(
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
         raise ParameterError(f"{field} must be numeric, got {_fmt(value)}") from None
-    ok = arr.ndim == len(shape) and all(s is None or s == a for s, a in zip(shape, arr.shape))
+    ok = arr.ndim == len(shape) and all(
+        s is None or s == a for s, a in zip(shape, arr.shape, strict=False)
+    )
     if not ok:
         want = "(" + ", ".join("any" if s is None else str(s) for s in shape) + ")"
         raise ParameterError(f"{field} must have shape {want}, got shape {arr.shape}")

@@ -4,5 +4,12 @@ from tacitarm.arm.anthropometry import DE_LEVA, de_leva_arm
 from tacitarm.arm.kinematics import endpoint, jacobian, joint_positions
 from tacitarm.arm.model import ArmParams, Segment
 
-__all__ = ["DE_LEVA", "ArmParams", "Segment", "de_leva_arm", "endpoint", "jacobian",
-           "joint_positions"]  # fmt: skip
+__all__ = [
+    "DE_LEVA",
+    "ArmParams",
+    "Segment",
+    "de_leva_arm",
+    "endpoint",
+    "jacobian",
+    "joint_positions",
+]

@@ -122,7 +122,7 @@ def de_leva_arm(
     else:
         lens = v.vector("lengths [m]", lengths, length=3, positive=True)
     segments = []
-    for name, length in zip(SEGMENT_NAMES, lens):
+    for name, length in zip(SEGMENT_NAMES, lens, strict=True):
         r = table[name]
         mass = r.mass_fraction * bm
         radius = r.gyration(axis) * length

@@ -45,7 +45,7 @@ def joint_positions(lengths: np.ndarray, q: np.ndarray) -> np.ndarray:
     lengths = np.asarray(lengths, dtype=float)
     phi = _absolute(q)
     seg = np.stack([lengths * np.sin(phi), -lengths * np.cos(phi)], axis=-1)
-    zero = np.zeros(seg.shape[:-2] + (1, 2))
+    zero = np.zeros((*seg.shape[:-2], 1, 2))
     return np.concatenate([zero, np.cumsum(seg, axis=-2)], axis=-2)
 
 
@@ -78,20 +78,19 @@ def joint_velocities_to_endpoint(lengths: np.ndarray, q: np.ndarray, qd: np.ndar
 # --- compiled kernels (no allocation) ---------------------------------------------------
 
 
-@njit(cache=True, nogil=True)
-def trig_kernel(q, s, c):  # pragma: no cover - compiled
-    """Fill ``s``/``c`` with sin/cos of the absolute segment angles of ``q`` [rad]."""
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def trig_kernel(n, q, s, c):  # pragma: no cover - compiled
+    """Fill ``s``/``c`` with sin/cos of the absolute angles of the ``n`` joints ``q`` [rad]."""
     phi = 0.0
-    for i in range(q.shape[0]):
+    for i in range(n):
         phi += q[i]
         s[i] = math.sin(phi)
         c[i] = math.cos(phi)
 
 
-@njit(cache=True, nogil=True)
-def endpoint_jacobian_kernel(lengths, s, c, p, jac):  # pragma: no cover - compiled
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def endpoint_jacobian_kernel(n, lengths, s, c, p, jac):  # pragma: no cover - compiled
     """Endpoint ``p`` [m] and Jacobian ``jac`` [m/rad] from precomputed sin/cos."""
-    n = lengths.shape[0]
     jx = 0.0
     jy = 0.0
     for i in range(n - 1, -1, -1):

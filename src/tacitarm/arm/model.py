@@ -99,9 +99,7 @@ class ArmParams:
     def __post_init__(self) -> None:
         segs = self.segments
         if isinstance(segs, Segment) or not isinstance(segs, Sequence):
-            raise v.ParameterError(
-                f"segments must be a sequence of Segment objects, got {segs!r}"
-            )
+            raise v.ParameterError(f"segments must be a sequence of Segment objects, got {segs!r}")
         segs = tuple(segs)
         if len(segs) < 2:
             raise v.ParameterError(f"segments must hold at least 2 segments, got {len(segs)}")

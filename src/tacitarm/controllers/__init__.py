@@ -1,6 +1,6 @@
 """Controllers, blind to the dynamics: they see an :class:`Observation` and return torques."""
 
-from tacitarm.controllers.base import ControlOutput, Controller, Observation
+from tacitarm.controllers.base import Controller, ControlOutput, Observation
 from tacitarm.controllers.feedback import (
     FeedbackController,
     TacitLearningController,

@@ -5,8 +5,8 @@ from __future__ import annotations
 from numba import njit
 
 
-@njit(cache=True, nogil=True)
-def task_space_kernel(q, qd, p, target, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff):
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def task_space_kernel(n, q, qd, p, target, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff):
     """One control step of eq. 1 (``learn = False``) or eq. 2 (``learn = True``).
 
     ``fb = -J^T k (p - target) - A (q - neutral) - B qd`` [N m];
@@ -14,7 +14,6 @@ def task_space_kernel(q, qd, p, target, jac, k, A, B, C, neutral, learn, dt, int
     the integral of ``fb`` up to (not including) this step [N m s]; the
     integral is then advanced by ``fb * dt``. Allocation-free.
     """  # pragma: no cover
-    n = q.shape[0]
     dx = p[0] - target[0]
     dy = p[1] - target[1]
     for i in range(n):

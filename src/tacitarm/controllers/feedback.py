@@ -24,9 +24,14 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.controllers.base import ControlOutput, Controller, Observation
+from tacitarm.controllers.base import Controller, ControlOutput, Observation
 
-__all__ = ["FeedbackController", "TacitLearningController", "TaskSpaceController", "TaskSpaceGains"]
+__all__ = [
+    "FeedbackController",
+    "TacitLearningController",
+    "TaskSpaceController",
+    "TaskSpaceGains",
+]
 
 
 @dataclass(frozen=True)
@@ -143,8 +148,14 @@ class TaskSpaceController(Controller):
     def kernel_args(self) -> tuple:
         """Arrays for the compiled kernel: ``(k, A, B, C, neutral, learn)``."""
         g = self.gains
-        return (g.k, np.array(g.A), np.array(g.B), np.array(g.C), np.array(g.neutral),
-                self.learning)  # fmt: skip
+        return (
+            g.k,
+            np.array(g.A),
+            np.array(g.B),
+            np.array(g.C),
+            np.array(g.neutral),
+            self.learning,
+        )
 
     def describe(self) -> dict[str, Any]:
         """Name and gains, as stored with a result."""

@@ -60,7 +60,9 @@ def paper_arm(load_kg: float = 0.0, *, com: str = "de_leva", mass_scale: float =
     """
     com = v.choice("com", com, COM_CHOICES)
     segs = []
-    for name, L, m, inertia in zip(_SEG_NAMES, PAPER_LENGTHS, PAPER_MASSES, PAPER_INERTIAS):
+    for name, L, m, inertia in zip(
+        _SEG_NAMES, PAPER_LENGTHS, PAPER_MASSES, PAPER_INERTIAS, strict=True
+    ):
         ratio = DE_LEVA["male"][name].com_ratio if com == "de_leva" else 0.5
         segs.append(Segment(L, m, ratio * L, inertia, name))
     arm = ArmParams(
@@ -72,9 +74,7 @@ def paper_arm(load_kg: float = 0.0, *, com: str = "de_leva", mass_scale: float =
 def paper_gains(k_factor: float = 1.0) -> TaskSpaceGains:
     """Eq. 4: k = 20 N/m (times ``k_factor``), A = diag(0, 0, 0.05), B = 0.01, C = 0.15."""
     f = v.real("k_factor", k_factor, positive=True)
-    return TaskSpaceGains(
-        neutral=START_POSTURE, k=20.0 * f, A=(0.0, 0.0, 0.05), B=0.01, C=0.15
-    )
+    return TaskSpaceGains(neutral=START_POSTURE, k=20.0 * f, A=(0.0, 0.0, 0.05), B=0.01, C=0.15)
 
 
 def paper_task() -> LineTask:
@@ -125,9 +125,13 @@ class Scenario:
 
         settings.setdefault("duration", self.duration)
         return simulate(
-            self.arm, make_controller(self.controller), self.task, self.q0,
-            meta={"scenario": self.name, "controller_name": self.controller}, **settings,
-        )  # fmt: skip
+            self.arm,
+            make_controller(self.controller),
+            self.task,
+            self.q0,
+            meta={"scenario": self.name, "controller_name": self.controller},
+            **settings,
+        )
 
 
 def _load_label(load: float) -> str:

@@ -139,8 +139,9 @@ def energy_per_cycle(
     tau = {"applied": result.tau, "feedback": result.tau_fb, "feedforward": result.tau_ff}[torque]
     n = result.n_joints
     shape = (K, per, n)
-    return _energy(tau[: K * per].reshape(shape), result.qd[: K * per].reshape(shape),
-                   result.dt, reading)  # fmt: skip
+    return _energy(
+        tau[: K * per].reshape(shape), result.qd[: K * per].reshape(shape), result.dt, reading
+    )
 
 
 def cycle_metrics(

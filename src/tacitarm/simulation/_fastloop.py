@@ -15,30 +15,53 @@ from numba import njit
 
 from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
 from tacitarm.controllers._kernels import task_space_kernel
-from tacitarm.engines.native._kernels import step_kernel
+from tacitarm.engines.native._kernels import RK4, SEMI_IMPLICIT_EULER, step_kernel
 
 OK = 0
 NONFINITE = 1
 TOO_FAST = 2
 
 
-@njit(cache=True, nogil=True)
-def closed_loop(
-    lengths, H, G, inertia, gravity, integrator, dt, n_steps, q, qd,
-    k, A, B, C, neutral, learn,
-    amp, mid, omega, phase,
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _run(
+    n,
+    lengths,
+    H,
+    G,
+    inertia,
+    gravity,
+    integrator,
+    dt,
+    n_steps,
+    q,
+    qd,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
     max_speed,
-    out_q, out_qd, out_p, out_r, out_fb, out_ff, status,
-):  # fmt: skip  # pragma: no cover - compiled
+    out_q,
+    out_qd,
+    out_p,
+    out_r,
+    out_fb,
+    out_ff,
+    status,
+):  # pragma: no cover - compiled
     """Run ``n_steps`` steps from ``q``, ``qd`` (updated in place to the final state).
 
     Row ``j`` of each output holds the state at ``t = j dt`` and the torques
     held over ``[j dt, (j + 1) dt)``. ``status`` receives ``(code, step, joint)``:
     code 0 when the run finished, 1 when a state became non-finite, 2 when a
     joint speed exceeded ``max_speed`` [rad/s], with ``step`` the number of
-    steps completed and ``joint`` the first offending joint.
+    steps completed and ``joint`` the first non-finite or the fastest joint.
     """
-    n = q.shape[0]
     s = np.empty(n)
     c = np.empty(n)
     p = np.empty(2)
@@ -49,18 +72,18 @@ def closed_loop(
     ff = np.empty(n)
     tau = np.empty(n)
     scratch = np.empty((9, n))
-    work = np.empty((n + 2, n))
+    work = np.empty((n + 3, n))
     status[0] = OK
     status[1] = n_steps
     status[2] = -1
     for j in range(n_steps):
         t = j * dt
-        trig_kernel(q, s, c)
-        endpoint_jacobian_kernel(lengths, s, c, p, jac)
+        trig_kernel(n, q, s, c)
+        endpoint_jacobian_kernel(n, lengths, s, c, p, jac)
         sn = math.sin(omega * t + phase)
         r[0] = mid[0] + sn * amp[0]
         r[1] = mid[1] + sn * amp[1]
-        task_space_kernel(q, qd, p, r, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff)
+        task_space_kernel(n, q, qd, p, r, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff)
         for i in range(n):
             tau[i] = fb[i] + ff[i]
             out_q[j, i] = q[i]
@@ -71,15 +94,297 @@ def closed_loop(
         out_p[j, 1] = p[1]
         out_r[j, 0] = r[0]
         out_r[j, 1] = r[1]
-        step_kernel(H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work)
+        step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work)
+        fastest = 0
         for i in range(n):
             if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
                 status[0] = NONFINITE
                 status[1] = j + 1
                 status[2] = i
                 return
-            if abs(qd[i]) > max_speed:
-                status[0] = TOO_FAST
-                status[1] = j + 1
-                status[2] = i
-                return
+            if abs(qd[i]) > abs(qd[fastest]):
+                fastest = i
+        if abs(qd[fastest]) > max_speed:
+            status[0] = TOO_FAST
+            status[1] = j + 1
+            status[2] = fastest
+            return
+
+
+# One compiled entry point per integrator, specialised for the paper's n = 3 and
+# generic for other n: the compiler then sees n and the integrator as constants
+# and unrolls the short joint loops (about twice as fast as the generic body).
+# Each is compiled on its first use only, and cached on disk.
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _loop_euler_3(
+    n,
+    lengths,
+    H,
+    G,
+    inertia,
+    gravity,
+    integrator,
+    dt,
+    n_steps,
+    q,
+    qd,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
+    max_speed,
+    out_q,
+    out_qd,
+    out_p,
+    out_r,
+    out_fb,
+    out_ff,
+    status,
+):  # pragma: no cover - compiled
+    """Semi-implicit Euler, three joints."""
+    _run(
+        3,
+        lengths,
+        H,
+        G,
+        inertia,
+        gravity,
+        SEMI_IMPLICIT_EULER,
+        dt,
+        n_steps,
+        q,
+        qd,
+        k,
+        A,
+        B,
+        C,
+        neutral,
+        learn,
+        amp,
+        mid,
+        omega,
+        phase,
+        max_speed,
+        out_q,
+        out_qd,
+        out_p,
+        out_r,
+        out_fb,
+        out_ff,
+        status,
+    )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _loop_rk4_3(
+    n,
+    lengths,
+    H,
+    G,
+    inertia,
+    gravity,
+    integrator,
+    dt,
+    n_steps,
+    q,
+    qd,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
+    max_speed,
+    out_q,
+    out_qd,
+    out_p,
+    out_r,
+    out_fb,
+    out_ff,
+    status,
+):  # pragma: no cover - compiled
+    """RK4, three joints."""
+    _run(
+        3,
+        lengths,
+        H,
+        G,
+        inertia,
+        gravity,
+        RK4,
+        dt,
+        n_steps,
+        q,
+        qd,
+        k,
+        A,
+        B,
+        C,
+        neutral,
+        learn,
+        amp,
+        mid,
+        omega,
+        phase,
+        max_speed,
+        out_q,
+        out_qd,
+        out_p,
+        out_r,
+        out_fb,
+        out_ff,
+        status,
+    )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _loop_euler_n(
+    n,
+    lengths,
+    H,
+    G,
+    inertia,
+    gravity,
+    integrator,
+    dt,
+    n_steps,
+    q,
+    qd,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
+    max_speed,
+    out_q,
+    out_qd,
+    out_p,
+    out_r,
+    out_fb,
+    out_ff,
+    status,
+):  # pragma: no cover - compiled
+    """Semi-implicit Euler, any number of joints."""
+    _run(
+        n,
+        lengths,
+        H,
+        G,
+        inertia,
+        gravity,
+        SEMI_IMPLICIT_EULER,
+        dt,
+        n_steps,
+        q,
+        qd,
+        k,
+        A,
+        B,
+        C,
+        neutral,
+        learn,
+        amp,
+        mid,
+        omega,
+        phase,
+        max_speed,
+        out_q,
+        out_qd,
+        out_p,
+        out_r,
+        out_fb,
+        out_ff,
+        status,
+    )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _loop_rk4_n(
+    n,
+    lengths,
+    H,
+    G,
+    inertia,
+    gravity,
+    integrator,
+    dt,
+    n_steps,
+    q,
+    qd,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
+    max_speed,
+    out_q,
+    out_qd,
+    out_p,
+    out_r,
+    out_fb,
+    out_ff,
+    status,
+):  # pragma: no cover - compiled
+    """RK4, any number of joints."""
+    _run(
+        n,
+        lengths,
+        H,
+        G,
+        inertia,
+        gravity,
+        RK4,
+        dt,
+        n_steps,
+        q,
+        qd,
+        k,
+        A,
+        B,
+        C,
+        neutral,
+        learn,
+        amp,
+        mid,
+        omega,
+        phase,
+        max_speed,
+        out_q,
+        out_qd,
+        out_p,
+        out_r,
+        out_fb,
+        out_ff,
+        status,
+    )
+
+
+def closed_loop(n, lengths, H, G, inertia, gravity, integrator, *rest):
+    """Run the compiled closed loop; arguments as :func:`_run`."""
+    if integrator == SEMI_IMPLICIT_EULER:
+        fn = _loop_euler_3 if n == 3 else _loop_euler_n
+    else:
+        fn = _loop_rk4_3 if n == 3 else _loop_rk4_n
+    fn(n, lengths, H, G, inertia, gravity, integrator, *rest)

@@ -97,8 +97,8 @@ class SimulationResult:
         """Write the result to ``path`` (a ``.npz`` file) and return the path."""
         path = Path(path)
         if path.suffix != ".npz":
-            path = path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(
-                ".npz"
+            path = (
+                path.with_suffix(path.suffix + ".npz") if path.suffix else path.with_suffix(".npz")
             )
         meta = {
             "format_version": FORMAT_VERSION,

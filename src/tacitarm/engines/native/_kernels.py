@@ -21,8 +21,6 @@ factorisation. This is exact for any number of links.
 
 from __future__ import annotations
 
-import math
-
 from numba import njit
 
 from tacitarm.arm.kinematics import trig_kernel
@@ -31,72 +29,74 @@ SEMI_IMPLICIT_EULER = 0
 RK4 = 1
 
 
-@njit(cache=True, nogil=True)
-def accel_kernel(H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma: no cover
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma: no cover
     """Joint accelerations ``qdd`` [rad/s^2] for sin/cos ``s, c`` of the absolute angles.
 
-    ``work`` is scratch of shape ``(n + 2, n)``: rows ``0..n-1`` hold the
-    matrix, row ``n`` the right-hand side and row ``n + 1`` the absolute velocities.
+    ``work`` is scratch of shape ``(n + 3, n)``: rows ``0..n-1`` hold the
+    matrix and its factor, row ``n`` the right-hand side, row ``n + 1`` the
+    absolute velocities and row ``n + 2`` the reciprocal pivots. The system is
+    solved by an LDL^T factorisation with one division per pivot.
     """
-    n = qd.shape[0]
-    w = work[n + 1]
-    rhs = work[n]
+    R = n
+    W = n + 1
+    D = n + 2
     acc = 0.0
     for a in range(n):
         acc += qd[a]
-        w[a] = acc
+        work[W, a] = acc
     for a in range(n):
+        sa = s[a]
+        ca = c[a]
         # generalised force, velocity-product and gravity terms
         qa = tau[a] - (tau[a + 1] if a + 1 < n else 0.0)
         cor = 0.0
         for b in range(n):
-            if b != a:
-                cor += H[a, b] * (s[a] * c[b] - c[a] * s[b]) * w[b] * w[b]
-        rhs[a] = qa - cor - gravity * G[a] * s[a]
+            wb = work[W, b]
+            cor += H[a, b] * (sa * c[b] - ca * s[b]) * wb * wb
+        work[R, a] = qa - cor - gravity * G[a] * sa
         for b in range(a + 1):
-            m = H[a, b] * (c[a] * c[b] + s[a] * s[b])
-            if a == b:
-                m += inertia[a]
-            work[a, b] = m
-    # Cholesky, lower triangle in place
+            work[a, b] = H[a, b] * (ca * c[b] + sa * s[b])
+        work[a, a] += inertia[a]
+    # LDL^T in place: strict lower triangle holds L, work[D] holds 1 / D
     for j in range(n):
         d = work[j, j]
         for k in range(j):
-            d -= work[j, k] * work[j, k]
-        d = math.sqrt(d)
-        work[j, j] = d
+            d -= work[j, k] * work[j, k] * work[D, k]
+        inv = 1.0 / d
+        work[D, j] = inv
         for i in range(j + 1, n):
             x = work[i, j]
             for k in range(j):
-                x -= work[i, k] * work[j, k]
-            work[i, j] = x / d
+                x -= work[i, k] * work[j, k] * work[D, k]
+            work[i, j] = x
+    # here work[i, j] (i > j) holds L_ij * D_j; solve L D L^T y = rhs
     for i in range(n):
-        x = rhs[i]
+        x = work[R, i]
         for k in range(i):
-            x -= work[i, k] * rhs[k]
-        rhs[i] = x / work[i, i]
+            x -= work[i, k] * work[D, k] * work[R, k]
+        work[R, i] = x
     for i in range(n - 1, -1, -1):
-        x = rhs[i]
+        x = work[R, i] * work[D, i]
         for k in range(i + 1, n):
-            x -= work[k, i] * rhs[k]
-        rhs[i] = x / work[i, i]
+            x -= work[k, i] * work[D, i] * work[R, k]
+        work[R, i] = x
     prev = 0.0
     for i in range(n):
-        qdd[i] = rhs[i] - prev
-        prev = rhs[i]
+        qdd[i] = work[R, i] - prev
+        prev = work[R, i]
 
 
-@njit(cache=True, nogil=True)
-def step_kernel(H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work):
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work):
     """Advance ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under constant ``tau`` [N m].
 
     ``s`` and ``c`` must hold sin/cos of the absolute angles of the current ``q``
     on entry; on exit they are stale. ``scratch`` has shape ``(9, n)``.
     """  # pragma: no cover
-    n = q.shape[0]
     if integrator == SEMI_IMPLICIT_EULER:
         a = scratch[0]
-        accel_kernel(H, G, inertia, gravity, s, c, qd, tau, work, a)
+        accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, a)
         for i in range(n):
             qd[i] += dt * a[i]
             q[i] += dt * qd[i]
@@ -112,22 +112,22 @@ def step_kernel(H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratc
     vs4 = scratch[7]
     a = scratch[8]
     h = 0.5 * dt
-    accel_kernel(H, G, inertia, gravity, s, c, qd, tau, work, k1v)
+    accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, k1v)
     for i in range(n):
         qs[i] = q[i] + h * qd[i]
         vs2[i] = qd[i] + h * k1v[i]
-    trig_kernel(qs, s, c)
-    accel_kernel(H, G, inertia, gravity, s, c, vs2, tau, work, k2v)
+    trig_kernel(n, qs, s, c)
+    accel_kernel(n, H, G, inertia, gravity, s, c, vs2, tau, work, k2v)
     for i in range(n):
         qs[i] = q[i] + h * vs2[i]
         vs3[i] = qd[i] + h * k2v[i]
-    trig_kernel(qs, s, c)
-    accel_kernel(H, G, inertia, gravity, s, c, vs3, tau, work, k3v)
+    trig_kernel(n, qs, s, c)
+    accel_kernel(n, H, G, inertia, gravity, s, c, vs3, tau, work, k3v)
     for i in range(n):
         qs[i] = q[i] + dt * vs3[i]
         vs4[i] = qd[i] + dt * k3v[i]
-    trig_kernel(qs, s, c)
-    accel_kernel(H, G, inertia, gravity, s, c, vs4, tau, work, k4v)
+    trig_kernel(n, qs, s, c)
+    accel_kernel(n, H, G, inertia, gravity, s, c, vs4, tau, work, k4v)
     sixth = dt / 6.0
     for i in range(n):
         q[i] += sixth * (qd[i] + 2.0 * vs2[i] + 2.0 * vs3[i] + vs4[i])

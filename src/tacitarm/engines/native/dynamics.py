@@ -126,7 +126,7 @@ def forward_dynamics(arm: ArmParams, q, qd, tau) -> np.ndarray:
 def mechanical_energy(arm: ArmParams, q, qd) -> float:
     """Kinetic plus potential energy [J], potential zero with every body at the base height."""
     lp = lumped(arm)
-    phi, _, c = _trig(q)
+    _, _, c = _trig(q)
     qd = np.asarray(qd, dtype=float)
     kinetic = 0.5 * qd @ mass_matrix(arm, q) @ qd
     return float(kinetic - lp.gravity * lp.G @ c)

@@ -39,10 +39,11 @@ class NativeEngine(Engine):
         super().__init__(arm, dt, integrator)
         lp = lumped(arm)
         n = arm.n_joints
+        # writeable copies: numba generates slower code for read-only arrays
         self.model_arrays = (
-            np.ascontiguousarray(lp.H),
-            np.ascontiguousarray(lp.G),
-            np.ascontiguousarray(lp.inertia),
+            np.array(lp.H, order="C"),
+            np.array(lp.G),
+            np.array(lp.inertia),
             float(lp.gravity),
         )
         self.integrator_code = INTEGRATOR_CODES[self.integrator]
@@ -51,7 +52,7 @@ class NativeEngine(Engine):
         self._s = np.empty(n)
         self._c = np.empty(n)
         self._scratch = np.empty((9, n))
-        self._work = np.empty((n + 2, n))
+        self._work = np.empty((n + 3, n))
         self._tau = np.zeros(n)
 
     def reset(self, q, qd) -> None:
@@ -61,11 +62,24 @@ class NativeEngine(Engine):
     def step(self, tau) -> None:
         self._tau[:] = v.array("tau [N m]", tau, (self.arm.n_joints,))
         H, G, inertia, g = self.model_arrays
-        trig_kernel(self._q, self._s, self._c)
+        n = self.arm.n_joints
+        trig_kernel(n, self._q, self._s, self._c)
         _kernels.step_kernel(
-            H, G, inertia, g, self.integrator_code, self.dt,
-            self._q, self._qd, self._tau, self._s, self._c, self._scratch, self._work,
-        )  # fmt: skip
+            n,
+            H,
+            G,
+            inertia,
+            g,
+            self.integrator_code,
+            self.dt,
+            self._q,
+            self._qd,
+            self._tau,
+            self._s,
+            self._c,
+            self._scratch,
+            self._work,
+        )
 
     @property
     def q(self) -> np.ndarray:

@@ -1,0 +1,136 @@
+"""The ``tacitarm`` command line."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+from tacitarm._validation import ParameterError
+
+log = logging.getLogger("tacitarm")
+
+
+def _add_sim_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--engine", default="native", help="physics engine (default: native)")
+    p.add_argument(
+        "--integrator",
+        default="semi_implicit_euler",
+        help="semi_implicit_euler (default) or rk4",
+    )
+    p.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: 0.001)")
+    p.add_argument(
+        "--com", default="de_leva", help="centres of mass: de_leva (default) or mid-segment 'mid'"
+    )
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="tacitarm",
+        description="Tacit learning for redundant multijoint arms (Hayashibe & Shimoda 2014).",
+    )
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    rep = sub.add_parser("reproduce", help="reproduce a table of the paper")
+    rep.add_argument("what", choices=["table1"], help="which table")
+    rep.add_argument(
+        "--format",
+        choices=["text", "json", "csv"],
+        default="text",
+        help="what to print (default: text, the paper's layout)",
+    )
+    rep.add_argument(
+        "--out",
+        default="tacitarm-results",
+        help="folder for the CSV (default: ./tacitarm-results)",
+    )
+    rep.add_argument(
+        "--energy",
+        default="abs_work",
+        help="energy reading (default: abs_work; see tacitarm.metrics)",
+    )
+    _add_sim_options(rep)
+
+    run = sub.add_parser("run", help="simulate a named scenario and save the result")
+    run.add_argument("scenario", help="scenario name (see 'tacitarm scenarios')")
+    run.add_argument("--duration", type=float, default=None, help="[s] (default: the preset's)")
+    run.add_argument("--save", default=None, help="write the result to this .npz file")
+    _add_sim_options(run)
+
+    sub.add_parser("scenarios", help="list the named scenarios")
+    return parser
+
+
+def _reproduce(args) -> int:
+    from tacitarm.experiments.table1 import table1
+
+    tab = table1(
+        engine=args.engine,
+        integrator=args.integrator,
+        dt=args.dt,
+        com=args.com,
+        energy=args.energy,
+    )
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv_path = out / "table1.csv"
+    csv_path.write_text(tab.to_csv())
+    if args.format == "json":
+        print(tab.to_json())
+    elif args.format == "csv":
+        print(tab.to_csv(), end="")
+    else:
+        print(tab.to_text())
+        print(f"CSV written to {csv_path}")
+    return 0
+
+
+def _run(args) -> int:
+    from tacitarm.experiments.presets import scenario
+    from tacitarm.metrics.cycles import cycle_metrics
+
+    sc = scenario(args.scenario, com=args.com)
+    kw = {"engine": args.engine, "integrator": args.integrator, "dt": args.dt}
+    if args.duration is not None:
+        kw["duration"] = args.duration
+    res = sc.run(**kw)
+    m = cycle_metrics(res)
+    print(
+        f"{sc.name}: {len(m)} cycles; last cycle error {m.error_rms[-1]:.4f} m, "
+        f"energy {m.energy[-1]:.2f} J"
+    )
+    if args.save:
+        path = res.save(args.save)
+        print(f"result saved to {path}")
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``tacitarm`` command."""
+    args = _parser().parse_args(argv)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        if args.command == "reproduce":
+            return _reproduce(args)
+        if args.command == "run":
+            return _run(args)
+        from tacitarm.experiments.presets import scenario_names
+
+        for name in scenario_names():
+            print(name)
+        return 0
+    except ParameterError as exc:
+        print(f"tacitarm: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"tacitarm: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,199 @@
+"""Reproduce Table 1 of the paper: per-cycle error and energy of PD, tacit and high-gain PD."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from tacitarm.experiments import paper
+from tacitarm.experiments.presets import CONTROLLER_NAMES, PAPER_LOADS, scenario
+from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
+
+__all__ = ["Table1", "table1"]
+
+
+@dataclass(frozen=True)
+class Table1:
+    """Our Table 1 beside the paper's.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One row per (load, time, controller); see :meth:`records`.
+    metrics : dict
+        ``(controller, load_kg) -> CycleMetrics`` of the full runs.
+    settings : dict
+        How the runs were made.
+    """
+
+    rows: list[dict[str, Any]]
+    metrics: dict[tuple[str, float], CycleMetrics]
+    settings: dict[str, Any]
+
+    def records(self) -> list[dict[str, Any]]:
+        """Rows as plain dicts (the ``--format json`` output)."""
+        return [dict(r) for r in self.rows]
+
+    def to_json(self) -> str:
+        """JSON list, one object per row; NaN becomes null."""
+
+        def clean(x):
+            return None if isinstance(x, float) and math.isnan(x) else x
+
+        return json.dumps([{k: clean(v) for k, v in r.items()} for r in self.rows], indent=1)
+
+    def to_csv(self) -> str:
+        """CSV, one line per row."""
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(self.rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for r in self.rows:
+            writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
+        return buf.getvalue()
+
+    def to_text(self) -> str:
+        """The paper's layout: per load, per time, our values, the paper's and their ratio."""
+        st = self.settings
+        lines = [
+            "Table 1: endpoint RMS error [m] and energy [J] in one cycle of reaching "
+            f"(engine {st['engine']}, {st['integrator']}, dt {st['dt']:g} s, "
+            f"centres of mass {st['com']}, energy reading {st['energy']}).",
+            "Variabilities |x_k - x_(k-1)| in parentheses; 'ratio' is ours / paper's.",
+            "",
+        ]
+        header = f"{'t [s]':>6} {'':6} " + " ".join(
+            f"{title:>{width}}" + (" |" if bar else "")
+            for _, _, _, _, width, title, bar in _COLUMNS
+        )
+        by = {(r["load_kg"], r["time_s"], r["controller"]): r for r in self.rows}
+        for load in PAPER_LOADS:
+            lines += [f"{load:g} kg (as stated; simulated {load * 0.3:g} kg)", header]
+            for t in paper.TABLE1_TIMES:
+                for kind in ("ours", "paper", "ratio"):
+                    cells = []
+                    for ctrl, key, var, fmt, width, _, bar in _COLUMNS:
+                        r = by[(load, t, ctrl)]
+                        cells.append(
+                            f"{_cell(r, kind, key, var, fmt):>{width}}" + (" |" if bar else "")
+                        )
+                    lines.append(
+                        f"{(f'{t:g}' if kind == 'ours' else ''):>6} {kind:6} " + " ".join(cells)
+                    )
+            tc70 = by[(load, 70.0, "tacit")]
+            ref = paper.FINAL_SHARES[load]
+            lines.append(
+                f"  tacit at 70 s: FF share {100 * tc70['share_ff']:.1f} % (paper "
+                f"{100 * ref['ff']:.0f} %), FB share {100 * tc70['share_fb']:.1f} % "
+                f"(paper {100 * ref['fb']:.0f} %)"
+            )
+            lines.append("")
+        return "\n".join(lines)
+
+
+#: (controller, value key, variability key, format, width, title, bar after)
+_COLUMNS = (
+    ("pd", "error_rms_m", None, ".3f", 8, "PD err", False),
+    ("pd", "energy_j", None, ".2f", 7, "PD E", True),
+    ("tacit", "error_rms_m", "error_var_m", ".3f", 17, "Tacit err", False),
+    ("tacit", "energy_j", "energy_var_j", ".2f", 15, "Tacit E", False),
+    ("tacit", "energy_ff_j", "energy_ff_var_j", ".2f", 14, "FF", False),
+    ("tacit", "energy_fb_j", "energy_fb_var_j", ".2f", 14, "FB", True),
+    ("high_gain_pd", "error_rms_m", None, ".3f", 7, "HG err", False),
+    ("high_gain_pd", "energy_j", None, ".2f", 7, "HG E", False),
+)
+
+
+def _missing(x) -> bool:
+    return x is None or (isinstance(x, float) and math.isnan(x))
+
+
+def _cell(row: dict, kind: str, key: str, var: str | None, fmt: str) -> str:
+    """One cell: our value, the paper's (with variabilities) or their ratio."""
+    if kind == "ratio":
+        a, b = row[key], row[f"paper_{key}"]
+        return "-" if _missing(a) or _missing(b) or b == 0 else f"{a / b:.2f}"
+    prefix = "" if kind == "ours" else "paper_"
+    x = row[prefix + key]
+    text = "-" if _missing(x) else format(x, fmt)
+    if var is not None:
+        vx = row[prefix + var]
+        vfmt = ".4f" if key == "error_rms_m" else ".2f"
+        text += f" ({'-' if _missing(vx) else format(vx, vfmt)})"
+    return text
+
+
+def _f(x) -> float | None:
+    return None if x is None else float(x)
+
+
+def table1(
+    *,
+    engine: str = "native",
+    integrator: str = "semi_implicit_euler",
+    dt: float = 1e-3,
+    com: str = "de_leva",
+    energy: str = "abs_work",
+) -> Table1:
+    """Run the six runs of Table 1 (3 controllers x 2 loads, 70 s each) and tabulate them.
+
+    Parameters
+    ----------
+    engine, integrator, dt
+        Simulation settings (see :func:`tacitarm.simulate`); dt in [s].
+    com : {"de_leva", "mid"}
+        Centres of mass of the arm.
+    energy : str
+        Energy reading (see :mod:`tacitarm.metrics.cycles`).
+    """
+    metrics: dict[tuple[str, float], CycleMetrics] = {}
+    for load in PAPER_LOADS:
+        for ctrl in CONTROLLER_NAMES:
+            sc = scenario(f"{ctrl}-{load:g}kg", com=com)
+            res = sc.run(engine=engine, integrator=integrator, dt=dt)
+            metrics[(ctrl, load)] = cycle_metrics(res, energy=energy)
+    rows = []
+    for load in PAPER_LOADS:
+        for t in paper.TABLE1_TIMES:
+            for ctrl in CONTROLLER_NAMES:
+                m = metrics[(ctrl, load)]
+                i = m.at(t)
+                ref = paper.TABLE1[load][t][ctrl]
+                tacit = ctrl == "tacit"
+                if tacit:
+                    (pe, pev), (pE, pEv), (pff, pffv), (pfb, pfbv) = ref
+                else:
+                    (pe, pE), pev = ref, None
+                    pEv = pff = pffv = pfb = pfbv = None
+                var = m.variability
+                rows.append(
+                    {
+                        "load_kg": load,
+                        "time_s": t,
+                        "controller": ctrl,
+                        "error_rms_m": float(m.error_rms[i]),
+                        "energy_j": float(m.energy[i]),
+                        "energy_ff_j": float(m.energy_ff[i]) if tacit else None,
+                        "energy_fb_j": float(m.energy_fb[i]) if tacit else None,
+                        "share_ff": float(m.share_ff[i]) if tacit else None,
+                        "share_fb": float(m.share_fb[i]) if tacit else None,
+                        "error_var_m": float(var["error_rms"][i]) if tacit else None,
+                        "energy_var_j": float(var["energy"][i]) if tacit else None,
+                        "energy_ff_var_j": float(var["energy_ff"][i]) if tacit else None,
+                        "energy_fb_var_j": float(var["energy_fb"][i]) if tacit else None,
+                        "correlation": float(m.correlation[i]),
+                        "paper_error_rms_m": pe,
+                        "paper_energy_j": pE,
+                        "paper_energy_ff_j": _f(pff),
+                        "paper_energy_fb_j": _f(pfb),
+                        "paper_error_var_m": _f(pev),
+                        "paper_energy_var_j": _f(pEv),
+                        "paper_energy_ff_var_j": _f(pffv),
+                        "paper_energy_fb_var_j": _f(pfbv),
+                    }
+                )
+    settings = {"engine": engine, "integrator": integrator, "dt": dt, "com": com, "energy": energy}
+    return Table1(rows, metrics, settings)

@@ -1,0 +1,19 @@
+import numpy as np
+import pytest
+
+from tacitarm.arm.model import ArmParams, Segment
+
+
+def random_arm(rng: np.random.Generator, n: int, load: bool = True) -> ArmParams:
+    """An arm with parameters in human ranges: 0.05-0.4 m, 0.1-3 kg."""
+    segs = []
+    for _ in range(n):
+        L = rng.uniform(0.05, 0.4)
+        m = rng.uniform(0.1, 3.0)
+        segs.append(Segment(L, m, rng.uniform(0.2, 0.8) * L, m * (rng.uniform(0.2, 0.4) * L) ** 2))
+    return ArmParams(tuple(segs), load_mass=rng.uniform(0.0, 1.0) if load else 0.0)
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(20140101)

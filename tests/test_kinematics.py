@@ -1,0 +1,51 @@
+import numpy as np
+import pytest
+
+from tacitarm.arm import kinematics
+from tacitarm.experiments.presets import START_POSTURE, paper_arm
+
+
+def test_paper_start_posture_endpoint():
+    # (0, 90, 0) deg: upper arm straight down, forearm and hand pointing forward.
+    arm = paper_arm()
+    p = kinematics.endpoint(arm.lengths, np.array(START_POSTURE))
+    np.testing.assert_allclose(p, [0.269 + 0.086, -0.282], atol=1e-15)
+
+
+@pytest.mark.parametrize("n", [2, 3, 5])
+def test_jacobian_matches_finite_differences(rng, n):
+    lengths = rng.uniform(0.05, 0.4, n)
+    for _ in range(5):
+        q = rng.uniform(-np.pi, np.pi, n)
+        J = kinematics.jacobian(lengths, q)
+        h = 1e-6
+        fd = np.empty((2, n))
+        for i in range(n):
+            e = np.zeros(n)
+            e[i] = h
+            fd[:, i] = (
+                kinematics.endpoint(lengths, q + e) - kinematics.endpoint(lengths, q - e)
+            ) / (2 * h)
+        # central differences: truncation O(h^2 L) ~ 1e-13, rounding ~ eps L / h ~ 1e-10
+        np.testing.assert_allclose(J, fd, atol=1e-9)
+
+
+def test_compiled_kernels_match_numpy(rng):
+    n = 4
+    lengths = rng.uniform(0.05, 0.4, n)
+    q = rng.uniform(-np.pi, np.pi, n)
+    s, c, p, jac = np.empty(n), np.empty(n), np.empty(2), np.empty((2, n))
+    kinematics.trig_kernel(n, q, s, c)
+    kinematics.endpoint_jacobian_kernel(n, lengths, s, c, p, jac)
+    np.testing.assert_allclose(p, kinematics.endpoint(lengths, q), rtol=0, atol=1e-15)
+    np.testing.assert_allclose(jac, kinematics.jacobian(lengths, q), rtol=0, atol=1e-15)
+
+
+def test_batched_kinematics(rng):
+    lengths = rng.uniform(0.05, 0.4, 3)
+    q = rng.uniform(-1, 1, (7, 3))
+    P = kinematics.joint_positions(lengths, q)
+    assert P.shape == (7, 4, 2)
+    np.testing.assert_allclose(P[3, -1], kinematics.endpoint(lengths, q[3]))
+    seglen = np.linalg.norm(np.diff(P, axis=1), axis=2)
+    np.testing.assert_allclose(seglen, np.broadcast_to(lengths, (7, 3)))
