@@ -67,6 +67,48 @@ def fresh_process(code: str, env: dict | None = None) -> float:
     return time.perf_counter() - t0
 
 
+def mujoco_rows(repeats: int) -> list[tuple[str, float, str]]:
+    """The same run on MuJoCo, its ratio to native, and our overhead per MuJoCo step."""
+    try:
+        import mujoco
+        from numba import njit
+
+        from tacitarm.engines.mujoco import MujocoEngine
+        from tacitarm.simulation._mujoco_loop import mj_step
+    except ImportError:
+        return [("MuJoCo: not installed", float("nan"), "-")]
+
+    @njit
+    def raw_steps(m, d, n):  # MuJoCo's own step, called from machine code
+        for _ in range(n):
+            mj_step(m, d)
+
+    rows = []
+    for integ in ("semi_implicit_euler", "rk4"):
+        t0 = time.perf_counter()
+        run_mj = lambda i=integ: simulate(  # noqa: E731
+            paper_arm(0.5), make_controller("tacit"), paper_task(), START_POSTURE,
+            duration=70.0, integrator=i, engine="mujoco",
+        )  # fmt: skip
+        run_mj()
+        first = time.perf_counter() - t0
+        t_mj = median_time(run_mj, max(5, repeats // 3))
+        t_nat = median_time(lambda i=integ: run(i), repeats)
+        eng = MujocoEngine(paper_arm(0.5), 1e-3, integ)
+        raw_steps(eng.model._address, eng.data._address, 10)
+        eng.reset(START_POSTURE, np.zeros(3))
+        t_raw = median_time(lambda e=eng: raw_steps(e.model._address, e.data._address, 70_000), 5)
+        rows += [
+            (f"MuJoCo 70 s run, {integ}, first call (includes compiling the loop)", first, "s"),
+            (f"MuJoCo 70 s run, {integ}, compiled loop (median)", t_mj * 1e3, "ms"),
+            (f"  MuJoCo / native time ratio, {integ}", t_mj / t_nat, "x"),
+            (f"  MuJoCo's own mj_step, {integ}", t_raw / 70_000 * 1e6, "us"),
+            (f"  our overhead per MuJoCo step, {integ}", (t_mj - t_raw) / 70_000 * 1e6, "us"),
+        ]
+    del mujoco
+    return rows
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=21)

@@ -1,3 +1,7 @@
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering for the MuJoCo tests
+
 import numpy as np
 import pytest
 

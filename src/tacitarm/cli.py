@@ -13,7 +13,7 @@ log = logging.getLogger("tacitarm")
 
 
 def _add_sim_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", default="native", help="physics engine (default: native)")
+    p.add_argument("--engine", default="native", help="physics engine: native (default) or mujoco")
     p.add_argument(
         "--integrator",
         default="semi_implicit_euler",

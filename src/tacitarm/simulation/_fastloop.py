@@ -23,6 +23,56 @@ TOO_FAST = 2
 
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def observe_control_record(
+    n, j, dt, lengths, q, qd, s, c, p, r, jac, k, A, B, C, neutral, learn,
+    amp, mid, omega, phase, integral, fb, ff, tau,
+    out_joint, out_task,
+):  # fmt: skip  # pragma: no cover - compiled
+    """Step ``j``: kinematics, target, controller, and the record of row ``j``.
+
+    Leaves sin/cos of the absolute angles of ``q`` in ``s``, ``c`` and the
+    applied torque in ``tau``.
+    """
+    t = j * dt
+    trig_kernel(n, q, s, c)
+    endpoint_jacobian_kernel(n, lengths, s, c, p, jac)
+    sn = math.sin(omega * t + phase)
+    r[0] = mid[0] + sn * amp[0]
+    r[1] = mid[1] + sn * amp[1]
+    task_space_kernel(n, q, qd, p, r, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff)
+    for i in range(n):
+        tau[i] = fb[i] + ff[i]
+        out_joint[0, j, i] = q[i]
+        out_joint[1, j, i] = qd[i]
+        out_joint[2, j, i] = fb[i]
+        out_joint[3, j, i] = ff[i]
+    out_task[0, j, 0] = p[0]
+    out_task[0, j, 1] = p[1]
+    out_task[1, j, 0] = r[0]
+    out_task[1, j, 1] = r[1]
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def state_ok(n, j, q, qd, max_speed, status):  # pragma: no cover - compiled
+    """Check the state after step ``j``; on divergence fill ``status`` and return False."""
+    fastest = 0
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            status[0] = NONFINITE
+            status[1] = j + 1
+            status[2] = i
+            return False
+        if abs(qd[i]) > abs(qd[fastest]):
+            fastest = i
+    if abs(qd[fastest]) > max_speed:
+        status[0] = TOO_FAST
+        status[1] = j + 1
+        status[2] = fastest
+        return False
+    return True
+
+
+@njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _run(
     n,
     lengths,
@@ -46,18 +96,16 @@ def _run(
     omega,
     phase,
     max_speed,
-    out_q,
-    out_qd,
-    out_p,
-    out_r,
-    out_fb,
-    out_ff,
+    out_joint,
+    out_task,
     status,
 ):  # pragma: no cover - compiled
     """Run ``n_steps`` steps from ``q``, ``qd`` (updated in place to the final state).
 
     Row ``j`` of each output holds the state at ``t = j dt`` and the torques
-    held over ``[j dt, (j + 1) dt)``. ``status`` receives ``(code, step, joint)``:
+    held over ``[j dt, (j + 1) dt)``: ``out_joint`` (shape ``(4, N, n)``) holds
+    angles, velocities, feedback and feedforward torques, ``out_task`` (shape
+    ``(2, N, 2)``) endpoint and target. ``status`` receives ``(code, step, joint)``:
     code 0 when the run finished, 1 when a state became non-finite, 2 when a
     joint speed exceeded ``max_speed`` [rad/s], with ``step`` the number of
     steps completed and ``joint`` the first non-finite or the fastest joint.
@@ -76,6 +124,8 @@ def _run(
     status[0] = OK
     status[1] = n_steps
     status[2] = -1
+    # The body of observe_control_record and state_ok, written out: numba cannot
+    # inline an inline function into a function that is itself inlined.
     for j in range(n_steps):
         t = j * dt
         trig_kernel(n, q, s, c)
@@ -86,14 +136,14 @@ def _run(
         task_space_kernel(n, q, qd, p, r, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff)
         for i in range(n):
             tau[i] = fb[i] + ff[i]
-            out_q[j, i] = q[i]
-            out_qd[j, i] = qd[i]
-            out_fb[j, i] = fb[i]
-            out_ff[j, i] = ff[i]
-        out_p[j, 0] = p[0]
-        out_p[j, 1] = p[1]
-        out_r[j, 0] = r[0]
-        out_r[j, 1] = r[1]
+            out_joint[0, j, i] = q[i]
+            out_joint[1, j, i] = qd[i]
+            out_joint[2, j, i] = fb[i]
+            out_joint[3, j, i] = ff[i]
+        out_task[0, j, 0] = p[0]
+        out_task[0, j, 1] = p[1]
+        out_task[1, j, 0] = r[0]
+        out_task[1, j, 1] = r[1]
         step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work)
         fastest = 0
         for i in range(n):
@@ -141,12 +191,8 @@ def _loop_euler_3(
     omega,
     phase,
     max_speed,
-    out_q,
-    out_qd,
-    out_p,
-    out_r,
-    out_fb,
-    out_ff,
+    out_joint,
+    out_task,
     status,
 ):  # pragma: no cover - compiled
     """Semi-implicit Euler, three joints."""
@@ -173,12 +219,8 @@ def _loop_euler_3(
         omega,
         phase,
         max_speed,
-        out_q,
-        out_qd,
-        out_p,
-        out_r,
-        out_fb,
-        out_ff,
+        out_joint,
+        out_task,
         status,
     )
 
@@ -207,12 +249,8 @@ def _loop_rk4_3(
     omega,
     phase,
     max_speed,
-    out_q,
-    out_qd,
-    out_p,
-    out_r,
-    out_fb,
-    out_ff,
+    out_joint,
+    out_task,
     status,
 ):  # pragma: no cover - compiled
     """RK4, three joints."""
@@ -239,12 +277,8 @@ def _loop_rk4_3(
         omega,
         phase,
         max_speed,
-        out_q,
-        out_qd,
-        out_p,
-        out_r,
-        out_fb,
-        out_ff,
+        out_joint,
+        out_task,
         status,
     )
 
@@ -273,12 +307,8 @@ def _loop_euler_n(
     omega,
     phase,
     max_speed,
-    out_q,
-    out_qd,
-    out_p,
-    out_r,
-    out_fb,
-    out_ff,
+    out_joint,
+    out_task,
     status,
 ):  # pragma: no cover - compiled
     """Semi-implicit Euler, any number of joints."""
@@ -305,12 +335,8 @@ def _loop_euler_n(
         omega,
         phase,
         max_speed,
-        out_q,
-        out_qd,
-        out_p,
-        out_r,
-        out_fb,
-        out_ff,
+        out_joint,
+        out_task,
         status,
     )
 
@@ -339,12 +365,8 @@ def _loop_rk4_n(
     omega,
     phase,
     max_speed,
-    out_q,
-    out_qd,
-    out_p,
-    out_r,
-    out_fb,
-    out_ff,
+    out_joint,
+    out_task,
     status,
 ):  # pragma: no cover - compiled
     """RK4, any number of joints."""
@@ -371,12 +393,8 @@ def _loop_rk4_n(
         omega,
         phase,
         max_speed,
-        out_q,
-        out_qd,
-        out_p,
-        out_r,
-        out_fb,
-        out_ff,
+        out_joint,
+        out_task,
         status,
     )
 

@@ -24,6 +24,8 @@ from tacitarm.tasks.line import LineTask
 
 __all__ = ["SimulationSettings", "simulate"]
 
+_SERIES = ("q", "qd", "endpoint", "target", "tau_fb", "tau_ff")
+
 log = logging.getLogger(__name__)
 
 #: Largest ``dt * omega`` a step may take for the stiffest closed-loop mode.
@@ -45,13 +47,13 @@ class SimulationSettings:
     integrator : str
         ``"semi_implicit_euler"`` (default) or ``"rk4"``.
     engine : str
-        Physics engine by name (``"native"``).
+        Physics engine by name: ``"native"`` (ours) or ``"mujoco"``.
     max_speed : float
         A joint faster than this [rad/s] stops the run as diverged.
     compiled : bool or None
-        ``None`` picks the compiled loop where the controller and engine allow
-        it; ``False`` forces the plain-Python loop; ``True`` requires the
-        compiled loop.
+        ``None`` picks the compiled loop for built-in controllers (on either
+        engine) and the plain-Python loop for user controllers; ``False``
+        forces the plain-Python loop; ``True`` requires the compiled loop.
     """
 
     duration: float
@@ -214,11 +216,11 @@ def simulate(
     builtin = isinstance(controller, TaskSpaceController)
     if builtin:
         check_step_stability(arm, controller, q0, settings)
-    use_compiled = builtin and settings.engine == "native"
+    use_compiled = builtin
     if settings.compiled is True and not use_compiled:
         raise v.ParameterError(
-            "compiled=True needs a built-in controller on the native engine; got "
-            f"{type(controller).__name__} on {settings.engine!r}"
+            "compiled=True needs a built-in controller; got "
+            f"{type(controller).__name__}, which runs on the plain-Python loop"
         )
     if settings.compiled is False:
         use_compiled = False
@@ -228,8 +230,10 @@ def simulate(
     out = _allocate(N, n)
     status = np.zeros(3, dtype=np.int64)
     q, qd = q0.copy(), qd0.copy()
-    if use_compiled:
-        assert isinstance(eng, NativeEngine)
+    if use_compiled and not isinstance(eng, NativeEngine):
+        _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status)
+        q, qd = eng.q, eng.qd
+    elif use_compiled:
         H, G, inertia, g = eng.model_arrays
         k, A, B, C, neutral, learn = controller.kernel_args()
         amp, mid, omega, phase = task.kernel_args()
@@ -256,12 +260,8 @@ def simulate(
             omega,
             phase,
             settings.max_speed,
-            out["q"],
-            out["qd"],
-            out["endpoint"],
-            out["target"],
-            out["tau_fb"],
-            out["tau_ff"],
+            out["joint"],
+            out["task"],
             status,
         )
     else:
@@ -269,7 +269,7 @@ def simulate(
     code, done, joint = (int(x) for x in status)
     result = SimulationResult(
         t=np.arange(done) * settings.dt,
-        **{key: val[:done] for key, val in out.items()},
+        **{key: out[key][:done] for key in _SERIES},
         final_q=q,
         final_qd=qd,
         arm=arm,
@@ -289,6 +289,21 @@ def simulate(
     return result
 
 
+def _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status) -> None:
+    """The compiled loop around MuJoCo's ``mj_step``."""
+    from tacitarm.simulation import _mujoco_loop
+
+    eng.reset(q, qd)
+    k, A, B, C, neutral, learn = controller.kernel_args()
+    amp, mid, omega, phase = task.kernel_args()
+    d = eng.data
+    _mujoco_loop.mujoco_closed_loop(
+        arm.n_joints, eng.model._address, d._address, d.qpos, d.qvel, d.ctrl, arm.lengths,
+        settings.dt, settings.n_steps, k, A, B, C, neutral, learn, amp, mid, omega, phase,
+        settings.max_speed, out["joint"], out["task"], status,
+    )  # fmt: skip
+
+
 def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
     """C-contiguous record arrays carved from one block.
 
@@ -296,13 +311,14 @@ def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
     blocks of 4 MiB and more), which cuts first-touch page faults: about a
     quarter of a 70 s run's time otherwise.
     """
-    widths = {"q": n, "qd": n, "endpoint": 2, "target": 2, "tau_fb": n, "tau_ff": n}
-    block = np.empty(N * sum(widths.values()))
-    out, offset = {}, 0
-    for key, w in widths.items():
-        out[key] = block[offset : offset + N * w].reshape(N, w)
-        offset += N * w
-    return out
+    block = np.empty(N * (4 * n + 4))
+    joint = block[: 4 * N * n].reshape(4, N, n)
+    task = block[4 * N * n :].reshape(2, N, 2)
+    return {
+        "joint": joint, "task": task,
+        "q": joint[0], "qd": joint[1], "tau_fb": joint[2], "tau_ff": joint[3],
+        "endpoint": task[0], "target": task[1],
+    }  # fmt: skip
 
 
 def _python_loop(eng, controller, task, arm, settings, q, qd, out, status):
