@@ -96,8 +96,13 @@ def mujoco_rows(repeats: int) -> list[tuple[str, float, str]]:
         t_nat = median_time(lambda i=integ: run(i), repeats)
         eng = MujocoEngine(paper_arm(0.5), 1e-3, integ)
         raw_steps(eng.model._address, eng.data._address, 10)
-        eng.reset(START_POSTURE, np.zeros(3))
-        t_raw = median_time(lambda e=eng: raw_steps(e.model._address, e.data._address, 70_000), 5)
+        # the arm hanging at rest with no torque: the state stays finite and typical
+
+        def raw(e=eng):
+            e.reset(np.zeros(3), np.zeros(3))
+            raw_steps(e.model._address, e.data._address, 70_000)
+
+        t_raw = median_time(raw, 9)
         rows += [
             (f"MuJoCo 70 s run, {integ}, first call (includes compiling the loop)", first, "s"),
             (f"MuJoCo 70 s run, {integ}, compiled loop (median)", t_mj * 1e3, "ms"),
@@ -150,6 +155,7 @@ def main() -> None:
     rows.append(("  slowdown of the plain-Python path vs compiled", tpy / teuler, "x"))
     rows.append(("  per step, plain-Python path", tpy / steps * 1e6, "us"))
     rows.append(("70 s run, built-in controller forced onto the Python path", tbuiltin_py, "s"))
+    rows += mujoco_rows(args.repeats)
     cli = [
         sys.executable,
         "-m",
