@@ -124,40 +124,13 @@ def _run(
     status[0] = OK
     status[1] = n_steps
     status[2] = -1
-    # The body of observe_control_record and state_ok, written out: numba cannot
-    # inline an inline function into a function that is itself inlined.
     for j in range(n_steps):
-        t = j * dt
-        trig_kernel(n, q, s, c)
-        endpoint_jacobian_kernel(n, lengths, s, c, p, jac)
-        sn = math.sin(omega * t + phase)
-        r[0] = mid[0] + sn * amp[0]
-        r[1] = mid[1] + sn * amp[1]
-        task_space_kernel(n, q, qd, p, r, jac, k, A, B, C, neutral, learn, dt, integral, fb, ff)
-        for i in range(n):
-            tau[i] = fb[i] + ff[i]
-            out_joint[0, j, i] = q[i]
-            out_joint[1, j, i] = qd[i]
-            out_joint[2, j, i] = fb[i]
-            out_joint[3, j, i] = ff[i]
-        out_task[0, j, 0] = p[0]
-        out_task[0, j, 1] = p[1]
-        out_task[1, j, 0] = r[0]
-        out_task[1, j, 1] = r[1]
+        observe_control_record(
+            n, j, dt, lengths, q, qd, s, c, p, r, jac, k, A, B, C, neutral, learn,
+            amp, mid, omega, phase, integral, fb, ff, tau, out_joint, out_task,
+        )  # fmt: skip
         step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work)
-        fastest = 0
-        for i in range(n):
-            if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
-                status[0] = NONFINITE
-                status[1] = j + 1
-                status[2] = i
-                return
-            if abs(qd[i]) > abs(qd[fastest]):
-                fastest = i
-        if abs(qd[fastest]) > max_speed:
-            status[0] = TOO_FAST
-            status[1] = j + 1
-            status[2] = fastest
+        if not state_ok(n, j, q, qd, max_speed, status):
             return
 
 
@@ -165,238 +138,42 @@ def _run(
 # generic for other n: the compiler then sees n and the integrator as constants
 # and unrolls the short joint loops (about twice as fast as the generic body).
 # Each is compiled on its first use only, and cached on disk.
-
-
+# fmt: off
 @njit(cache=True, nogil=True, error_model="numpy")
-def _loop_euler_3(
-    n,
-    lengths,
-    H,
-    G,
-    inertia,
-    gravity,
-    integrator,
-    dt,
-    n_steps,
-    q,
-    qd,
-    k,
-    A,
-    B,
-    C,
-    neutral,
-    learn,
-    amp,
-    mid,
-    omega,
-    phase,
-    max_speed,
-    out_joint,
-    out_task,
-    status,
-):  # pragma: no cover - compiled
+def _loop_euler_3(n, lengths, H, G, inertia, gravity, integrator, dt, n_steps, q, qd, k, A, B,
+                  C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task,
+                  status):  # pragma: no cover - compiled
     """Semi-implicit Euler, three joints."""
-    _run(
-        3,
-        lengths,
-        H,
-        G,
-        inertia,
-        gravity,
-        SEMI_IMPLICIT_EULER,
-        dt,
-        n_steps,
-        q,
-        qd,
-        k,
-        A,
-        B,
-        C,
-        neutral,
-        learn,
-        amp,
-        mid,
-        omega,
-        phase,
-        max_speed,
-        out_joint,
-        out_task,
-        status,
-    )
+    _run(3, lengths, H, G, inertia, gravity, SEMI_IMPLICIT_EULER, dt, n_steps, q, qd, k, A, B,
+         C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task, status)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _loop_rk4_3(
-    n,
-    lengths,
-    H,
-    G,
-    inertia,
-    gravity,
-    integrator,
-    dt,
-    n_steps,
-    q,
-    qd,
-    k,
-    A,
-    B,
-    C,
-    neutral,
-    learn,
-    amp,
-    mid,
-    omega,
-    phase,
-    max_speed,
-    out_joint,
-    out_task,
-    status,
-):  # pragma: no cover - compiled
+def _loop_rk4_3(n, lengths, H, G, inertia, gravity, integrator, dt, n_steps, q, qd, k, A, B,
+                C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task,
+                status):  # pragma: no cover - compiled
     """RK4, three joints."""
-    _run(
-        3,
-        lengths,
-        H,
-        G,
-        inertia,
-        gravity,
-        RK4,
-        dt,
-        n_steps,
-        q,
-        qd,
-        k,
-        A,
-        B,
-        C,
-        neutral,
-        learn,
-        amp,
-        mid,
-        omega,
-        phase,
-        max_speed,
-        out_joint,
-        out_task,
-        status,
-    )
+    _run(3, lengths, H, G, inertia, gravity, RK4, dt, n_steps, q, qd, k, A, B,
+         C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task, status)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _loop_euler_n(
-    n,
-    lengths,
-    H,
-    G,
-    inertia,
-    gravity,
-    integrator,
-    dt,
-    n_steps,
-    q,
-    qd,
-    k,
-    A,
-    B,
-    C,
-    neutral,
-    learn,
-    amp,
-    mid,
-    omega,
-    phase,
-    max_speed,
-    out_joint,
-    out_task,
-    status,
-):  # pragma: no cover - compiled
+def _loop_euler_n(n, lengths, H, G, inertia, gravity, integrator, dt, n_steps, q, qd, k, A, B,
+                  C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task,
+                  status):  # pragma: no cover - compiled
     """Semi-implicit Euler, any number of joints."""
-    _run(
-        n,
-        lengths,
-        H,
-        G,
-        inertia,
-        gravity,
-        SEMI_IMPLICIT_EULER,
-        dt,
-        n_steps,
-        q,
-        qd,
-        k,
-        A,
-        B,
-        C,
-        neutral,
-        learn,
-        amp,
-        mid,
-        omega,
-        phase,
-        max_speed,
-        out_joint,
-        out_task,
-        status,
-    )
+    _run(n, lengths, H, G, inertia, gravity, SEMI_IMPLICIT_EULER, dt, n_steps, q, qd, k, A, B,
+         C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task, status)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _loop_rk4_n(
-    n,
-    lengths,
-    H,
-    G,
-    inertia,
-    gravity,
-    integrator,
-    dt,
-    n_steps,
-    q,
-    qd,
-    k,
-    A,
-    B,
-    C,
-    neutral,
-    learn,
-    amp,
-    mid,
-    omega,
-    phase,
-    max_speed,
-    out_joint,
-    out_task,
-    status,
-):  # pragma: no cover - compiled
+def _loop_rk4_n(n, lengths, H, G, inertia, gravity, integrator, dt, n_steps, q, qd, k, A, B,
+                C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task,
+                status):  # pragma: no cover - compiled
     """RK4, any number of joints."""
-    _run(
-        n,
-        lengths,
-        H,
-        G,
-        inertia,
-        gravity,
-        RK4,
-        dt,
-        n_steps,
-        q,
-        qd,
-        k,
-        A,
-        B,
-        C,
-        neutral,
-        learn,
-        amp,
-        mid,
-        omega,
-        phase,
-        max_speed,
-        out_joint,
-        out_task,
-        status,
-    )
+    _run(n, lengths, H, G, inertia, gravity, RK4, dt, n_steps, q, qd, k, A, B,
+         C, neutral, learn, amp, mid, omega, phase, max_speed, out_joint, out_task, status)
+# fmt: on
 
 
 def closed_loop(n, lengths, H, G, inertia, gravity, integrator, *rest):
