@@ -307,9 +307,10 @@ def _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status) -
 def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
     """C-contiguous record arrays carved from one block.
 
-    One large block lets numpy ask the kernel for huge pages (it does so for
-    blocks of 4 MiB and more), which cuts first-touch page faults: about a
-    quarter of a 70 s run's time otherwise.
+    ``joint`` (shape ``(4, N, n)``) holds angles, velocities, feedback and
+    feedforward torques; ``task`` (shape ``(2, N, 2)``) endpoint and target.
+    The compiled loops take the two blocks, which keeps their argument lists
+    short.
     """
     block = np.empty(N * (4 * n + 4))
     joint = block[: 4 * N * n].reshape(4, N, n)
