@@ -87,9 +87,14 @@ def mujoco_rows(repeats: int) -> list[tuple[str, float, str]]:
     for integ in ("semi_implicit_euler", "rk4"):
         t0 = time.perf_counter()
         run_mj = lambda i=integ: simulate(  # noqa: E731
-            paper_arm(0.5), make_controller("tacit"), paper_task(), START_POSTURE,
-            duration=70.0, integrator=i, engine="mujoco",
-        )  # fmt: skip
+            paper_arm(0.5),
+            make_controller("tacit"),
+            paper_task(),
+            START_POSTURE,
+            duration=70.0,
+            integrator=i,
+            engine="mujoco",
+        )
         run_mj()
         first = time.perf_counter() - t0
         t_mj = median_time(run_mj, max(5, repeats // 3))

@@ -39,10 +39,18 @@ def test_passive_random_arms_agree(seed):
 @pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
 def test_paper_closed_loop_tacit_agrees_over_70s(integrator):
     arm, task = paper_arm(0.5), paper_task()
-    a = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=70.0,
-                 integrator=integrator)  # fmt: skip
-    b = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=70.0,
-                 integrator=integrator, engine="mujoco")  # fmt: skip
+    a = simulate(
+        arm, make_controller("tacit"), task, START_POSTURE, duration=70.0, integrator=integrator
+    )
+    b = simulate(
+        arm,
+        make_controller("tacit"),
+        task,
+        START_POSTURE,
+        duration=70.0,
+        integrator=integrator,
+        engine="mujoco",
+    )
     assert b.settings["engine"] == "mujoco" and b.settings["path"] == "compiled"
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-6)
 

@@ -34,7 +34,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     rep = sub.add_parser("reproduce", help="reproduce a table of the paper")
-    rep.add_argument("what", choices=["table1"], help="which table")
+    rep.add_argument("what", choices=["table1", "table2"], help="which table")
     rep.add_argument(
         "--format",
         choices=["text", "json", "csv"],
@@ -51,6 +51,16 @@ def _parser() -> argparse.ArgumentParser:
         default="abs_work",
         help="energy reading (default: abs_work; see tacitarm.metrics)",
     )
+    rep.add_argument(
+        "--intervals",
+        type=int,
+        default=50,
+        help="table2: collocation intervals per cycle (default: 50)",
+    )
+    rep.add_argument(
+        "--cost", default="abs_work", help="table2: abs_work (default) or torque_squared"
+    )
+    rep.add_argument("--tracking", default="hard", help="table2: hard (default) or weighted")
     _add_sim_options(rep)
 
     run = sub.add_parser("run", help="simulate a named scenario and save the result")
@@ -64,6 +74,8 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _reproduce(args) -> int:
+    if args.what == "table2":
+        return _table2(args)
     from tacitarm.experiments.table1 import table1
 
     tab = table1(
@@ -84,6 +96,29 @@ def _reproduce(args) -> int:
     else:
         print(tab.to_text())
         print(f"CSV written to {csv_path}")
+    return 0
+
+
+def _table2(args) -> int:
+    try:
+        from tacitarm.experiments.table2 import table2
+        from tacitarm.optimal.periodic import OptimalControlSettings
+    except ImportError as exc:
+        raise ParameterError(
+            f"table2 needs casadi ({exc}); install it with pip install 'tacitarm[optimal]'"
+        ) from None
+    settings = OptimalControlSettings(
+        n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
+    )
+    tab = table2(settings, com=args.com)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table2.json").write_text(tab.to_json())
+    if args.format == "json":
+        print(tab.to_json())
+    else:
+        print(tab.to_text())
+        print(f"JSON written to {out / 'table2.json'}")
     return 0
 
 
@@ -125,6 +160,9 @@ def main(argv: list[str] | None = None) -> int:
             print(name)
         return 0
     except ParameterError as exc:
+        print(f"tacitarm: error: {exc}", file=sys.stderr)
+        return 2
+    except RuntimeError as exc:  # the optimiser's failures (OptimalControlError)
         print(f"tacitarm: error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -24,10 +24,34 @@ TOO_FAST = 2
 
 @njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def observe_control_record(
-    n, j, dt, lengths, q, qd, s, c, p, r, jac, k, A, B, C, neutral, learn,
-    amp, mid, omega, phase, integral, fb, ff, tau,
-    out_joint, out_task,
-):  # fmt: skip  # pragma: no cover - compiled
+    n,
+    j,
+    dt,
+    lengths,
+    q,
+    qd,
+    s,
+    c,
+    p,
+    r,
+    jac,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
+    integral,
+    fb,
+    ff,
+    tau,
+    out_joint,
+    out_task,
+):  # pragma: no cover - compiled
     """Step ``j``: kinematics, target, controller, and the record of row ``j``.
 
     Leaves sin/cos of the absolute angles of ``q`` in ``s``, ``c`` and the
@@ -126,9 +150,34 @@ def _run(
     status[2] = -1
     for j in range(n_steps):
         observe_control_record(
-            n, j, dt, lengths, q, qd, s, c, p, r, jac, k, A, B, C, neutral, learn,
-            amp, mid, omega, phase, integral, fb, ff, tau, out_joint, out_task,
-        )  # fmt: skip
+            n,
+            j,
+            dt,
+            lengths,
+            q,
+            qd,
+            s,
+            c,
+            p,
+            r,
+            jac,
+            k,
+            A,
+            B,
+            C,
+            neutral,
+            learn,
+            amp,
+            mid,
+            omega,
+            phase,
+            integral,
+            fb,
+            ff,
+            tau,
+            out_joint,
+            out_task,
+        )
         step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work)
         if not state_ok(n, j, q, qd, max_speed, status):
             return

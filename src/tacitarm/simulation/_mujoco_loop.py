@@ -40,10 +40,30 @@ AVAILABLE = mj_step is not None
 
 @njit(nogil=True, error_model="numpy")
 def mujoco_closed_loop(
-    n, model_ptr, data_ptr, qpos, qvel, ctrl, lengths, dt, n_steps,
-    k, A, B, C, neutral, learn, amp, mid, omega, phase, max_speed,
-    out_joint, out_task, status,
-):  # fmt: skip  # pragma: no cover - compiled
+    n,
+    model_ptr,
+    data_ptr,
+    qpos,
+    qvel,
+    ctrl,
+    lengths,
+    dt,
+    n_steps,
+    k,
+    A,
+    B,
+    C,
+    neutral,
+    learn,
+    amp,
+    mid,
+    omega,
+    phase,
+    max_speed,
+    out_joint,
+    out_task,
+    status,
+):  # pragma: no cover - compiled
     """Run ``n_steps`` steps; outputs and ``status`` as in :mod:`._fastloop`."""
     s = np.empty(n)
     c = np.empty(n)
@@ -59,10 +79,34 @@ def mujoco_closed_loop(
     status[2] = -1
     for j in range(n_steps):
         observe_control_record(
-            n, j, dt, lengths, qpos, qvel, s, c, p, r, jac, k, A, B, C, neutral, learn,
-            amp, mid, omega, phase, integral, fb, ff, tau,
-            out_joint, out_task,
-        )  # fmt: skip
+            n,
+            j,
+            dt,
+            lengths,
+            qpos,
+            qvel,
+            s,
+            c,
+            p,
+            r,
+            jac,
+            k,
+            A,
+            B,
+            C,
+            neutral,
+            learn,
+            amp,
+            mid,
+            omega,
+            phase,
+            integral,
+            fb,
+            ff,
+            tau,
+            out_joint,
+            out_task,
+        )
         for i in range(n):
             ctrl[i] = tau[i]
         mj_step(model_ptr, data_ptr)

@@ -298,10 +298,30 @@ def _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status) -
     amp, mid, omega, phase = task.kernel_args()
     d = eng.data
     _mujoco_loop.mujoco_closed_loop(
-        arm.n_joints, eng.model._address, d._address, d.qpos, d.qvel, d.ctrl, arm.lengths,
-        settings.dt, settings.n_steps, k, A, B, C, neutral, learn, amp, mid, omega, phase,
-        settings.max_speed, out["joint"], out["task"], status,
-    )  # fmt: skip
+        arm.n_joints,
+        eng.model._address,
+        d._address,
+        d.qpos,
+        d.qvel,
+        d.ctrl,
+        arm.lengths,
+        settings.dt,
+        settings.n_steps,
+        k,
+        A,
+        B,
+        C,
+        neutral,
+        learn,
+        amp,
+        mid,
+        omega,
+        phase,
+        settings.max_speed,
+        out["joint"],
+        out["task"],
+        status,
+    )
 
 
 def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
@@ -316,10 +336,15 @@ def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
     joint = block[: 4 * N * n].reshape(4, N, n)
     task = block[4 * N * n :].reshape(2, N, 2)
     return {
-        "joint": joint, "task": task,
-        "q": joint[0], "qd": joint[1], "tau_fb": joint[2], "tau_ff": joint[3],
-        "endpoint": task[0], "target": task[1],
-    }  # fmt: skip
+        "joint": joint,
+        "task": task,
+        "q": joint[0],
+        "qd": joint[1],
+        "tau_fb": joint[2],
+        "tau_ff": joint[3],
+        "endpoint": task[0],
+        "target": task[1],
+    }
 
 
 def _python_loop(eng, controller, task, arm, settings, q, qd, out, status):

@@ -1,0 +1,138 @@
+"""Reproduce Table 2: model-based minimum-energy optimal control, beside tacit learning."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from typing import Any
+
+from tacitarm.controllers.replay import FeedforwardReplayController
+from tacitarm.experiments import paper
+from tacitarm.experiments.presets import PAPER_LOADS, paper_arm, paper_gains, paper_task, scenario
+from tacitarm.metrics.cycles import cycle_metrics
+from tacitarm.optimal.periodic import OptimalControlSettings, OptimalSolution, solve_periodic
+from tacitarm.simulation.result import SimulationResult
+from tacitarm.simulation.simulate import simulate
+
+__all__ = ["Table2", "evaluate_solution", "table2"]
+
+
+REPLAYS = ("orbit", "neutral")
+
+
+def evaluate_solution(
+    solution: OptimalSolution,
+    *,
+    cycles: int = 10,
+    feedback: str = "orbit",
+    engine: str = "native",
+    **settings,
+) -> SimulationResult:
+    """Replay the optimal torques as feedforward, with the paper's gains as feedback.
+
+    Parameters
+    ----------
+    solution : OptimalSolution
+    cycles : int
+        Number of periods to run, from the optimum's state at its first node.
+    feedback : {"orbit", "neutral"}
+        ``"orbit"``: eq. 1 with the paper's gains, its joint terms acting on the
+        deviation from the optimal orbit (holds the arm on it). ``"neutral"``:
+        eq. 1 exactly as for PD, about the neutral posture.
+    engine, settings
+        Passed to :func:`tacitarm.simulate`.
+    """
+    from tacitarm import _validation as v
+
+    feedback = v.choice("feedback", feedback, REPLAYS)
+    reference = (solution.q, solution.qd) if feedback == "orbit" else None
+    ctrl = FeedforwardReplayController(solution.tau, solution.period, paper_gains(), reference)
+    return simulate(
+        solution.arm,
+        ctrl,
+        solution.task,
+        solution.q[0],
+        solution.qd[0],
+        duration=cycles * solution.period,
+        engine=engine,
+        meta={"controller_name": f"optimal_replay_{feedback}"},
+        **settings,
+    )
+
+
+@dataclass(frozen=True)
+class Table2:
+    """Our Table 2 beside the paper's and tacit learning's converged energy."""
+
+    rows: list[dict[str, Any]]
+    solutions: dict[float, OptimalSolution]
+    settings: dict[str, Any]
+
+    def to_json(self) -> str:
+        """JSON list, one object per load."""
+        return json.dumps(self.rows, indent=1)
+
+    def to_text(self) -> str:
+        """A short table in the paper's layout, with ours beside theirs."""
+        st = self.settings
+        lines = [
+            "Table 2: endpoint error [m] and energy [J] of model-based minimum-energy control "
+            f"({st['n_intervals']} intervals, cost {st['cost']}, tracking {st['tracking']}; "
+            "optimal torques replayed as feedforward with the paper's gains as feedback about the "
+            f"optimal orbit, last of {st['cycles']} cycles).",
+            f"{'load':>6} | {'error ours':>10} {'paper':>6} | {'energy ours':>11} {'paper':>6} "
+            f"{'ratio':>6} | {'optimum':>8} {'tacit 70 s':>10} | {'eq.1 err':>8} {'eq.1 E':>8} | "
+            f"{'solve [s]':>9} {'iter':>5}",
+        ]
+        for r in self.rows:
+            lines.append(
+                f"{r['load_kg']:>4g}kg | {r['error_rms_m']:>10.4f} "
+                f"{r['paper_error_rms_m']:>6.3f} | "
+                f"{r['energy_j']:>11.2f} {r['paper_energy_j']:>6.2f} "
+                f"{r['energy_j'] / r['paper_energy_j']:>6.2f} | {r['optimum_energy_j']:>8.2f} "
+                f"{r['tacit_energy_j']:>10.2f} | {r['neutral_feedback_error_rms_m']:>8.4f} "
+                f"{r['neutral_feedback_energy_j']:>8.2f} | {r['solve_time_s']:>9.2f} "
+                f"{r['iterations']:>5d}"
+            )
+        lines.append(
+            "'optimum' is the energy of the optimal motion itself; 'energy ours' that of the "
+            "replay, feedback included; 'eq.1' the replay with eq. 1 about the neutral posture "
+            "(as for PD), which does not hold the arm on the orbit."
+        )
+        return "\n".join(lines)
+
+
+def table2(
+    settings: OptimalControlSettings | None = None, *, cycles: int = 10, com: str = "de_leva"
+) -> Table2:
+    """Solve both loads (the second warm-started from the first) and evaluate them."""
+    settings = OptimalControlSettings() if settings is None else settings
+    rows, sols = [], {}
+    prev = None
+    for load in PAPER_LOADS:
+        arm = paper_arm(load, com=com)
+        sol = solve_periodic(arm, paper_task(), settings, initial=prev)
+        prev = sol
+        sols[load] = sol
+        m = cycle_metrics(evaluate_solution(sol, cycles=cycles))
+        m_neutral = cycle_metrics(evaluate_solution(sol, cycles=cycles, feedback="neutral"))
+        tacit = cycle_metrics(scenario(f"tacit-{load:g}kg", com=com).run())
+        paper_err, paper_energy = paper.TABLE2[load]
+        rows.append(
+            {
+                "load_kg": load,
+                "error_rms_m": float(m.error_rms[-1]),
+                "energy_j": float(m.energy[-1]),
+                "optimum_energy_j": sol.energy,
+                "paper_error_rms_m": paper_err,
+                "paper_energy_j": paper_energy,
+                "tacit_energy_j": float(tacit.energy[-1]),
+                "tacit_error_rms_m": float(tacit.error_rms[-1]),
+                "neutral_feedback_error_rms_m": float(m_neutral.error_rms[-1]),
+                "neutral_feedback_energy_j": float(m_neutral.energy[-1]),
+                "solve_time_s": sol.solve_time,
+                "iterations": sol.iterations,
+                "warm_started": load != PAPER_LOADS[0],
+            }
+        )
+    return Table2(rows, sols, {**settings.to_dict(), "cycles": cycles, "com": com})

@@ -1,0 +1,354 @@
+"""Model-based minimum-energy periodic optimal control (the paper's section 2.5, Table 2).
+
+One reaching cycle of period ``T`` is cut into ``N`` intervals (50 as in the
+paper). Direct multiple shooting: the joint state at the ``N`` nodes and one
+torque per interval, held over it (as the plant holds a torque over a step),
+are the decision variables; an RK4 integration of the exact forward dynamics
+over each interval (``substeps`` steps) must land on the next node, and the
+state is periodic (node ``N`` is node ``0``). Trapezoidal collocation was
+tried first and rejected: with an even ``N`` and periodic nodes it has an
+alternating null mode in the velocities, which the optimiser exploited. The endpoint is
+either held on the desired trajectory at every node (``tracking="hard"``) or
+pulled to it by a weighted penalty (``tracking="weighted"``). IPOPT (shipped in
+the ``casadi`` wheel) solves the problem.
+
+Costs
+-----
+The paper's eq. 6 as printed, ``sum_i integral tau_i dt``, is unbounded below
+(a torque can be made as negative as one likes), so it cannot be what was
+minimised. Offered by name:
+
+``"abs_work"`` (default)
+    The energy of the metrics, ``2 pi sum_i integral |tau_i qd_i| dt`` [J], with
+    ``|x|`` smoothed as ``sqrt(x^2 + eps^2) - eps`` so that the solver sees a
+    differentiable cost. This is the one compared with Table 2.
+``"torque_squared"``
+    ``sum_i integral tau_i^2 dt`` [N^2 m^2 s].
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm.arm import kinematics
+from tacitarm.arm.model import ArmParams
+from tacitarm.engines.native.dynamics import inverse_dynamics
+from tacitarm.tasks.line import LineTask
+
+__all__ = ["OptimalControlError", "OptimalControlSettings", "OptimalSolution", "solve_periodic"]
+
+COSTS = ("abs_work", "torque_squared")
+TRACKING = ("hard", "weighted")
+
+
+class OptimalControlError(RuntimeError):
+    """The optimiser found no solution; the message says why, in plain words."""
+
+
+@dataclass(frozen=True)
+class OptimalControlSettings:
+    """How to pose and solve the periodic optimal-control problem.
+
+    Parameters
+    ----------
+    n_intervals : int
+        Collocation intervals per cycle (the paper: 50), >= 10.
+    cost : {"abs_work", "torque_squared"}
+        What is minimised (see the module docstring).
+    tracking : {"hard", "weighted"}
+        Endpoint on the trajectory as a constraint, or as a penalty.
+    tracking_weight : float
+        Weight of the penalty ``w integral |p - r|^2 dt`` [J/(m^2 s)] for
+        ``tracking="weighted"``.
+    smoothing : float
+        ``eps`` of the smoothed absolute power [W], > 0. (1e-3 did not converge
+        within 1000 iterations in our trials; 1e-2 changes the cost by well
+        under 1 % at this task's powers.)
+    substeps : int
+        RK4 steps per interval.
+    max_iter : int
+        IPOPT iteration limit.
+    """
+
+    n_intervals: int = 50
+    cost: str = "abs_work"
+    tracking: str = "hard"
+    tracking_weight: float = 1e4
+    smoothing: float = 1e-2
+    substeps: int = 4
+    max_iter: int = 1000
+
+    def __post_init__(self) -> None:
+        object.__setattr__(
+            self, "n_intervals", v.integer("n_intervals", self.n_intervals, minimum=10)
+        )
+        object.__setattr__(self, "cost", v.choice("cost", self.cost, COSTS))
+        object.__setattr__(self, "tracking", v.choice("tracking", self.tracking, TRACKING))
+        object.__setattr__(
+            self,
+            "tracking_weight",
+            v.real("tracking_weight [J/(m^2 s)]", self.tracking_weight, positive=True),
+        )
+        object.__setattr__(
+            self, "smoothing", v.real("smoothing [W]", self.smoothing, positive=True)
+        )
+        object.__setattr__(self, "max_iter", v.integer("max_iter", self.max_iter, minimum=1))
+        object.__setattr__(self, "substeps", v.integer("substeps", self.substeps, minimum=1))
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready values."""
+        return v.to_mapping(self)
+
+
+@dataclass(frozen=True, eq=False)
+class OptimalSolution:
+    """The optimal periodic motion at the collocation nodes.
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Node times [s], ``k T / N``.
+    q, qd : ndarray, shape (N, n)
+        Joint angles [rad] and velocities [rad/s] at the nodes.
+    tau : ndarray, shape (N, n)
+        Torque held over interval ``k``, ``[t_k, t_k + T/N)`` [N m].
+    energy : float
+        ``2 pi sum_i integral |tau_i qd_i| dt`` over the cycle, from the RK4
+        substeps [J].
+    objective : float
+        The minimised cost (units of the cost).
+    status : str
+        IPOPT's return status.
+    iterations : int
+    solve_time : float
+        Wall time of the solve [s].
+    arm : ArmParams
+    task : LineTask
+    settings : OptimalControlSettings
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    qd: np.ndarray
+    tau: np.ndarray
+    energy: float
+    objective: float
+    status: str
+    iterations: int
+    solve_time: float
+    arm: ArmParams
+    task: LineTask
+    settings: OptimalControlSettings
+
+    @property
+    def period(self) -> float:
+        """Cycle length [s]."""
+        return self.task.period
+
+    def torque_at(self, t) -> np.ndarray:
+        """Torque [N m] at time(s) ``t`` [s]: periodic, held over each interval."""
+        t = np.asarray(t, dtype=float)
+        N = self.t.shape[0]
+        k = np.floor(np.mod(t, self.period) / self.period * N + 1e-9).astype(int) % N
+        return self.tau[k]
+
+    def endpoint_error(self) -> float:
+        """RMS distance of the nodes' endpoint from the target [m]."""
+        p = kinematics.endpoint(self.arm.lengths, self.q)
+        return float(np.sqrt(np.mean(np.sum((p - self.task.target(self.t)) ** 2, axis=1))))
+
+
+def _check_reachable(arm: ArmParams, task: LineTask) -> None:
+    L = arm.lengths
+    r_max = float(L.sum())
+    r_min = max(0.0, float(np.max(2 * L - L.sum())))
+    ts = np.linspace(0.0, task.period, 400, endpoint=False)
+    d = np.linalg.norm(task.target(ts), axis=1)
+    if d.max() > r_max or d.min() < r_min:
+        raise v.ParameterError(
+            f"task: the target moves between {d.min():.4g} m and {d.max():.4g} m from the "
+            f"shoulder, but the arm reaches only between {r_min:.4g} m and {r_max:.4g} m; "
+            "no motion can follow it, so there is no optimal control to find"
+        )
+
+
+def _ik_guess(arm: ArmParams, targets: np.ndarray, q_start) -> np.ndarray:
+    """Damped least-squares IK along the nodes, pulled towards ``q_start`` in the null space."""
+    L = arm.lengths
+    q = np.array(q_start, dtype=float)
+    q_ref = q.copy()
+    out = np.empty((targets.shape[0], arm.n_joints))
+    for k in range(targets.shape[0]):
+        for _ in range(100):
+            J = kinematics.jacobian(L, q)
+            e = targets[k] - kinematics.endpoint(L, q)
+            Jp = J.T @ np.linalg.inv(J @ J.T + 1e-6 * np.eye(2))
+            step = Jp @ e + 0.05 * (np.eye(arm.n_joints) - Jp @ J) @ (q_ref - q)
+            q = q + step
+            if np.linalg.norm(e) < 1e-12:
+                break
+        out[k] = q
+    return out
+
+
+def _periodic_derivative(x: np.ndarray, h: float) -> np.ndarray:
+    return (np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)) / (2 * h)
+
+
+def solve_periodic(
+    arm: ArmParams,
+    task: LineTask,
+    settings: OptimalControlSettings | None = None,
+    *,
+    initial: OptimalSolution | None = None,
+    q_start=(0.0, math.pi / 2, 0.0),
+) -> OptimalSolution:
+    """Solve the periodic minimum-energy problem for ``arm`` following ``task``.
+
+    Parameters
+    ----------
+    arm : ArmParams
+        The plant (the optimiser knows it: this is the model-based contrast).
+    task : LineTask
+        One cycle of it is optimised.
+    settings : OptimalControlSettings, optional
+    initial : OptimalSolution, optional
+        Warm start (for example the solution for another load).
+    q_start : sequence of float
+        Posture [rad] the initial guess's inverse kinematics starts from and is
+        pulled towards (only for the guess; the optimum is free).
+
+    Raises
+    ------
+    ParameterError
+        When the target leaves the arm's workspace.
+    OptimalControlError
+        When IPOPT fails; the message gives its status.
+    """
+    import casadi as ca
+
+    from tacitarm.optimal.casadi_dynamics import endpoint_function, inverse_dynamics_function
+
+    settings = OptimalControlSettings() if settings is None else settings
+    if not isinstance(settings, OptimalControlSettings):
+        raise v.ParameterError(
+            f"settings must be an OptimalControlSettings, got {type(settings).__name__}"
+        )
+    _check_reachable(arm, task)
+    n, N = arm.n_joints, settings.n_intervals
+    T = task.period
+    h = T / N
+    t = np.arange(N) * h
+    R = task.target(t)
+    if initial is not None and initial.q.shape == (N, n):
+        guess = {k: getattr(initial, k) for k in ("q", "qd", "tau")}
+    else:
+        q0 = _ik_guess(arm, R, v.vector("q_start [rad]", q_start, length=n))
+        qd0 = _periodic_derivative(q0, h)
+        qdd0 = _periodic_derivative(qd0, h)
+        tau0 = np.array(
+            [inverse_dynamics(arm, a, b, c) for a, b, c in zip(q0, qd0, qdd0, strict=True)]
+        )
+        guess = {"q": q0, "qd": qd0, "tau": tau0}
+
+    # forward dynamics from the inverse dynamics, which is linear in qdd
+    fid = inverse_dynamics_function(arm)
+    qs, qds, taus = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("tau", n)
+    zero = ca.SX.zeros(n)
+    qdd_s = ca.SX.sym("qdd", n)
+    M = ca.jacobian(fid(qs, qds, qdd_s), qdd_s)
+    M = ca.substitute(M, qdd_s, zero)
+    qdd = ca.solve(M, taus - fid(qs, qds, zero))
+    eps = settings.smoothing
+
+    def rate(x):
+        q_, qd_ = x[:n], x[n:]
+        a_ = ca.substitute(qdd, ca.vertcat(qs, qds), ca.vertcat(q_, qd_))
+        power = taus * qd_
+        if settings.cost == "abs_work":
+            running = 2 * math.pi * ca.sum1(ca.sqrt(power**2 + eps**2) - eps)
+        else:
+            running = ca.sum1(taus**2)
+        exact = 2 * math.pi * ca.sum1(ca.fabs(power))
+        return ca.vertcat(qd_, a_), running, exact
+
+    x0 = ca.SX.sym("x", 2 * n)
+    x, cost_k, energy_k = x0, 0, 0
+    dt = h / settings.substeps
+    for _ in range(settings.substeps):
+        k1, c1, e1 = rate(x)
+        k2, c2, e2 = rate(x + 0.5 * dt * k1)
+        k3, c3, e3 = rate(x + 0.5 * dt * k2)
+        k4, c4, e4 = rate(x + dt * k3)
+        x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        cost_k = cost_k + dt / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
+        energy_k = energy_k + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
+    F = ca.Function("interval", [x0, taus], [x, cost_k, energy_k]).map(N)
+    fk = endpoint_function(arm).map(N)
+
+    opti = ca.Opti()
+    X = opti.variable(2 * n, N)
+    TAU = opti.variable(n, N)
+    Xn, costs, energies = F(X, TAU)
+    opti.subject_to(ca.vec(Xn - ca.horzcat(X[:, 1:], X[:, 0])) == 0)
+    err = fk(X[:n, :]) - ca.DM(R.T)
+    cost = ca.sum2(costs)
+    if settings.tracking == "hard":
+        opti.subject_to(ca.vec(err) == 0)
+    else:
+        cost = cost + settings.tracking_weight * h * ca.sum1(ca.sum2(err**2))
+    opti.minimize(cost)
+    opti.set_initial(X, np.vstack([guess["q"].T, guess["qd"].T]))
+    opti.set_initial(TAU, guess["tau"].T)
+    opti.solver(
+        "ipopt",
+        {
+            "print_time": False,
+            "ipopt.print_level": 0,
+            "ipopt.sb": "yes",
+            "show_eval_warnings": False,
+        },
+        {"max_iter": settings.max_iter, "tol": 1e-8},
+    )
+    t0 = time.perf_counter()
+    try:
+        sol = opti.solve()
+        stats = sol.stats()
+        get = sol.value
+    except RuntimeError:
+        stats = opti.stats()
+        raise OptimalControlError(
+            f"IPOPT found no optimal control ({stats.get('return_status', 'unknown status')} "
+            f"after {stats.get('iter_count', '?')} iterations); with tracking='hard' the "
+            "trajectory may be infeasible for the dynamics, try tracking='weighted' or more "
+            "intervals"
+        ) from None
+    elapsed = time.perf_counter() - t0
+    xs = np.asarray(get(X)).reshape(2 * n, N)
+    tau = np.asarray(get(TAU)).reshape(n, N).T
+    return OptimalSolution(
+        t=t,
+        q=xs[:n].T,
+        qd=xs[n:].T,
+        tau=tau,
+        energy=float(np.sum(get(energies))),
+        objective=float(get(cost)),
+        status=str(stats["return_status"]),
+        iterations=int(stats["iter_count"]),
+        solve_time=elapsed,
+        arm=arm,
+        task=task,
+        settings=settings,
+    )
+
+
+def with_settings(settings: OptimalControlSettings, **changes) -> OptimalControlSettings:
+    """A validated copy of ``settings`` with ``changes``."""
+    return dataclasses.replace(settings, **changes)

@@ -1,0 +1,158 @@
+"""Model-based optimal control (Table 2) and the model-based baselines."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+pytest.importorskip("casadi")
+
+from tacitarm import ParameterError, simulate
+from tacitarm.arm.model import ArmParams
+from tacitarm.cli import main
+from tacitarm.engines.native import NativeEngine
+from tacitarm.engines.native.dynamics import inverse_dynamics
+from tacitarm.experiments import paper
+from tacitarm.experiments.presets import (
+    START_POSTURE,
+    make_controller,
+    paper_arm,
+    paper_gains,
+    paper_task,
+)
+from tacitarm.metrics import cycle_metrics
+from tacitarm.optimal import PlantModel
+from tacitarm.optimal.baselines import ComputedTorqueController, GravityCompensatedPD
+from tacitarm.optimal.periodic import (
+    OptimalControlError,
+    OptimalControlSettings,
+    solve_periodic,
+)
+from tacitarm.tasks import LineTask
+
+
+@pytest.fixture(scope="module")
+def optimum():
+    return solve_periodic(paper_arm(0.5), paper_task())
+
+
+def test_optimum_satisfies_the_dynamics(optimum):
+    """Each interval, re-simulated on our engine (RK4, 1 ms), lands on the next node."""
+    sol = optimum
+    N, h = len(sol.t), sol.period / len(sol.t)
+    eng = NativeEngine(sol.arm, 1e-3, "rk4")
+    worst = 0.0
+    for k in range(N):
+        eng.reset(sol.q[k], sol.qd[k])
+        for _ in range(round(h / 1e-3)):
+            eng.step(sol.tau[k])
+        worst = max(worst, np.abs(eng.q - sol.q[(k + 1) % N]).max())
+    # the optimiser's RK4 uses 10 ms steps, ours 1 ms: both O(h^4), ~1e-7 rad here
+    assert worst < 1e-5
+    assert sol.endpoint_error() < 1e-8  # hard tracking at the nodes
+
+
+def test_two_link_arm_has_the_known_answer():
+    """A non-redundant arm on a hard trajectory has no freedom: the optimum is the
+    inverse kinematics at the nodes, and its energy that of the inverse dynamics."""
+    arm = ArmParams(paper_arm().segments[:2])
+    task = LineTask(p1=(0.2, -0.4), p2=(0.3, -0.2))
+    sol = solve_periodic(arm, task, q_start=(0.0, math.pi / 2))
+    L1, L2 = arm.lengths
+    p = task.target(sol.t)
+    d = np.linalg.norm(p, axis=1)
+    q2 = np.arccos((d**2 - L1**2 - L2**2) / (2 * L1 * L2))  # elbow flexed, as the guess
+    # absolute angle of the upper arm, measured from the downward vertical
+    q1 = np.arctan2(p[:, 0], -p[:, 1]) - np.arctan2(L2 * np.sin(q2), L1 + L2 * np.cos(q2))
+    np.testing.assert_allclose(sol.q, np.stack([q1, q2], axis=1), atol=1e-8)
+    # energy of the analytic inverse dynamics along the exact trajectory, on a fine grid
+    t = np.linspace(0, task.period, 4001)[:-1]
+    dt = t[1] - t[0]
+    pf = task.target(t)
+    df = np.linalg.norm(pf, axis=1)
+    f2 = np.arccos((df**2 - L1**2 - L2**2) / (2 * L1 * L2))
+    f1 = np.arctan2(pf[:, 0], -pf[:, 1]) - np.arctan2(L2 * np.sin(f2), L1 + L2 * np.cos(f2))
+    qf = np.stack([f1, f2], axis=1)
+    qdf = (np.roll(qf, -1, 0) - np.roll(qf, 1, 0)) / (2 * dt)
+    qddf = (np.roll(qdf, -1, 0) - np.roll(qdf, 1, 0)) / (2 * dt)
+    tau = np.array([inverse_dynamics(arm, a, b, c) for a, b, c in zip(qf, qdf, qddf, strict=True)])
+    exact = 2 * math.pi * np.abs(tau * qdf).sum() * dt
+    # piecewise-constant torques over 50 intervals approximate it to a few per cent
+    assert sol.energy == pytest.approx(exact, rel=0.05)
+
+
+def test_optimum_energy_within_the_papers_margin_of_tacit(optimum):
+    tacit = cycle_metrics(
+        simulate(
+            paper_arm(0.5), make_controller("tacit"), paper_task(), START_POSTURE, duration=70.0
+        )
+    ).energy[-1]
+    margin = max(
+        paper.TABLE2[load][1] / paper.TABLE1[load][70.0]["tacit"][1][0] for load in (0.0, 0.5)
+    )
+    assert optimum.energy <= tacit * margin
+
+
+def test_replay_about_the_orbit_stays_on_it(optimum):
+    from tacitarm.experiments.table2 import evaluate_solution
+
+    m = cycle_metrics(evaluate_solution(optimum, cycles=4))
+    assert m.error_rms[-1] < 5e-3
+    assert m.energy[-1] == pytest.approx(optimum.energy, rel=0.02)
+
+
+def test_out_of_reach_is_a_clear_error():
+    far = LineTask(p1=(0.9, -0.1), p2=(0.3, -0.3))
+    with pytest.raises(ParameterError, match="no motion can follow it"):
+        solve_periodic(paper_arm(), far)
+
+
+def test_solver_failure_is_a_clear_error():
+    with pytest.raises(OptimalControlError, match="Maximum_Iterations_Exceeded"):
+        solve_periodic(paper_arm(), paper_task(), OptimalControlSettings(max_iter=2))
+
+
+def test_settings_are_validated():
+    with pytest.raises(ParameterError, match="cost must be one of"):
+        OptimalControlSettings(cost="eq6")
+    with pytest.raises(ParameterError, match="n_intervals must be >= 10"):
+        OptimalControlSettings(n_intervals=3)
+
+
+def test_model_based_baselines():
+    arm, task = paper_arm(0.5), paper_task()
+    model = PlantModel(arm)
+    kw = {"duration": 6.0}
+    pd = cycle_metrics(simulate(arm, make_controller("pd"), task, START_POSTURE, **kw))
+    gc = cycle_metrics(
+        simulate(arm, GravityCompensatedPD(paper_gains(), model), task, START_POSTURE, **kw)
+    )
+    ct = cycle_metrics(
+        simulate(arm, ComputedTorqueController(model, task), task, START_POSTURE, **kw)
+    )
+    assert gc.error_rms[-1] < 0.5 * pd.error_rms[-1]
+    assert ct.error_rms[-1] < 1e-3
+
+
+def test_model_based_controllers_need_a_model():
+    with pytest.raises(ParameterError, match="model must be a PlantModel"):
+        GravityCompensatedPD(paper_gains(), paper_arm())
+
+
+def test_cli_table2_json(tmp_path, capsys):
+    assert main(["reproduce", "table2", "--format", "json", "--out", str(tmp_path)]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    keys = {
+        "load_kg",
+        "error_rms_m",
+        "energy_j",
+        "paper_error_rms_m",
+        "paper_energy_j",
+        "tacit_energy_j",
+    }
+    assert [r["load_kg"] for r in rows] == [0.0, 0.5]
+    for r in rows:
+        assert keys <= set(r)
+        assert r["energy_j"] > 0 and r["error_rms_m"] < 0.01
+    assert (tmp_path / "table2.json").exists()
