@@ -173,6 +173,18 @@ def main() -> None:
     subprocess.run(cli, check=True, capture_output=True)  # warm the cache of this checkout
     t_cli = median_time(lambda: subprocess.run(cli, check=True, capture_output=True), 5)
     rows.append(("tacitarm reproduce table1, from process start (median of 5)", t_cli, "s"))
+    try:
+        import casadi  # noqa: F401
+        import matplotlib  # noqa: F401
+    except ImportError:
+        rows.append(("tacitarm reproduce all: casadi or matplotlib missing", float("nan"), "-"))
+    else:
+        everything = [sys.executable, "-m", "tacitarm.cli", "reproduce", "all", "--out",
+                      tempfile.mkdtemp()]  # fmt: skip
+        t0 = time.perf_counter()
+        subprocess.run(everything, check=True, capture_output=True)
+        rows.append(("tacitarm reproduce all (tables, figures, report), from process start",
+                     time.perf_counter() - t0, "s"))  # fmt: skip
 
     width = max(len(r[0]) for r in rows)
     print(f"{'measure':<{width}}  {'value':>12}  unit")

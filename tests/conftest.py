@@ -1,6 +1,7 @@
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering for the MuJoCo tests
+os.environ.setdefault("MPLBACKEND", "Agg")  # figures are drawn headless in the tests
 
 import numpy as np
 import pytest

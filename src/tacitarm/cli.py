@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from pathlib import Path
 
 from tacitarm._validation import ParameterError
@@ -34,7 +35,8 @@ def _parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     rep = sub.add_parser("reproduce", help="reproduce a table of the paper")
-    rep.add_argument("what", choices=["table1", "table2"], help="which table")
+    rep.add_argument("what", choices=["table1", "table2", "figures", "all"],
+                     help="a table, the figures, or all of them with the report")  # fmt: skip
     rep.add_argument(
         "--format",
         choices=["text", "json", "csv"],
@@ -70,12 +72,38 @@ def _parser() -> argparse.ArgumentParser:
     _add_sim_options(run)
 
     sub.add_parser("scenarios", help="list the named scenarios")
+
+    anim = sub.add_parser("animate", help="animate the arm (GIF, or MP4 where ffmpeg exists)")
+    src = anim.add_mutually_exclusive_group(required=True)
+    src.add_argument("--result", help="a saved result (.npz)")
+    src.add_argument("--scenario", help="a named scenario to simulate first")
+    anim.add_argument("--out", default="arm.gif", help="output file, .gif or .mp4")
+    anim.add_argument("--start", type=float, default=0.0, help="start time [s]")
+    anim.add_argument("--stop", type=float, default=None, help="stop time [s] (default start+10)")
+    anim.add_argument("--fps", type=int, default=20, help="frames per second")
+    anim.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
     return parser
+
+
+class _Status:
+    """A one-line status on stderr for steps that take more than a moment."""
+
+    def __init__(self) -> None:
+        self.t0 = time.perf_counter()
+
+    def __call__(self, message: str) -> None:
+        print(f"\r[{time.perf_counter() - self.t0:5.1f} s] {message:<60}", end="",
+              file=sys.stderr, flush=True)  # fmt: skip
+
+    def done(self) -> None:
+        print(file=sys.stderr)
 
 
 def _reproduce(args) -> int:
     if args.what == "table2":
         return _table2(args)
+    if args.what in ("figures", "all"):
+        return _figures(args, with_report=args.what == "all")
     from tacitarm.experiments.table1 import table1
 
     tab = table1(
@@ -122,6 +150,82 @@ def _table2(args) -> int:
     return 0
 
 
+def _figures(args, *, with_report: bool) -> int:
+    try:
+        from tacitarm.experiments.figures import make_figures, run_paper
+    except ImportError as exc:
+        raise ParameterError(
+            f"figures need matplotlib ({exc}); install it with pip install 'tacitarm[plots]'"
+        ) from None
+    status = _Status()
+    out = Path(args.out)
+    runs = run_paper(engine=args.engine, com=args.com, progress=status)
+    paths = make_figures(runs, out / "figures", formats=("png", "pdf"), progress=status)
+    if not with_report:
+        status.done()
+        for name, ps in paths.items():
+            print(f"{name}: " + ", ".join(str(p) for p in ps))
+        return 0
+    from tacitarm.experiments.claims import check_claims
+    from tacitarm.experiments.report import write_report
+    from tacitarm.experiments.table1 import table1
+
+    status("Table 1")
+    tab1 = table1(engine=args.engine, integrator=args.integrator, dt=args.dt, com=args.com,
+                  energy=args.energy)  # fmt: skip
+    (out / "table1.csv").write_text(tab1.to_csv())
+    t2_text = None
+    try:
+        from tacitarm.experiments.table2 import table2
+        from tacitarm.optimal.periodic import OptimalControlSettings
+    except ImportError:
+        log.warning("casadi is not installed: Table 2 is left out of the report")
+    else:
+        status("Table 2 (optimal control)")
+        tab2 = table2(OptimalControlSettings(n_intervals=args.intervals, cost=args.cost,
+                                             tracking=args.tracking), com=args.com)  # fmt: skip
+        (out / "table2.json").write_text(tab2.to_json())
+        t2_text = tab2.to_text()
+    status("claims and report")
+    claims = check_claims(runs.metrics, [m for _, m in runs.directions])
+    report = write_report(out / "report.html", table1_text=tab1.to_text(), table2_text=t2_text,
+                          figures=paths, claims=claims, settings=tab1.settings)  # fmt: skip
+    status.done()
+    print(tab1.to_text())
+    if t2_text:
+        print(t2_text)
+    print()
+    for c in claims:
+        print(f"[{'reproduced' if c.reproduced else 'NOT reproduced'}] {c.text}: {c.ours}")
+    print(f"\nreport written to {report}; figures in {out / 'figures'}")
+    return 0
+
+
+def _animate(args) -> int:
+    try:
+        from tacitarm.plots.animation import animate_arm
+    except ImportError as exc:
+        raise ParameterError(
+            f"animate needs matplotlib ({exc}); install it with pip install 'tacitarm[plots]'"
+        ) from None
+    from tacitarm.simulation.result import SimulationResult
+
+    status = _Status()
+    if args.result:
+        res = SimulationResult.load(args.result)
+    else:
+        from tacitarm.experiments.presets import scenario
+
+        status(f"simulating {args.scenario}")
+        res = scenario(args.scenario).run()
+    status(f"writing {args.out}")
+    path = animate_arm(res, args.out, start=args.start, stop=args.stop, fps=args.fps,
+                       speed=args.speed)  # fmt: skip
+    status.done()
+    print(f"animation written to {path}")
+    return 0
+
+
 def _run(args) -> int:
     from tacitarm.experiments.presets import scenario
     from tacitarm.metrics.cycles import cycle_metrics
@@ -154,6 +258,8 @@ def main(argv: list[str] | None = None) -> int:
             return _reproduce(args)
         if args.command == "run":
             return _run(args)
+        if args.command == "animate":
+            return _animate(args)
         from tacitarm.experiments.presets import scenario_names
 
         for name in scenario_names():
