@@ -134,3 +134,10 @@ def test_compiled_divergence_keeps_partial_result():
     assert len(exc.partial.t) == round(exc.time / 1e-3) - 1 or len(exc.partial.t) == round(
         exc.time / 1e-3
     )
+
+
+def test_compiled_target_matches_the_task():
+    # the compiled loop advances the target's sine by rotations, resynchronised
+    # every 1024 steps; it must agree with the task's own formula to rounding
+    res = scenario("tacit-0kg").run(duration=70.0)
+    np.testing.assert_allclose(res.target, res.task.target(res.t), rtol=0, atol=1e-13)

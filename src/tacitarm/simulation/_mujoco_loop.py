@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import ctypes
 import glob
+import math
 import os
 
 import numpy as np
@@ -74,6 +75,9 @@ def mujoco_closed_loop(
     fb = np.empty(n)
     ff = np.empty(n)
     tau = np.empty(n)
+    osc = np.empty(4)
+    osc[2] = math.sin(omega * dt)
+    osc[3] = math.cos(omega * dt)
     status[0] = OK
     status[1] = n_steps
     status[2] = -1
@@ -100,6 +104,7 @@ def mujoco_closed_loop(
             mid,
             omega,
             phase,
+            osc,
             integral,
             fb,
             ff,
