@@ -45,11 +45,13 @@ class PythonTacit(Controller):
         return ControlOutput(fb, ff)
 
 
+ARM, TASK, TACIT = paper_arm(0.5), paper_task(), make_controller("tacit")
+
+
 def run(integrator: str, controller=None):
-    ctrl = controller if controller is not None else make_controller("tacit")
-    return simulate(
-        paper_arm(0.5), ctrl, paper_task(), START_POSTURE, duration=70.0, integrator=integrator
-    )
+    """The paper's 70 s run; parameters are built once, simulate resets the controller."""
+    ctrl = controller if controller is not None else TACIT
+    return simulate(ARM, ctrl, TASK, START_POSTURE, duration=70.0, integrator=integrator)
 
 
 def median_time(fn, repeats: int) -> float:

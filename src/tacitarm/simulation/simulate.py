@@ -124,8 +124,8 @@ def check_step_stability(arm: ArmParams, controller: TaskSpaceController, q0, se
     J = kinematics.jacobian(arm.lengths, q0)
     K = g.k * J.T @ J + np.diag(g.A)
     D = np.diag(g.B)
-    w2 = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, K)))))
-    rate = float(np.max(np.real(np.linalg.eigvals(np.linalg.solve(M, D)))))
+    eig = np.linalg.eigvals(np.linalg.solve(M[None], np.stack([K, D]))).real
+    w2, rate = float(eig[0].max()), float(eig[1].max())
     omega = math.sqrt(max(w2, 0.0))
     # conservative bound from the modal stability regions: an oscillator with
     # frequency w and damping rate r is stable under semi-implicit Euler for
@@ -268,7 +268,7 @@ def simulate(
         q, qd = _python_loop(eng, controller, task, arm, settings, q, qd, out, status)
     code, done, joint = (int(x) for x in status)
     result = SimulationResult(
-        t=np.arange(done) * settings.dt,
+        t=np.multiply(np.arange(done, dtype=float), settings.dt, out=np.empty(done)),
         **{key: out[key][:done] for key in _SERIES},
         final_q=q,
         final_qd=qd,
