@@ -106,13 +106,16 @@ def _reproduce(args) -> int:
         return _figures(args, with_report=args.what == "all")
     from tacitarm.experiments.table1 import table1
 
+    status = _Status()
     tab = table1(
         engine=args.engine,
         integrator=args.integrator,
         dt=args.dt,
         com=args.com,
         energy=args.energy,
+        progress=status,
     )
+    status.done()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "table1.csv"
@@ -138,7 +141,9 @@ def _table2(args) -> int:
     settings = OptimalControlSettings(
         n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
     )
-    tab = table2(settings, com=args.com)
+    status = _Status()
+    tab = table2(settings, com=args.com, progress=status)
+    status.done()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.json").write_text(tab.to_json())
@@ -181,9 +186,10 @@ def _figures(args, *, with_report: bool) -> int:
     except ImportError:
         log.warning("casadi is not installed: Table 2 is left out of the report")
     else:
-        status("Table 2 (optimal control)")
-        tab2 = table2(OptimalControlSettings(n_intervals=args.intervals, cost=args.cost,
-                                             tracking=args.tracking), com=args.com)  # fmt: skip
+        oc = OptimalControlSettings(
+            n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
+        )
+        tab2 = table2(oc, com=args.com, progress=status)
         (out / "table2.json").write_text(tab2.to_json())
         t2_text = tab2.to_text()
     status("claims and report")

@@ -137,6 +137,7 @@ def table1(
     dt: float = 1e-3,
     com: str = "de_leva",
     energy: str = "abs_work",
+    progress=None,
 ) -> Table1:
     """Run the six runs of Table 1 (3 controllers x 2 loads, 70 s each) and tabulate them.
 
@@ -148,11 +149,15 @@ def table1(
         Centres of mass of the arm.
     energy : str
         Energy reading (see :mod:`tacitarm.metrics.cycles`).
+    progress : callable, optional
+        Called with a short message before each run.
     """
     metrics: dict[tuple[str, float], CycleMetrics] = {}
     for load in PAPER_LOADS:
         for ctrl in CONTROLLER_NAMES:
             sc = scenario(f"{ctrl}-{load:g}kg", com=com)
+            if progress:
+                progress(f"Table 1: {sc.name} on {engine}")
             res = sc.run(engine=engine, integrator=integrator, dt=dt)
             metrics[(ctrl, load)] = cycle_metrics(res, energy=energy)
     rows = []

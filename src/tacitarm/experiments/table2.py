@@ -103,17 +103,28 @@ class Table2:
 
 
 def table2(
-    settings: OptimalControlSettings | None = None, *, cycles: int = 10, com: str = "de_leva"
+    settings: OptimalControlSettings | None = None,
+    *,
+    cycles: int = 10,
+    com: str = "de_leva",
+    progress=None,
 ) -> Table2:
-    """Solve both loads (the second warm-started from the first) and evaluate them."""
+    """Solve both loads (the second warm-started from the first) and evaluate them.
+
+    ``progress``, when given, is called with a short message before each step.
+    """
     settings = OptimalControlSettings() if settings is None else settings
     rows, sols = [], {}
     prev = None
     for load in PAPER_LOADS:
         arm = paper_arm(load, com=com)
+        if progress:
+            progress(f"Table 2: solving the optimal control at {load:g} kg")
         sol = solve_periodic(arm, paper_task(), settings, initial=prev)
         prev = sol
         sols[load] = sol
+        if progress:
+            progress(f"Table 2: replaying the optimum at {load:g} kg")
         m = cycle_metrics(evaluate_solution(sol, cycles=cycles))
         m_neutral = cycle_metrics(evaluate_solution(sol, cycles=cycles, feedback="neutral"))
         tacit = cycle_metrics(scenario(f"tacit-{load:g}kg", com=com).run())
