@@ -96,3 +96,17 @@ def test_animation_rejects_bad_window(short, tmp_path, capsys):
     assert main(["animate", "--result", str(path), "--out", str(tmp_path / "a.gif"),
                  "--start", "3", "--stop", "2"]) == 2  # fmt: skip
     assert "start and stop [s]" in capsys.readouterr().err
+
+
+def test_mp4_without_ffmpeg_is_a_clear_error(short, tmp_path):
+    import shutil
+
+    from tacitarm import ParameterError
+    from tacitarm.plots.animation import animate_arm
+
+    if shutil.which("ffmpeg") is not None:
+        out = animate_arm(short, tmp_path / "arm.mp4", stop=1.0, fps=5)
+        assert out.stat().st_size > 1000
+    else:
+        with pytest.raises(ParameterError, match="needs ffmpeg"):
+            animate_arm(short, tmp_path / "arm.mp4", stop=1.0)

@@ -141,3 +141,14 @@ def test_compiled_target_matches_the_task():
     # every 1024 steps; it must agree with the task's own formula to rounding
     res = scenario("tacit-0kg").run(duration=70.0)
     np.testing.assert_allclose(res.target, res.task.target(res.t), rtol=0, atol=1e-13)
+
+
+def test_saved_result_reruns_to_the_same_bits(tmp_path):
+    from tacitarm.controllers.feedback import controller_from_description
+
+    res = scenario("tacit-0.5kg").run(duration=6.0)
+    back = SimulationResult.load(res.save(tmp_path / "run.npz"))
+    again = simulate(back.arm, controller_from_description(back.controller), back.task,
+                     back.q[0], back.qd[0], duration=back.settings["duration"],
+                     dt=back.settings["dt"], integrator=back.settings["integrator"])  # fmt: skip
+    assert np.array_equal(again.q, res.q) and np.array_equal(again.tau_ff, res.tau_ff)
