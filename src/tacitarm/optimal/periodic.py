@@ -28,7 +28,6 @@ minimised. Offered by name:
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -347,8 +346,3 @@ def solve_periodic(
         task=task,
         settings=settings,
     )
-
-
-def with_settings(settings: OptimalControlSettings, **changes) -> OptimalControlSettings:
-    """A validated copy of ``settings`` with ``changes``."""
-    return dataclasses.replace(settings, **changes)

@@ -12,13 +12,11 @@ from __future__ import annotations
 
 import ctypes
 import glob
-import math
 import os
 
-import numpy as np
 from numba import njit
 
-from tacitarm.simulation._fastloop import OK, observe_control_record, state_ok
+from tacitarm.simulation._fastloop import OK, loop_buffers, observe_control_record, state_ok
 
 
 def _load_mj_step():
@@ -40,78 +38,16 @@ AVAILABLE = mj_step is not None
 
 
 @njit(nogil=True, error_model="numpy")
-def mujoco_closed_loop(
-    n,
-    model_ptr,
-    data_ptr,
-    qpos,
-    qvel,
-    ctrl,
-    lengths,
-    dt,
-    n_steps,
-    k,
-    A,
-    B,
-    C,
-    neutral,
-    learn,
-    amp,
-    mid,
-    omega,
-    phase,
-    max_speed,
-    out_joint,
-    out_task,
-    status,
-):  # pragma: no cover - compiled
-    """Run ``n_steps`` steps; outputs and ``status`` as in :mod:`._fastloop`."""
-    s = np.empty(n)
-    c = np.empty(n)
-    p = np.empty(2)
-    r = np.empty(2)
-    jac = np.empty((2, n))
-    integral = np.zeros(n)
-    fb = np.empty(n)
-    ff = np.empty(n)
-    tau = np.empty(n)
-    osc = np.empty(4)
-    osc[2] = math.sin(omega * dt)
-    osc[3] = math.cos(omega * dt)
+def mujoco_closed_loop(n, model_ptr, data_ptr, qpos, qvel, ctrl, lengths, dt, n_steps, gains,
+                       target, max_speed, out, status):  # fmt: skip
+    """Run ``n_steps`` steps; argument groups and ``status`` as in :mod:`._fastloop`."""
+    buffers = loop_buffers(n, target[2], dt)
+    tau = buffers[8]
     status[0] = OK
     status[1] = n_steps
     status[2] = -1
     for j in range(n_steps):
-        observe_control_record(
-            n,
-            j,
-            dt,
-            lengths,
-            qpos,
-            qvel,
-            s,
-            c,
-            p,
-            r,
-            jac,
-            k,
-            A,
-            B,
-            C,
-            neutral,
-            learn,
-            amp,
-            mid,
-            omega,
-            phase,
-            osc,
-            integral,
-            fb,
-            ff,
-            tau,
-            out_joint,
-            out_task,
-        )
+        observe_control_record(n, j, dt, lengths, qpos, qvel, buffers, gains, target, out)
         for i in range(n):
             ctrl[i] = tau[i]
         mj_step(model_ptr, data_ptr)

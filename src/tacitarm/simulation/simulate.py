@@ -234,36 +234,11 @@ def simulate(
         _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status)
         q, qd = eng.q, eng.qd
     elif use_compiled:
-        H, G, inertia, g = eng.model_arrays
-        k, A, B, C, neutral, learn = controller.kernel_args()
-        amp, mid, omega, phase = task.kernel_args()
         _fastloop.closed_loop(
-            n,
-            arm.lengths,
-            H,
-            G,
-            inertia,
-            g,
-            eng.integrator_code,
-            settings.dt,
-            N,
-            q,
-            qd,
-            k,
-            A,
-            B,
-            C,
-            neutral,
-            learn,
-            amp,
-            mid,
-            omega,
-            phase,
-            settings.max_speed,
-            out["joint"],
-            out["task"],
-            status,
-        )
+            n, eng.integrator_code, arm.lengths, eng.model_arrays, settings.dt, N, q, qd,
+            controller.kernel_args(), task.kernel_args(), settings.max_speed,
+            (out["joint"], out["task"]), status,
+        )  # fmt: skip
     else:
         q, qd = _python_loop(eng, controller, task, arm, settings, q, qd, out, status)
     code, done, joint = (int(x) for x in status)
@@ -294,34 +269,12 @@ def _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status) -
     from tacitarm.simulation import _mujoco_loop
 
     eng.reset(q, qd)
-    k, A, B, C, neutral, learn = controller.kernel_args()
-    amp, mid, omega, phase = task.kernel_args()
     d = eng.data
     _mujoco_loop.mujoco_closed_loop(
-        arm.n_joints,
-        eng.model._address,
-        d._address,
-        d.qpos,
-        d.qvel,
-        d.ctrl,
-        arm.lengths,
-        settings.dt,
-        settings.n_steps,
-        k,
-        A,
-        B,
-        C,
-        neutral,
-        learn,
-        amp,
-        mid,
-        omega,
-        phase,
-        settings.max_speed,
-        out["joint"],
-        out["task"],
-        status,
-    )
+        arm.n_joints, eng.model._address, d._address, d.qpos, d.qvel, d.ctrl, arm.lengths,
+        settings.dt, settings.n_steps, controller.kernel_args(), task.kernel_args(),
+        settings.max_speed, (out["joint"], out["task"]), status,
+    )  # fmt: skip
 
 
 def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
