@@ -90,13 +90,24 @@ class _Status:
 
     def __init__(self) -> None:
         self.t0 = time.perf_counter()
+        self.shown = False
 
     def __call__(self, message: str) -> None:
         print(f"\r[{time.perf_counter() - self.t0:5.1f} s] {message:<60}", end="",
               file=sys.stderr, flush=True)  # fmt: skip
+        self.shown = True
+
+    def __enter__(self) -> _Status:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.done()
 
     def done(self) -> None:
-        print(file=sys.stderr)
+        """End the status line (if one was shown)."""
+        if self.shown:
+            print(file=sys.stderr)
+            self.shown = False
 
 
 def _reproduce(args) -> int:
@@ -106,16 +117,9 @@ def _reproduce(args) -> int:
         return _figures(args, with_report=args.what == "all")
     from tacitarm.experiments.table1 import table1
 
-    status = _Status()
-    tab = table1(
-        engine=args.engine,
-        integrator=args.integrator,
-        dt=args.dt,
-        com=args.com,
-        energy=args.energy,
-        progress=status,
-    )
-    status.done()
+    with _Status() as status:
+        tab = table1(engine=args.engine, integrator=args.integrator, dt=args.dt, com=args.com,
+                     energy=args.energy, progress=status)  # fmt: skip
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     csv_path = out / "table1.csv"
@@ -141,9 +145,8 @@ def _table2(args) -> int:
     settings = OptimalControlSettings(
         n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
     )
-    status = _Status()
-    tab = table2(settings, com=args.com, progress=status)
-    status.done()
+    with _Status() as status:
+        tab = table2(settings, com=args.com, progress=status)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.json").write_text(tab.to_json())
@@ -162,15 +165,28 @@ def _figures(args, *, with_report: bool) -> int:
         raise ParameterError(
             f"figures need matplotlib ({exc}); install it with pip install 'tacitarm[plots]'"
         ) from None
-    status = _Status()
     out = Path(args.out)
-    runs = run_paper(engine=args.engine, com=args.com, progress=status)
-    paths = make_figures(runs, out / "figures", formats=("png", "pdf"), progress=status)
+    with _Status() as status:
+        runs = run_paper(engine=args.engine, com=args.com, progress=status)
+        paths = make_figures(runs, out / "figures", formats=("png", "pdf"), progress=status)
+        if with_report:
+            tab1, t2_text, claims, report = _report(args, runs, paths, out, status)
     if not with_report:
-        status.done()
         for name, ps in paths.items():
             print(f"{name}: " + ", ".join(str(p) for p in ps))
         return 0
+    print(tab1.to_text())
+    if t2_text:
+        print(t2_text)
+    print()
+    for c in claims:
+        print(f"[{'reproduced' if c.reproduced else 'NOT reproduced'}] {c.text}: {c.ours}")
+    print(f"\nreport written to {report}; figures in {out / 'figures'}")
+    return 0
+
+
+def _report(args, runs, paths, out, status):
+    """Tables 1 and 2, the claims and the HTML report for ``reproduce all``."""
     from tacitarm.experiments.claims import check_claims
     from tacitarm.experiments.report import write_report
     from tacitarm.experiments.table1 import table1
@@ -186,9 +202,8 @@ def _figures(args, *, with_report: bool) -> int:
     except ImportError:
         log.warning("casadi is not installed: Table 2 is left out of the report")
     else:
-        oc = OptimalControlSettings(
-            n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
-        )
+        oc = OptimalControlSettings(n_intervals=args.intervals, cost=args.cost,
+                                    tracking=args.tracking)  # fmt: skip
         tab2 = table2(oc, com=args.com, progress=status)
         (out / "table2.json").write_text(tab2.to_json())
         t2_text = tab2.to_text()
@@ -196,15 +211,7 @@ def _figures(args, *, with_report: bool) -> int:
     claims = check_claims(runs.metrics, [m for _, m in runs.directions])
     report = write_report(out / "report.html", table1_text=tab1.to_text(), table2_text=t2_text,
                           figures=paths, claims=claims, settings=tab1.settings)  # fmt: skip
-    status.done()
-    print(tab1.to_text())
-    if t2_text:
-        print(t2_text)
-    print()
-    for c in claims:
-        print(f"[{'reproduced' if c.reproduced else 'NOT reproduced'}] {c.text}: {c.ours}")
-    print(f"\nreport written to {report}; figures in {out / 'figures'}")
-    return 0
+    return tab1, t2_text, claims, report
 
 
 def _animate(args) -> int:
@@ -216,18 +223,17 @@ def _animate(args) -> int:
         ) from None
     from tacitarm.simulation.result import SimulationResult
 
-    status = _Status()
-    if args.result:
-        res = SimulationResult.load(args.result)
-    else:
-        from tacitarm.experiments.presets import scenario
+    with _Status() as status:
+        if args.result:
+            res = SimulationResult.load(args.result)
+        else:
+            from tacitarm.experiments.presets import scenario
 
-        status(f"simulating {args.scenario}")
-        res = scenario(args.scenario).run()
-    status(f"writing {args.out}")
-    path = animate_arm(res, args.out, start=args.start, stop=args.stop, fps=args.fps,
-                       speed=args.speed)  # fmt: skip
-    status.done()
+            status(f"simulating {args.scenario}")
+            res = scenario(args.scenario).run()
+        status(f"writing {args.out}")
+        path = animate_arm(res, args.out, start=args.start, stop=args.stop, fps=args.fps,
+                           speed=args.speed)  # fmt: skip
     print(f"animation written to {path}")
     return 0
 

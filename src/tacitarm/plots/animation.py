@@ -57,7 +57,7 @@ def animate_arm(
     fps = v.integer("fps", fps, minimum=1)
     speed = v.real("speed", speed, positive=True)
     trail = v.real("trail [s]", trail, nonnegative=True)
-    t_end = float(result.t[-1])
+    t_end = len(result.t) * result.dt  # the run's duration
     start = v.real("start [s]", start, nonnegative=True)
     stop = min(start + 10.0, t_end) if stop is None else v.real("stop [s]", stop)
     if not start < stop <= t_end + 1e-12:
