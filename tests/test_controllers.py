@@ -26,20 +26,131 @@ ALLOWED = {
 }
 
 
-def imported_modules(path: Path) -> set[str]:
-    mods = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+#: Calls that import a module named by their first argument.
+IMPORTERS = {
+    "__import__",
+    "builtins.__import__",
+    "importlib.import_module",
+    "importlib.__import__",
+}
+DYNAMIC = "<computed module name>"
+
+
+def _dotted(node: ast.expr) -> str | None:
+    if isinstance(node, ast.Name):
+        return node.id
+    if isinstance(node, ast.Attribute):
+        base = _dotted(node.value)
+        return None if base is None else f"{base}.{node.attr}"
+    return None
+
+
+def imported_modules(source: str, package: str = "tacitarm.controllers") -> set[str]:
+    """Every module ``source`` imports: import statements, ``__import__(...)`` and
+    ``importlib.import_module(...)`` calls (under any alias); a computed name is
+    reported as :data:`DYNAMIC`. Relative imports are resolved against ``package``."""
+    tree = ast.parse(source)
+    mods: set[str] = set()
+    aliases: dict[str, str] = {}  # local name -> the module or function it stands for
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            mods |= {a.name for a in node.names}
+            for a in node.names:
+                mods.add(a.name)
+                if a.asname:  # import a.b as x: x is a.b
+                    aliases[a.asname] = a.name
+                else:  # import a.b: binds a
+                    aliases[a.name.split(".")[0]] = a.name.split(".")[0]
         elif isinstance(node, ast.ImportFrom):
-            mods |= {f"{node.module}.{a.name}" for a in node.names}
+            base = node.module or ""
+            if node.level:
+                parts = package.split(".")
+                parent = parts[: len(parts) - node.level + 1]
+                base = ".".join([*parent, base] if base else parent)
+            for a in node.names:
+                mods.add(f"{base}.{a.name}")
+                aliases[a.asname or a.name] = f"{base}.{a.name}"
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Call):
+            continue
+        name = _dotted(node.func)
+        if name is None:
+            continue
+        head, _, rest = name.partition(".")
+        full = aliases.get(head, head) + (f".{rest}" if rest else "")
+        if full in IMPORTERS or name in IMPORTERS:
+            arg = node.args[0] if node.args else None
+            if isinstance(arg, ast.Constant) and isinstance(arg.value, str):
+                mods.add(arg.value)
+            else:
+                mods.add(DYNAMIC)
     return mods
 
 
-@pytest.mark.parametrize("path", sorted(CONTROLLERS.glob("*.py")), ids=lambda p: p.name)
+def forbidden(mods: set[str]) -> set[str]:
+    return {m for m in mods if not any(m == a or m.startswith(a + ".") for a in ALLOWED)}
+
+
+def controller_sources(root: Path) -> list[Path]:
+    """Every Python file of the package at ``root``, subfolders included."""
+    return sorted(p for p in root.rglob("*.py") if "__pycache__" not in p.parts)
+
+
+def _package_of(path: Path) -> str:
+    rel = path.relative_to(CONTROLLERS.parent).with_suffix("")
+    parts = rel.parts if rel.name != "__init__" else rel.parts[:-1]
+    pkg = ("tacitarm", *parts)
+    return ".".join(pkg if rel.name == "__init__" else pkg[:-1])
+
+
+@pytest.mark.parametrize(
+    "path", controller_sources(CONTROLLERS), ids=lambda p: str(p.relative_to(CONTROLLERS))
+)
 def test_controllers_cannot_import_the_dynamics(path):
-    for mod in imported_modules(path):
-        assert any(mod == a or mod.startswith(a + ".") for a in ALLOWED), (path.name, mod)
+    mods = imported_modules(path.read_text(), _package_of(path))
+    assert not forbidden(mods), (path.name, forbidden(mods))
+
+
+@pytest.mark.parametrize(
+    "source",
+    [
+        "import tacitarm.engines.native.dynamics",
+        "from tacitarm.engines.native import dynamics",
+        "from tacitarm.arm.model import ArmParams",
+        "from tacitarm import optimal",
+        "import importlib",
+        "from .. import engines",
+        "__import__('tacitarm.engines')",
+        "x = __import__(name)",
+        "import builtins\nbuiltins.__import__('tacitarm.optimal')",
+        "import importlib\nimportlib.import_module('tacitarm.engines.native')",
+        "import importlib as il\nil.import_module('tacitarm.optimal.model')",
+        "from importlib import import_module\nimport_module('tacitarm.arm.model')",
+        "from importlib import import_module as im\nim('tacitarm.engines')",
+        "def f():\n    return __import__('tacitarm.engines.native.dynamics')",
+    ],
+)
+def test_the_import_walker_catches_every_form(source):
+    """Self-test on synthetic sources: each forbidden form is caught."""
+    assert forbidden(imported_modules(source)), source
+
+
+def test_the_import_walker_lets_allowed_imports_pass():
+    source = (
+        "import numpy as np\nfrom numba import njit\nfrom tacitarm import _validation as v\n"
+        "from tacitarm.controllers.base import Controller\nfrom . import feedback\n"
+        "np.sum([1])\n"
+    )
+    assert not forbidden(imported_modules(source))
+    # a computed or forbidden name in an import call is caught even next to allowed ones
+    assert forbidden(imported_modules(source + "__import__('numpy' + x)\n")) == {DYNAMIC}
+
+
+def test_the_walk_reaches_subfolders(tmp_path):
+    (tmp_path / "sub" / "deeper").mkdir(parents=True)
+    for rel in ("a.py", "sub/b.py", "sub/deeper/c.py"):
+        (tmp_path / rel).write_text("")
+    found = [p.relative_to(tmp_path).as_posix() for p in controller_sources(tmp_path)]
+    assert found == ["a.py", "sub/b.py", "sub/deeper/c.py"]
 
 
 def test_observation_carries_no_model():

@@ -36,6 +36,7 @@ def test_passive_random_arms_agree(seed):
     np.testing.assert_allclose(qa, qb, rtol=0, atol=1e-9)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
 def test_paper_closed_loop_tacit_agrees_over_70s(integrator):
     arm, task = paper_arm(0.5), paper_task()
@@ -55,6 +56,7 @@ def test_paper_closed_loop_tacit_agrees_over_70s(integrator):
     np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_table1_agrees_between_engines():
     from tacitarm.experiments.table1 import table1
 

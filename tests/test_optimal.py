@@ -2,6 +2,8 @@
 
 import json
 import math
+import os
+import signal
 
 import numpy as np
 import pytest
@@ -27,9 +29,12 @@ from tacitarm.optimal.baselines import ComputedTorqueController, GravityCompensa
 from tacitarm.optimal.periodic import (
     OptimalControlError,
     OptimalControlSettings,
+    failure_message,
     solve_periodic,
 )
 from tacitarm.tasks import LineTask
+
+ca = pytest.importorskip("casadi")
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +42,7 @@ def optimum():
     return solve_periodic(paper_arm(0.5), paper_task())
 
 
+@pytest.mark.slow
 def test_optimum_satisfies_the_dynamics(optimum):
     """Each interval, re-simulated on our engine (RK4, 1 ms), lands on the next node."""
     sol = optimum
@@ -82,6 +88,7 @@ def test_two_link_arm_has_the_known_answer():
     assert sol.energy == pytest.approx(exact, rel=0.05)
 
 
+@pytest.mark.slow
 def test_optimum_energy_within_the_papers_margin_of_tacit(optimum):
     tacit = cycle_metrics(
         simulate(
@@ -94,6 +101,7 @@ def test_optimum_energy_within_the_papers_margin_of_tacit(optimum):
     assert optimum.energy <= tacit * margin
 
 
+@pytest.mark.slow
 def test_replay_about_the_orbit_stays_on_it(optimum):
     from tacitarm.experiments.table2 import evaluate_solution
 
@@ -109,8 +117,91 @@ def test_out_of_reach_is_a_clear_error():
 
 
 def test_solver_failure_is_a_clear_error():
-    with pytest.raises(OptimalControlError, match="Maximum_Iterations_Exceeded"):
+    with pytest.raises(OptimalControlError, match="Maximum_Iterations_Exceeded") as err:
         solve_periodic(paper_arm(), paper_task(), OptimalControlSettings(max_iter=2))
+    msg = str(err.value)
+    # names the option that failed, its value and what to try
+    assert "max_iter=2 was reached" in msg and "Try a larger max_iter" in msg
+    assert "tracking" not in msg  # not blamed on the tracking
+    assert (err.value.status, err.value.iterations) == ("Maximum_Iterations_Exceeded", 2)
+
+
+SMALL = {"n_intervals": 10, "substeps": 1}
+
+
+def small_problem():
+    arm = ArmParams(paper_arm().segments[:2])
+    return arm, LineTask(p1=(0.2, -0.4), p2=(0.3, -0.2))
+
+
+def fail_with(monkeypatch, status, iterations=7):
+    """Make IPOPT end with ``status``, as casadi reports it (a RuntimeError, then stats)."""
+
+    def solve(self):
+        raise RuntimeError(f"Error in Opti::solve: Solver failed. return_status is '{status}'")
+
+    monkeypatch.setattr(ca.Opti, "solve", solve)
+    monkeypatch.setattr(
+        ca.Opti, "stats", lambda self: {"return_status": status, "iter_count": iterations}
+    )
+
+
+@pytest.mark.parametrize(
+    ("status", "settings", "named"),
+    [
+        (
+            "Infeasible_Problem_Detected",
+            {},
+            ["infeasible", "tracking='hard' with n_intervals=10", "tracking='weighted'"],
+        ),
+        (
+            "Infeasible_Problem_Detected",
+            {"tracking": "weighted"},
+            ["tracking='weighted' with n_intervals=10", "larger tracking_weight"],
+        ),
+        ("Restoration_Failed", {}, ["restoration", "n_intervals=10", "tracking='weighted'"]),
+        ("Search_Direction_Becomes_Too_Small", {}, ["no further progress", "larger smoothing"]),
+        ("Diverging_Iterates", {}, ["substeps=1", "more substeps"]),
+        ("Maximum_CpuTime_Exceeded", {}, ["time limit", "fewer intervals"]),
+        ("Not_Enough_Degrees_Of_Freedom", {}, ["constraints fix more", "tracking='weighted'"]),
+        ("Something_New", {}, ["Something_New", "max_iter"]),
+    ],
+)
+def test_each_ipopt_failure_names_the_option_and_what_to_try(monkeypatch, status, settings, named):
+    fail_with(monkeypatch, status)
+    arm, task = small_problem()
+    with pytest.raises(OptimalControlError) as err:
+        solve_periodic(
+            arm, task, OptimalControlSettings(**SMALL, **settings), q_start=(0.0, math.pi / 2)
+        )
+    msg = str(err.value)
+    assert f"({status} after 7 iterations)" in msg
+    for word in named:
+        assert word in msg, (word, msg)
+    assert err.value.status == status
+    assert msg == failure_message(status, 7, OptimalControlSettings(**SMALL, **settings))
+
+
+def test_interrupted_solve_is_a_keyboard_interrupt(monkeypatch):
+    """Ctrl-C inside IPOPT ends it with User_Requested_Stop: that is an interrupt, re-raised
+    as KeyboardInterrupt, not reported as 'no optimal control found'."""
+    original = ca.Opti.solve
+
+    def solve_then_ctrl_c(self):
+        self.callback(lambda i: os.kill(os.getpid(), signal.SIGINT) if i == 1 else None)
+        return original(self)
+
+    monkeypatch.setattr(ca.Opti, "solve", solve_then_ctrl_c)
+    arm, task = small_problem()
+    with pytest.raises(KeyboardInterrupt):
+        solve_periodic(arm, task, OptimalControlSettings(**SMALL), q_start=(0.0, math.pi / 2))
+
+
+def test_user_requested_stop_status_is_an_interrupt(monkeypatch):
+    fail_with(monkeypatch, "User_Requested_Stop", 3)
+    arm, task = small_problem()
+    with pytest.raises(KeyboardInterrupt):
+        solve_periodic(arm, task, OptimalControlSettings(**SMALL), q_start=(0.0, math.pi / 2))
 
 
 def test_settings_are_validated():
@@ -140,6 +231,7 @@ def test_model_based_controllers_need_a_model():
         GravityCompensatedPD(paper_gains(), paper_arm())
 
 
+@pytest.mark.slow
 def test_cli_table2_json(tmp_path, capsys):
     assert main(["reproduce", "table2", "--format", "json", "--out", str(tmp_path)]) == 0
     rows = json.loads(capsys.readouterr().out)

@@ -1,16 +1,18 @@
-"""The report, its claims, and the animation (matplotlib, drawn headless)."""
+"""The report, its figure notes, and the animation (matplotlib, drawn headless)."""
 
 import html
+import re
 
 import pytest
 
 pytest.importorskip("matplotlib")
 
 from tacitarm.cli import main
-from tacitarm.experiments.claims import check_claims
+from tacitarm.experiments.claims import check_claims, summary, unchecked_claims
 from tacitarm.experiments.figures import FIGURES, make_figures, run_paper
 from tacitarm.experiments.presets import scenario
-from tacitarm.experiments.report import write_report
+from tacitarm.experiments.report import figure_notes, git_commit, provenance, write_report
+from tacitarm.experiments.table1 import tabulate
 
 
 @pytest.fixture(scope="module")
@@ -23,26 +25,101 @@ def runs():
     return run_paper()
 
 
-def test_report_names_every_claim_and_its_number(runs, tmp_path):
-    paths = make_figures(runs, tmp_path, formats=("png",))
-    claims = check_claims(runs.metrics, [m for _, m in runs.directions])
-    assert len(claims) == 9
-    report = write_report(tmp_path / "report.html", table1_text="T1", table2_text=None,
-                          figures=paths, claims=claims, settings={})  # fmt: skip
-    text = report.read_text()
+@pytest.fixture(scope="module")
+def page(runs, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("report")
+    paths = make_figures(runs, tmp, formats=("png",))
+    claims = check_claims(runs)
+    settings = {"engine": "native", "dt": 0.001}
+    report = write_report(
+        tmp / "report.html",
+        table1=tabulate(runs.metrics, {**settings, "integrator": "semi_implicit_euler",
+                                       "com": "de_leva", "energy": "abs_work"}),
+        table2=None,
+        figures=paths,
+        claims=claims,
+        settings=settings,
+        notes=figure_notes(runs, claims),
+        unchecked=unchecked_claims(None),
+    )  # fmt: skip
+    return report.read_text(), claims, tmp
+
+
+def test_report_names_every_claim_and_its_verdict(page):
+    text, claims, _ = page
     for c in claims:
         assert html.escape(c.text) in text and html.escape(c.ours) in text
+        assert f"id='{c.id}'" in text
     assert text.count("data:image/png;base64,") == len(FIGURES)
-    # the verdicts are computed: the FB share at 0 kg is about 11 %, within 4 points of 12 %
-    assert claims[0].reproduced
 
 
-def test_animation_gif(short, tmp_path):
+def test_summary_at_the_top_names_the_failures(page):
+    text, claims, _ = page
+    body = text[text.index("<body>") :]
+    first = body[: body.index("<h2>")]
+    assert html.escape(summary(claims, name_failing=False)) in first
+    assert "13 of 21 claims reproduced, 4 marginal, 4 not reproduced" in first
+    for c in claims:
+        if c.verdict == "not reproduced":
+            assert html.escape(c.text) in first
+    # the claim that needs Table 2 is listed as not checked, with the reason
+    assert "Not checked:" in first and "casadi" in first
+
+
+def test_settings_version_commit_and_date(page):
+    text, _, _ = page
+    from tacitarm import __version__
+
+    assert "<h2>Settings</h2><table>" in text
+    assert "<td>engine</td><td>native</td>" in text
+    assert f"<td>tacitarm version</td><td>{__version__}</td>" in text
+    assert "<td>git commit</td>" in text
+    assert re.search(r"<td>date</td><td>\d{4}-\d\d-\d\d \d\d:\d\d UTC</td>", text)
+
+
+def test_tables_fit_the_column(page):
+    text, _, _ = page
+    style = text[text.index("<style>") : text.index("</style>")]
+    assert "table-layout:fixed" in style and "width:100%" in style
+    assert "overflow-wrap:anywhere" in style
+    # Table 1 is an HTML table, not a wide preformatted block
+    assert "<pre>" not in text and "<th>tacit FF [J]</th>" in text
+
+
+def test_each_figure_has_a_note_of_what_matches(page, runs):
+    text, claims, _ = page
+    notes = figure_notes(runs, claims)
+    assert set(notes) == set(FIGURES)
+    for name, note in notes.items():
+        assert note.startswith("Matches:") and "Differs:" in note, name
+        assert html.escape(note) in text
+    # computed from the runs: direction 2's growing error and the energy gap of Fig. 7
+    assert "direction 2 converges (not reproduced" in notes["fig9"]
+    assert "0.261 m" in notes["fig9"]
+    assert "energy at 70 s 25.7 J (paper 23.2 J" in notes["fig7"].split("Differs:")[1]
+
+
+def test_report_is_written_atomically(page):
+    _, _, tmp = page
+    assert not [p for p in tmp.iterdir() if ".tmp-" in p.name]
+
+
+def test_git_commit_tolerates_a_folder_outside_git(tmp_path):
+    assert git_commit(tmp_path) is None
+    assert git_commit(tmp_path / "missing") is None
+    info = provenance()
+    assert set(info) == {"tacitarm version", "git commit", "date"}
+
+
+def test_animation_gif(short, tmp_path, capsys):
     path = short.save(tmp_path / "run.npz")
     out = tmp_path / "arm.gif"
     assert main(["animate", "--result", str(path), "--out", str(out), "--stop", "1",
                  "--fps", "5"]) == 0  # fmt: skip
     assert out.stat().st_size > 1000 and out.read_bytes()[:3] == b"GIF"
+    err = capsys.readouterr().err
+    assert "frame 5/5" in err and "\r" not in err  # progress as plain lines off a terminal
+    assert not [p for p in tmp_path.iterdir() if ".tmp-" in p.name]
 
 
 def test_animation_rejects_bad_window(short, tmp_path, capsys):
@@ -50,6 +127,36 @@ def test_animation_rejects_bad_window(short, tmp_path, capsys):
     assert main(["animate", "--result", str(path), "--out", str(tmp_path / "a.gif"),
                  "--start", "3", "--stop", "2"]) == 2  # fmt: skip
     assert "start and stop [s]" in capsys.readouterr().err
+
+
+def test_animation_caps_the_frames(short, tmp_path, capsys):
+    """``--speed 1e-9`` once grew to 24 GB; now it is refused before any frame is drawn."""
+    from tacitarm import ParameterError
+    from tacitarm.plots.animation import MAX_FRAMES, animate_arm
+
+    path = short.save(tmp_path / "run.npz")
+    out = tmp_path / "a.gif"
+    assert main(["animate", "--result", str(path), "--out", str(out), "--speed", "1e-9"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("tacitarm: error: the animation would have")
+    for word in ("--speed", "--fps", "--start", "--stop", str(MAX_FRAMES)):
+        assert word in err
+    assert not out.exists()
+    with pytest.raises(ParameterError, match="cap of 10"):
+        animate_arm(short, out, stop=4.0, fps=20, max_frames=10)
+
+
+def test_interrupted_animation_leaves_no_file(short, tmp_path):
+    from tacitarm.plots.animation import animate_arm
+
+    def stop(done, total):
+        if done == 2:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "a.gif"
+    with pytest.raises(KeyboardInterrupt):
+        animate_arm(short, out, stop=1.0, fps=5, progress=stop)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_mp4_without_ffmpeg_is_a_clear_error(short, tmp_path):

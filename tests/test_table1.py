@@ -80,4 +80,27 @@ def test_cli_bad_input_is_a_clear_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "dt [s] must be > 0" in err and "Traceback" not in err
     assert main(["reproduce", "table1", "--com", "left", "--out", str(tmp_path)]) == 2
-    assert "com must be one of" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert err.startswith("tacitarm: error: argument --com: invalid choice: 'left'")
+    assert "'de_leva', 'mid'" in err
+
+
+def test_tabulate_matches_table1(tab):
+    """``reproduce all`` tabulates the figures' runs: the same table as ``table1()``."""
+    from tacitarm.experiments.figures import run_paper
+    from tacitarm.experiments.table1 import tabulate
+
+    runs = run_paper()
+    again = tabulate(runs.metrics, tab.settings)
+    assert again.rows == tab.rows
+    assert again.to_text() == tab.to_text()
+
+
+def test_tabulate_names_missing_runs(tab):
+    from tacitarm import ParameterError
+    from tacitarm.experiments.table1 import tabulate
+
+    metrics = dict(tab.metrics)
+    del metrics[("pd", 0.5)]
+    with pytest.raises(ParameterError, match=r"missing \[\('pd', 0.5\)\]"):
+        tabulate(metrics, tab.settings)

@@ -1,129 +1,476 @@
-"""The ``tacitarm`` command line."""
+"""The ``tacitarm`` command line.
+
+Every subcommand accepts only the options it uses; every error is one line
+``tacitarm: error: ...`` on stderr with exit status 2, and Ctrl-C ends with
+``tacitarm: interrupted`` and status 130. Every file is written under a
+temporary name beside its final one and renamed when complete
+(:mod:`tacitarm._io`), so an interrupted command leaves no truncated file.
+"""
 
 from __future__ import annotations
 
 import argparse
 import logging
+import math
 import sys
 import time
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any, TextIO
 
 from tacitarm._validation import ParameterError
 
 log = logging.getLogger("tacitarm")
 
+EXIT_ERROR = 2
+EXIT_INTERRUPTED = 130
 
-def _add_sim_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--engine", default="native", help="physics engine: native (default) or mujoco")
+#: The reaching cycle every run is cut into [s] (eq. 3: 0.5 Hz).
+_PERIOD = 2.0
+
+_ENGINES = ("native", "mujoco")
+_INTEGRATORS = ("semi_implicit_euler", "rk4")
+_COMS = ("de_leva", "mid")
+_CONTROLLERS = ("pd", "tacit", "high_gain_pd")
+_COSTS = ("abs_work", "torque_squared")
+_TRACKING = ("hard", "weighted")
+_FIGURE_FORMATS = ("png", "svg", "pdf")
+
+
+def _energy_readings() -> tuple[str, ...]:
+    from tacitarm.metrics.cycles import ENERGY_READINGS
+
+    return tuple(ENERGY_READINGS)
+
+
+class _UsageError(Exception):
+    """A command line that argparse rejects."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, with its errors raised (``main`` prints them as one line).
+
+    Abbreviated options are off: ``--format`` must not pass for ``--formats``.
+    """
+
+    def __init__(self, *args, **kwargs) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):  # type: ignore[override]
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# --- options -------------------------------------------------------------------------------
+def _add_out(p: argparse.ArgumentParser, what: str) -> None:
     p.add_argument(
-        "--integrator",
-        default="semi_implicit_euler",
-        help="semi_implicit_euler (default) or rk4",
+        "--out",
+        default="tacitarm-results",
+        metavar="DIR",
+        help=f"folder for {what} (default: ./tacitarm-results)",
     )
-    p.add_argument("--dt", type=float, default=1e-3, help="step [s] (default: 0.001)")
+
+
+def _add_sim_options(p: argparse.ArgumentParser, *, energy: bool = True) -> None:
+    g = p.add_argument_group("simulation")
+    g.add_argument(
+        "--engine", choices=_ENGINES, default="native", help="physics engine (default: native)"
+    )
+    g.add_argument(
+        "--integrator",
+        choices=_INTEGRATORS,
+        default="semi_implicit_euler",
+        help="integrator (default: semi_implicit_euler)",
+    )
+    g.add_argument(
+        "--dt",
+        type=float,
+        default=1e-3,
+        metavar="S",
+        help="step [s], > 0, dividing the 2 s cycle into whole steps (default: 0.001)",
+    )
+    g.add_argument(
+        "--com",
+        choices=_COMS,
+        default="de_leva",
+        help="centres of mass: De Leva's (default) or mid-segment",
+    )
+    if energy:
+        readings = _energy_readings()
+        g.add_argument(
+            "--energy",
+            choices=readings,
+            default="abs_work",
+            help="energy reading of the metrics: "
+            + ", ".join(readings)
+            + " (default: abs_work; see tacitarm.metrics.cycles)",
+        )
+
+
+def _add_table2_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("Table 2 (model-based optimal control)")
+    g.add_argument(
+        "--intervals",
+        type=int,
+        default=50,
+        metavar="N",
+        help="collocation intervals per cycle (default: 50)",
+    )
+    g.add_argument(
+        "--cost",
+        choices=_COSTS,
+        default="abs_work",
+        help="the optimiser's cost (default: abs_work)",
+    )
+    g.add_argument(
+        "--tracking",
+        choices=_TRACKING,
+        default="hard",
+        help="how the endpoint is held on the target (default: hard)",
+    )
+
+
+def _add_formats(p: argparse.ArgumentParser, default: str, note: str = "") -> None:
     p.add_argument(
-        "--com", default="de_leva", help="centres of mass: de_leva (default) or mid-segment 'mid'"
+        "--formats",
+        default=default,
+        metavar="LIST",
+        help=f"comma-separated figure formats, of {', '.join(_FIGURE_FORMATS)} "
+        f"(default: {default}){note}",
     )
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    from tacitarm import __version__
+
+    parser = _Parser(
         prog="tacitarm",
         description="Tacit learning for redundant multijoint arms (Hayashibe & Shimoda 2014).",
     )
+    parser.add_argument("--version", action="version", version=f"tacitarm {__version__}")
     parser.add_argument("-v", "--verbose", action="store_true", help="log progress to stderr")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    rep = sub.add_parser("reproduce", help="reproduce a table of the paper")
-    rep.add_argument("what", choices=["table1", "table2", "figures", "all"],
-                     help="a table, the figures, or all of them with the report")  # fmt: skip
-    rep.add_argument(
+    rep = sub.add_parser("reproduce", help="reproduce the paper's tables, figures and report")
+    what = rep.add_subparsers(dest="what", required=True, metavar="WHAT")
+    t1 = what.add_parser("table1", help="Table 1: PD, tacit and high-gain PD, 0 and 0.5 kg")
+    t1.add_argument(
         "--format",
-        choices=["text", "json", "csv"],
+        choices=("text", "json", "csv"),
         default="text",
         help="what to print (default: text, the paper's layout)",
     )
-    rep.add_argument(
-        "--out",
-        default="tacitarm-results",
-        help="folder for the CSV (default: ./tacitarm-results)",
+    _add_out(t1, "table1.csv")
+    _add_sim_options(t1)
+    t2 = what.add_parser("table2", help="Table 2: model-based optimal control (needs casadi)")
+    t2.add_argument(
+        "--format",
+        choices=("text", "json", "csv"),
+        default="text",
+        help="what to print (default: text)",
     )
-    rep.add_argument(
-        "--energy",
-        default="abs_work",
-        help="energy reading (default: abs_work; see tacitarm.metrics)",
-    )
-    rep.add_argument(
-        "--intervals",
-        type=int,
-        default=50,
-        help="table2: collocation intervals per cycle (default: 50)",
-    )
-    rep.add_argument(
-        "--cost", default="abs_work", help="table2: abs_work (default) or torque_squared"
-    )
-    rep.add_argument("--tracking", default="hard", help="table2: hard (default) or weighted")
-    _add_sim_options(rep)
+    _add_out(t2, "table2.json and table2.csv")
+    _add_table2_options(t2)
+    _add_sim_options(t2)
+    fig = what.add_parser("figures", help="Figs. 3-9 from the nine 70 s runs")
+    _add_out(fig, "figures/")
+    _add_formats(fig, "png,pdf")
+    _add_sim_options(fig)
+    allp = what.add_parser("all", help="tables, figures, claims.json and the HTML report")
+    _add_out(allp, "everything")
+    _add_formats(allp, "png,pdf", "; png is always written, for the report")
+    _add_table2_options(allp)
+    _add_sim_options(allp)
 
-    run = sub.add_parser("run", help="simulate a named scenario and save the result")
+    run = sub.add_parser("run", help="simulate a named scenario, print its cycles, save it")
     run.add_argument("scenario", help="scenario name (see 'tacitarm scenarios')")
-    run.add_argument("--duration", type=float, default=None, help="[s] (default: the preset's)")
-    run.add_argument("--save", default=None, help="write the result to this .npz file")
+    g = run.add_argument_group("changes to the scenario")
+    g.add_argument(
+        "--controller",
+        choices=_CONTROLLERS,
+        default=None,
+        help="controller, with its paper gains (default: the scenario's)",
+    )
+    g.add_argument(
+        "--load",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="hand load as the paper states it [kg], >= 0 (simulated: 0.3 times)",
+    )
+    g.add_argument(
+        "--k",
+        type=float,
+        default=None,
+        metavar="N_PER_M",
+        help="task-space stiffness k [N/m] (paper: 20; high-gain PD: 80)",
+    )
+    g.add_argument(
+        "--C",
+        type=float,
+        default=None,
+        metavar="PER_S",
+        help="tacit learning's integration gain C [1/s] (paper: 0.15)",
+    )
+    g.add_argument(
+        "--tilt",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="tilt of the line [degrees], counterclockwise, replacing the scenario's",
+    )
+    g.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help="simulated time [s] (default: the scenario's, 70 s)",
+    )
+    run.add_argument(
+        "--format",
+        choices=("text", "csv"),
+        default="text",
+        help="the per-cycle table as text (default) or CSV",
+    )
+    run.add_argument(
+        "--save", default=None, metavar="FILE.npz", help="write the result to this .npz file"
+    )
     _add_sim_options(run)
 
-    sub.add_parser("scenarios", help="list the named scenarios")
+    sub.add_parser("scenarios", help="list the named scenarios and what each runs")
 
     anim = sub.add_parser("animate", help="animate the arm (GIF, or MP4 where ffmpeg exists)")
     src = anim.add_mutually_exclusive_group(required=True)
-    src.add_argument("--result", help="a saved result (.npz)")
-    src.add_argument("--scenario", help="a named scenario to simulate first")
+    src.add_argument("--result", metavar="FILE.npz", help="a saved result (from run --save)")
+    src.add_argument("--scenario", help="a named scenario to simulate first (paper settings)")
     anim.add_argument("--out", default="arm.gif", help="output file, .gif or .mp4")
-    anim.add_argument("--start", type=float, default=0.0, help="start time [s]")
-    anim.add_argument("--stop", type=float, default=None, help="stop time [s] (default start+10)")
-    anim.add_argument("--fps", type=int, default=20, help="frames per second")
-    anim.add_argument("--speed", type=float, default=1.0, help="simulated seconds per second")
+    anim.add_argument("--start", type=float, default=0.0, help="start time [s] (default: 0)")
+    anim.add_argument(
+        "--stop",
+        type=float,
+        default=None,
+        help="stop time [s] (default: start + 10 or the end of the run)",
+    )
+    anim.add_argument("--fps", type=int, default=20, help="frames per second (default: 20)")
+    anim.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="simulated seconds per second of animation (default: 1)",
+    )
     return parser
 
 
-class _Status:
-    """A one-line status on stderr for steps that take more than a moment."""
+def _value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Every option string, in any subcommand, that takes a value."""
+    out: set[str] = set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings and action.nargs != 0:
+                out.update(action.option_strings)
+    return out
 
-    def __init__(self) -> None:
+
+def _is_negative_number(token: str) -> bool:
+    if not token.startswith("-") or len(token) < 2:
+        return False
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def _join_negative_values(argv: Sequence[str], options: set[str]) -> list[str]:
+    """``--dt -1e-3`` -> ``--dt=-1e-3``, so that argparse reads it as a value.
+
+    argparse takes a token such as ``-1e-3`` for an option and answers
+    "expected one argument"; joining it to its option with ``=`` makes both
+    spellings give the same (clear) validation error.
+    """
+    out: list[str] = []
+    i = 0
+    argv = list(argv)
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            out.extend(argv[i:])
+            break
+        if tok in options and i + 1 < len(argv) and _is_negative_number(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+# --- checks made before any work -------------------------------------------------------------
+def _check_dt(dt: float) -> float:
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ParameterError(f"--dt {dt!r}: the step dt [s] must be > 0 and finite")
+    steps = round(_PERIOD / dt)
+    if steps < 2 or abs(steps * dt - _PERIOD) > 1e-9 * _PERIOD:
+        raise ParameterError(
+            f"--dt {dt!r}: the {_PERIOD:g} s reaching cycle must be a whole number (>= 2) of "
+            f"steps of dt [s], got {_PERIOD:g} / {dt!r} = {_PERIOD / dt:.6g} steps "
+            "(for example 0.001, 0.0005 or 0.002)"
+        )
+    return dt
+
+
+def _check_out_folder(out: str) -> Path:
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ParameterError(f"--out {out!r} is an existing file; --out must be a folder")
+    return path
+
+
+def _check_out_file(out: str, option: str) -> Path:
+    path = Path(out)
+    if path.is_dir():
+        raise ParameterError(f"{option} {out!r} is a folder; {option} must name a file")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise ParameterError(f"{option} {out!r}: {str(path.parent)!r} is a file, not a folder")
+    return path
+
+
+def _parse_formats(text: str, *, need_png: bool = False) -> tuple[str, ...]:
+    items = tuple(dict.fromkeys(x.strip() for x in text.split(",") if x.strip()))
+    bad = [x for x in items if x not in _FIGURE_FORMATS]
+    if bad or not items:
+        raise ParameterError(
+            f"--formats {text!r}: each format must be one of {list(_FIGURE_FORMATS)}, "
+            f"comma-separated, got {bad or 'none'}"
+        )
+    if need_png and "png" not in items:
+        items = ("png", *items)
+    return items
+
+
+def _sim_kwargs(args) -> dict[str, Any]:
+    return {"engine": args.engine, "integrator": args.integrator, "dt": args.dt}
+
+
+def _settings(args) -> dict[str, Any]:
+    """The run's settings, shown on the report and in the tables."""
+    st = {**_sim_kwargs(args), "com": args.com, "energy": args.energy}
+    for key in ("intervals", "cost", "tracking"):
+        if hasattr(args, key):
+            st[f"table2 {key}"] = getattr(args, key)
+    return st
+
+
+# --- progress ------------------------------------------------------------------------------------
+class _Progress:
+    """What is running and how far, on stderr.
+
+    On a terminal a tqdm bar (the current step as its description); otherwise
+    plain lines, one per step, never carriage returns. Called with a message
+    at the start of each step, as the experiments' ``progress=`` callbacks are;
+    :meth:`frames` reports frames written by ``animate``.
+    """
+
+    def __init__(self, total: int | None = None, stream: TextIO | None = None) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.total = total
+        self.count = 0
         self.t0 = time.perf_counter()
-        self.shown = False
+        self.bar = None
+        self._tenth = -1
+        isatty = getattr(self.stream, "isatty", None)
+        self.tty = bool(isatty and isatty())
 
-    def __call__(self, message: str) -> None:
-        print(f"\r[{time.perf_counter() - self.t0:5.1f} s] {message:<60}", end="",
-              file=sys.stderr, flush=True)  # fmt: skip
-        self.shown = True
-
-    def __enter__(self) -> _Status:
+    def __enter__(self) -> _Progress:
         return self
 
-    def __exit__(self, *exc) -> None:
-        self.done()
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(complete=exc_type is None)
 
-    def done(self) -> None:
-        """End the status line (if one was shown)."""
-        if self.shown:
-            print(file=sys.stderr)
-            self.shown = False
+    def _make_bar(self, total: int | None, unit: str, desc: str):
+        try:
+            from tqdm import tqdm
+        except ImportError:  # plain lines instead
+            self.tty = False
+            return None
+        import os
+
+        try:  # a terminal that reports no size (some ptys) gets 80 x 24
+            size = os.get_terminal_size(self.stream.fileno())
+            width, height = size.columns, size.lines
+        except (AttributeError, OSError, ValueError):
+            width = height = 0
+        return tqdm(
+            total=total,
+            desc=desc,
+            file=self.stream,
+            unit=unit,
+            leave=False,
+            dynamic_ncols=width > 0,
+            ncols=None if width > 0 else 80,
+            nrows=None if height > 0 else 24,
+        )
+
+    def __call__(self, message: str) -> None:
+        self.count += 1
+        if self.tty:
+            if self.bar is None:
+                self.bar = self._make_bar(self.total, "step", message)
+            if self.bar is not None:
+                self.bar.set_description_str(message, refresh=False)
+                self.bar.update(self.count - 1 - self.bar.n)
+                self.bar.refresh()
+                return
+        where = f"[{self.count}/{self.total}] " if self.total else ""
+        elapsed = time.perf_counter() - self.t0
+        print(f"[{elapsed:6.1f} s] {where}{message}", file=self.stream, flush=True)
+
+    def frames(self, done: int, total: int) -> None:
+        """``done`` of ``total`` frames written."""
+        if self.tty:
+            if self.bar is not None and self.bar.unit != "frame":  # the step bar gives way
+                self.bar.close()
+                self.bar = None
+            if self.bar is None:
+                self.bar = self._make_bar(total, "frame", "writing frames")
+            if self.bar is not None:
+                self.bar.update(done - self.bar.n)
+                return
+        tenth = 10 * done // max(total, 1)
+        if tenth > self._tenth:
+            self._tenth = tenth
+            elapsed = time.perf_counter() - self.t0
+            print(f"[{elapsed:6.1f} s] frame {done}/{total}", file=self.stream, flush=True)
+
+    def close(self, complete: bool = True) -> None:
+        """End the bar (if one was shown)."""
+        if self.bar is not None:
+            if complete and self.bar.total:
+                self.bar.update(self.bar.total - self.bar.n)
+            self.bar.close()
+            self.bar = None
 
 
-def _reproduce(args) -> int:
-    if args.what == "table2":
-        return _table2(args)
-    if args.what in ("figures", "all"):
-        return _figures(args, with_report=args.what == "all")
+# --- commands ----------------------------------------------------------------------------------
+def _write(path: Path, text: str) -> Path:
+    from tacitarm._io import write_text
+
+    return write_text(path, text)
+
+
+def _table1(args) -> int:
     from tacitarm.experiments.table1 import table1
 
-    with _Status() as status:
-        tab = table1(engine=args.engine, integrator=args.integrator, dt=args.dt, com=args.com,
-                     energy=args.energy, progress=status)  # fmt: skip
-    out = Path(args.out)
+    out = _check_out_folder(args.out)
+    _check_dt(args.dt)
+    with _Progress(6) as progress:
+        tab = table1(com=args.com, energy=args.energy, progress=progress, **_sim_kwargs(args))
     out.mkdir(parents=True, exist_ok=True)
-    csv_path = out / "table1.csv"
-    csv_path.write_text(tab.to_csv())
+    csv_path = _write(out / "table1.csv", tab.to_csv())
     if args.format == "json":
         print(tab.to_json())
     elif args.format == "csv":
@@ -134,158 +481,408 @@ def _reproduce(args) -> int:
     return 0
 
 
-def _table2(args) -> int:
+def _import_table2():
     try:
         from tacitarm.experiments.table2 import table2
         from tacitarm.optimal.periodic import OptimalControlSettings
     except ImportError as exc:
+        return None, None, str(exc)
+    return table2, OptimalControlSettings, None
+
+
+def _check_table2_options(args, *, need_casadi: bool) -> bool:
+    """Check --intervals; return whether casadi is there (raise if needed and missing)."""
+    missing = _import_table2()[2]
+    if missing is not None and need_casadi:
         raise ParameterError(
-            f"table2 needs casadi ({exc}); install it with pip install 'tacitarm[optimal]'"
-        ) from None
-    settings = OptimalControlSettings(
-        n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
-    )
-    with _Status() as status:
-        tab = table2(settings, com=args.com, progress=status)
-    out = Path(args.out)
+            f"table2 needs casadi ({missing}); install it with pip install 'tacitarm[optimal]'"
+        )
+    if args.intervals < 2:
+        raise ParameterError(f"--intervals must be >= 2, got {args.intervals}")
+    return missing is None
+
+
+def _run_table2(args, progress):
+    table2, Settings, _ = _import_table2()
+    oc = Settings(n_intervals=args.intervals, cost=args.cost, tracking=args.tracking)
+    return table2(oc, com=args.com, energy=args.energy, progress=progress, **_sim_kwargs(args))
+
+
+def _table2(args) -> int:
+    out = _check_out_folder(args.out)
+    _check_dt(args.dt)
+    _check_table2_options(args, need_casadi=True)
+    with _Progress(4) as progress:
+        tab = _run_table2(args, progress)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "table2.json").write_text(tab.to_json())
+    json_path = _write(out / "table2.json", tab.to_json())
+    csv_path = _write(out / "table2.csv", tab.to_csv())
     if args.format == "json":
         print(tab.to_json())
+    elif args.format == "csv":
+        print(tab.to_csv(), end="")
     else:
         print(tab.to_text())
-        print(f"JSON written to {out / 'table2.json'}")
+        print(f"JSON written to {json_path}, CSV to {csv_path}")
     return 0
 
 
-def _figures(args, *, with_report: bool) -> int:
+def _import_figures():
     try:
-        from tacitarm.experiments.figures import make_figures, run_paper
+        from tacitarm.experiments.figures import FIGURES, make_figures, run_paper
     except ImportError as exc:
         raise ParameterError(
             f"figures need matplotlib ({exc}); install it with pip install 'tacitarm[plots]'"
         ) from None
-    out = Path(args.out)
-    with _Status() as status:
-        runs = run_paper(engine=args.engine, com=args.com, progress=status)
-        paths = make_figures(runs, out / "figures", formats=("png", "pdf"), progress=status)
-        if with_report:
-            tab1, t2_text, claims, report = _report(args, runs, paths, out, status)
-    if not with_report:
-        for name, ps in paths.items():
-            print(f"{name}: " + ", ".join(str(p) for p in ps))
-        return 0
-    print(tab1.to_text())
-    if t2_text:
-        print(t2_text)
-    print()
-    for c in claims:
-        print(f"[{'reproduced' if c.reproduced else 'NOT reproduced'}] {c.text}: {c.ours}")
-    print(f"\nreport written to {report}; figures in {out / 'figures'}")
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError as exc:
+        raise ParameterError(
+            f"figures need matplotlib ({exc}); install it with pip install 'tacitarm[plots]'"
+        ) from None
+    return FIGURES, make_figures, run_paper
+
+
+def _paper_runs(args, run_paper, progress):
+    return run_paper(com=args.com, energy=args.energy, progress=progress, **_sim_kwargs(args))
+
+
+def _figures(args) -> int:
+    out = _check_out_folder(args.out)
+    _check_dt(args.dt)
+    formats = _parse_formats(args.formats)
+    FIGURES, make_figures, run_paper = _import_figures()
+    with _Progress(9 + len(FIGURES)) as progress:
+        runs = _paper_runs(args, run_paper, progress)
+        paths = make_figures(runs, out / "figures", formats=formats, progress=progress)
+    for name, ps in paths.items():
+        print(f"{name}: " + ", ".join(str(p) for p in ps))
     return 0
 
 
-def _report(args, runs, paths, out, status):
-    """Tables 1 and 2, the claims and the HTML report for ``reproduce all``."""
-    from tacitarm.experiments.claims import check_claims
-    from tacitarm.experiments.report import write_report
-    from tacitarm.experiments.table1 import table1
+#: What ``reproduce all`` writes, in order.
+_ALL_PARTS = ("table1.csv", "table2.json", "table2.csv", "figures", "claims.json", "report.html")
 
-    status("Table 1")
-    tab1 = table1(engine=args.engine, integrator=args.integrator, dt=args.dt, com=args.com,
-                  energy=args.energy)  # fmt: skip
-    (out / "table1.csv").write_text(tab1.to_csv())
-    t2_text = None
+
+def _all(args) -> int:
+    from tacitarm.experiments.claims import (
+        check_claims,
+        claims_to_json,
+        summary,
+        unchecked_claims,
+    )
+    from tacitarm.experiments.report import figure_notes, write_report
+    from tacitarm.experiments.table1 import tabulate
+
+    out = _check_out_folder(args.out)
+    _check_dt(args.dt)
+    formats = _parse_formats(args.formats, need_png=True)
+    FIGURES, make_figures, run_paper = _import_figures()
+    with_table2 = _check_table2_options(args, need_casadi=False)
+    casadi_missing = _import_table2()[2]
+    expected = [p for p in _ALL_PARTS if with_table2 or not p.startswith("table2")]
+    out.mkdir(parents=True, exist_ok=True)
+    # a report from an earlier run must not outlive a failed one
+    for stale in ("report.html", "claims.json"):
+        (out / stale).unlink(missing_ok=True)
+    done: list[str] = []
+    steps = 9 + len(FIGURES) + (4 if with_table2 else 0) + 1
     try:
-        from tacitarm.experiments.table2 import table2
-        from tacitarm.optimal.periodic import OptimalControlSettings
-    except ImportError:
-        log.warning("casadi is not installed: Table 2 is left out of the report")
+        with _Progress(steps) as progress:
+            runs = _paper_runs(args, run_paper, progress)
+            tab1 = tabulate(runs.metrics, _settings(args))
+            _write(out / "table1.csv", tab1.to_csv())
+            done.append("table1.csv")
+            tab2 = None
+            if with_table2:
+                tab2 = _run_table2(args, progress)
+                _write(out / "table2.json", tab2.to_json())
+                done.append("table2.json")
+                _write(out / "table2.csv", tab2.to_csv())
+                done.append("table2.csv")
+            else:
+                log.warning("casadi is not installed: Table 2 is left out of the report")
+            paths = make_figures(runs, out / "figures", formats=formats, progress=progress)
+            done.append("figures")
+            progress("claims and report")
+            claims = check_claims(runs, tab2)
+            reason = None if casadi_missing is None else f"needs casadi ({casadi_missing})"
+            unchecked = unchecked_claims(tab2, reason)
+            _write(out / "claims.json", claims_to_json(claims))
+            done.append("claims.json")
+            report = write_report(
+                out / "report.html",
+                table1=tab1,
+                table2=tab2,
+                figures=paths,
+                claims=claims,
+                settings=_settings(args),
+                notes=figure_notes(runs, claims),
+                unchecked=unchecked,
+                table2_missing=f"Not computed: casadi is not installed ({casadi_missing}).",
+            )
+            done.append("report.html")
+    except BaseException as exc:
+        missing = [p for p in expected if p not in done]
+        exc.add_note(f"no report was written; missing: {', '.join(missing)} (in {out})")
+        raise
+    print(tab1.to_text())
+    if tab2 is not None:
+        print(tab2.to_text())
+    print()
+    print(summary(claims))
+    for c in claims:
+        print(f"[{c.verdict}] {c.text}: {c.ours}")
+    for u in unchecked:
+        print(f"[not checked] {u.text}: {u.reason}")
+    print(
+        f"\nreport written to {report}; claims in {out / 'claims.json'}; "
+        f"figures in {out / 'figures'}"
+    )
+    return 0
+
+
+def _scenario_from_args(args):
+    from tacitarm.experiments.presets import scenario
+
+    for option, value, allowed, ok in (
+        ("--load", args.load, ">= 0 [kg]", lambda x: x >= 0.0),
+        ("--k", args.k, "> 0 [N/m]", lambda x: x > 0.0),
+        ("--C", args.C, "> 0 [1/s]", lambda x: x > 0.0),
+        ("--tilt", args.tilt, "a finite angle [degrees]", lambda x: True),
+    ):
+        if value is not None and not (math.isfinite(value) and ok(value)):
+            raise ParameterError(f"{option} must be {allowed}, got {value!r}")
+    if args.C is not None and (args.controller or scenario(args.scenario).controller) != "tacit":
+        ctrl = args.controller or scenario(args.scenario).controller
+        raise ParameterError(
+            f"--C {args.C!r}: C is tacit learning's integration gain; controller {ctrl!r} does "
+            "not use it (use --C with a tacit scenario or --controller tacit)"
+        )
+    sc = scenario(args.scenario, com=args.com)
+    return sc.with_changes(
+        controller=args.controller,
+        load_kg=args.load,
+        k=args.k,
+        C=args.C,
+        tilt_deg=args.tilt,
+        duration=args.duration,
+    )
+
+
+def _check_duration(duration: float, dt: float) -> None:
+    if not math.isfinite(duration) or duration <= 0.0:
+        raise ParameterError(f"--duration {duration!r}: the duration [s] must be > 0 and finite")
+    steps = round(duration / dt)
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise ParameterError(
+            f"--duration {duration!r}: must be a whole number of steps of --dt {dt!r}, "
+            f"got {duration / dt:.6g} steps"
+        )
+    if duration < _PERIOD:
+        raise ParameterError(
+            f"--duration {duration!r}: must be at least one {_PERIOD:g} s reaching cycle"
+        )
+
+
+def _cycle_table(m, fmt: str) -> str:
+    cols = (
+        "t_end_s",
+        "error_rms_m",
+        "energy_j",
+        "energy_ff_j",
+        "energy_fb_j",
+        "share_ff",
+        "share_fb",
+    )
+    rows = [
+        (
+            m.t_end[i],
+            m.error_rms[i],
+            m.energy[i],
+            m.energy_ff[i],
+            m.energy_fb[i],
+            m.share_ff[i],
+            m.share_fb[i],
+        )
+        for i in range(len(m))
+    ]
+    if fmt == "csv":
+        lines = [",".join(cols)] + [",".join(repr(float(x)) for x in r) for r in rows]
+        return "\n".join(lines) + "\n"
+    head = (
+        f"{'t_end [s]':>9} {'error [m]':>9} {'energy [J]':>10} {'FF [J]':>8} {'FB [J]':>8} "
+        f"{'FF share':>8} {'FB share':>8}"
+    )
+    lines = [head]
+    for t, e, E, ff, fb, sff, sfb in rows:
+        lines.append(
+            f"{t:>9g} {e:>9.4f} {E:>10.2f} {ff:>8.2f} {fb:>8.2f} "
+            f"{100 * sff:>7.1f}% {100 * sfb:>7.1f}%"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _run(args) -> int:
+    from tacitarm.metrics.cycles import cycle_metrics
+
+    _check_dt(args.dt)
+    save = None
+    if args.save:
+        save = _check_out_file(args.save, "--save")
+    sc = _scenario_from_args(args)
+    _check_duration(sc.duration, args.dt)
+    with _Progress(1) as progress:
+        progress(f"simulating {sc.name}, {sc.duration:g} s")
+        res = sc.run(**_sim_kwargs(args))
+    m = cycle_metrics(res, energy=args.energy)
+    if args.format == "csv":
+        print(_cycle_table(m, "csv"), end="")
     else:
-        oc = OptimalControlSettings(n_intervals=args.intervals, cost=args.cost,
-                                    tracking=args.tracking)  # fmt: skip
-        tab2 = table2(oc, com=args.com, progress=status)
-        (out / "table2.json").write_text(tab2.to_json())
-        t2_text = tab2.to_text()
-    status("claims and report")
-    claims = check_claims(runs.metrics, [m for _, m in runs.directions])
-    report = write_report(out / "report.html", table1_text=tab1.to_text(), table2_text=t2_text,
-                          figures=paths, claims=claims, settings=tab1.settings)  # fmt: skip
-    return tab1, t2_text, claims, report
+        print(f"{sc.name}: {sc.describe()}")
+        print(f"{len(m)} cycles, energy reading {args.energy}; shares are each over the total")
+        print(_cycle_table(m, "text"), end="")
+    if save is not None:
+        if str(save.parent):
+            save.parent.mkdir(parents=True, exist_ok=True)
+        path = res.save(save)
+        print(f"result saved to {path}", file=sys.stderr if args.format == "csv" else sys.stdout)
+    return 0
+
+
+def _scenarios(args) -> int:
+    from tacitarm.experiments.presets import scenario, scenario_names
+
+    names = scenario_names()
+    width = max(len(n) for n in names)
+    for name in names:
+        print(f"{name:<{width}}  {scenario(name).describe()}")
+    return 0
 
 
 def _animate(args) -> int:
     try:
-        from tacitarm.plots.animation import animate_arm
+        import matplotlib  # noqa: F401
+
+        from tacitarm.plots.animation import MAX_FRAMES, animate_arm, frame_count
     except ImportError as exc:
         raise ParameterError(
             f"animate needs matplotlib ({exc}); install it with pip install 'tacitarm[plots]'"
         ) from None
     from tacitarm.simulation.result import SimulationResult
 
-    with _Status() as status:
+    out = _check_out_file(args.out, "--out")
+    suffix = out.suffix.lower()
+    if suffix not in (".gif", ".mp4"):
+        raise ParameterError(
+            f"--out {args.out!r}: the suffix must be .gif or .mp4, got {suffix!r}"
+        )
+    if args.fps < 1:
+        raise ParameterError(f"--fps must be >= 1, got {args.fps}")
+    if not math.isfinite(args.speed) or args.speed <= 0.0:
+        raise ParameterError(f"--speed must be > 0 and finite, got {args.speed!r}")
+
+    def check_frames(start: float, stop: float) -> None:
+        n = frame_count(start, stop, args.fps, args.speed)
+        if n > MAX_FRAMES:
+            raise ParameterError(
+                f"the animation would have {n} frames ((--stop {stop:g} - --start {start:g}) s "
+                f"x --fps {args.fps} / --speed {args.speed:g}), more than the cap of "
+                f"{MAX_FRAMES}; raise --speed, lower --fps or narrow --start/--stop"
+            )
+
+    if args.stop is not None and math.isfinite(args.stop) and args.stop > args.start:
+        check_frames(args.start, args.stop)  # before any simulation
+    with _Progress() as progress:
         if args.result:
             res = SimulationResult.load(args.result)
         else:
             from tacitarm.experiments.presets import scenario
 
-            status(f"simulating {args.scenario}")
+            progress(f"simulating {args.scenario}")
             res = scenario(args.scenario).run()
-        status(f"writing {args.out}")
-        path = animate_arm(res, args.out, start=args.start, stop=args.stop, fps=args.fps,
-                           speed=args.speed)  # fmt: skip
+        t_end = len(res.t) * res.dt
+        stop = min(args.start + 10.0, t_end) if args.stop is None else args.stop
+        if math.isfinite(stop) and stop > args.start:
+            check_frames(args.start, stop)
+        if out.parent != Path(""):
+            out.parent.mkdir(parents=True, exist_ok=True)
+        progress(f"writing {out}")
+        path = animate_arm(
+            res,
+            out,
+            start=args.start,
+            stop=args.stop,
+            fps=args.fps,
+            speed=args.speed,
+            progress=progress.frames,
+        )
     print(f"animation written to {path}")
     return 0
 
 
-def _run(args) -> int:
-    from tacitarm.experiments.presets import scenario
-    from tacitarm.metrics.cycles import cycle_metrics
-
-    sc = scenario(args.scenario, com=args.com)
-    kw = {"engine": args.engine, "integrator": args.integrator, "dt": args.dt}
-    if args.duration is not None:
-        kw["duration"] = args.duration
-    res = sc.run(**kw)
-    m = cycle_metrics(res)
-    print(
-        f"{sc.name}: {len(m)} cycles; last cycle error {m.error_rms[-1]:.4f} m, "
-        f"energy {m.energy[-1]:.2f} J"
-    )
-    if args.save:
-        path = res.save(args.save)
-        print(f"result saved to {path}")
-    return 0
+def _dispatch(args) -> int:
+    if args.command == "reproduce":
+        return {"table1": _table1, "table2": _table2, "figures": _figures, "all": _all}[args.what](
+            args
+        )
+    return {"run": _run, "scenarios": _scenarios, "animate": _animate}[args.command](args)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of the ``tacitarm`` command."""
-    args = _parser().parse_args(argv)
-    logging.basicConfig(
-        level=logging.INFO if args.verbose else logging.WARNING,
-        format="%(levelname)s %(name)s: %(message)s",
-    )
+def _usage_hint(message: str, argv: Sequence[str]) -> str:
+    """For options a subcommand does not take: name the subcommand and its help."""
+    if "unrecognized arguments" not in message:
+        return ""
+    words = [t for t in argv if not t.startswith("-")]
+    command = words[:2] if words[:1] == ["reproduce"] else words[:1]
+    if not command:
+        return ""
+    name = "tacitarm " + " ".join(command)
+    return f"; '{name}' does not take these (its options: '{name} --help')"
+
+
+def _notes(exc: BaseException) -> str:
+    notes = getattr(exc, "__notes__", None) or []
+    return "".join(f"; {n}" for n in notes)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``tacitarm`` command; returns the exit status.
+
+    0 on success, 2 for any error (one line ``tacitarm: error: ...`` on
+    stderr), 130 when interrupted (Ctrl-C).
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    verbose = "-v" in argv or "--verbose" in argv
     try:
-        if args.command == "reproduce":
-            return _reproduce(args)
-        if args.command == "run":
-            return _run(args)
-        if args.command == "animate":
-            return _animate(args)
-        from tacitarm.experiments.presets import scenario_names
-
-        for name in scenario_names():
-            print(name)
-        return 0
-    except ParameterError as exc:
-        print(f"tacitarm: error: {exc}", file=sys.stderr)
-        return 2
-    except RuntimeError as exc:  # the optimiser's failures (OptimalControlError)
-        print(f"tacitarm: error: {exc}", file=sys.stderr)
-        return 2
-    except OSError as exc:
-        print(f"tacitarm: error: {exc}", file=sys.stderr)
-        return 2
+        parser = _parser()
+        args = parser.parse_args(_join_negative_values(argv, _value_options(parser)))
+        logging.basicConfig(
+            level=logging.INFO if args.verbose else logging.WARNING,
+            format="%(levelname)s %(name)s: %(message)s",
+        )
+        return _dispatch(args)
+    except SystemExit as exc:  # --help and --version
+        return exc.code if isinstance(exc.code, int) else 0
+    except KeyboardInterrupt as exc:
+        print(f"tacitarm: interrupted{_notes(exc)}", file=sys.stderr, flush=True)
+        return EXIT_INTERRUPTED
+    except _UsageError as exc:
+        print(f"tacitarm: error: {exc}{_usage_hint(str(exc), argv)}", file=sys.stderr)
+        return EXIT_ERROR
+    except (ParameterError, RuntimeError, OSError, ImportError) as exc:
+        print(f"tacitarm: error: {exc}{_notes(exc)}", file=sys.stderr, flush=True)
+        return EXIT_ERROR
+    except Exception as exc:  # a bug: one line, the traceback with -v
+        if verbose:
+            log.exception("internal error")
+        print(
+            f"tacitarm: error: internal error {type(exc).__name__}: {exc}{_notes(exc)} "
+            "(run with -v for the traceback)",
+            file=sys.stderr,
+            flush=True,
+        )
+        return EXIT_ERROR
 
 
 if __name__ == "__main__":  # pragma: no cover

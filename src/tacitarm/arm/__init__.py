@@ -1,6 +1,6 @@
 """The arm: physical model, anthropometry and kinematics."""
 
-from tacitarm.arm.anthropometry import DE_LEVA, de_leva_arm
+from tacitarm.arm.anthropometry import DE_LEVA, de_leva_arm, link_counts
 from tacitarm.arm.kinematics import endpoint, jacobian, joint_positions
 from tacitarm.arm.model import ArmParams, Segment
 
@@ -12,4 +12,5 @@ __all__ = [
     "endpoint",
     "jacobian",
     "joint_positions",
+    "link_counts",
 ]

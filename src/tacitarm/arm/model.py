@@ -28,6 +28,81 @@ from tacitarm import _validation as v
 __all__ = ["ArmParams", "Segment"]
 
 
+def _label(arm_segments: tuple[Segment, ...], i: int) -> str:
+    name = arm_segments[i].name
+    return f"segments[{i}] ({name!r})" if name else f"segments[{i}]"
+
+
+def _fields(seg: Segment) -> str:
+    return (
+        f"mass [kg] = {seg.mass!r}, com [m] = {seg.com!r} (length {seg.length!r}), "
+        f"inertia [kg m^2] = {seg.inertia!r}"
+    )
+
+
+def _moving_tip_completes(
+    segs: tuple[Segment, ...], k: int, load: float
+) -> tuple[list[str], bool] | None:
+    """Can the chain from segment ``k`` on let its proximal joint move without moving mass?
+
+    Returns None if it cannot; else the reasons, segment by segment, and whether
+    the motion needs segments lined up (joint angles at 0 or 180 degrees).
+    """
+    steps: list[str] = []
+    aligned = False
+    for i in range(k, len(segs)):
+        s = segs[i]
+        if s.mass == 0.0:
+            if s.inertia == 0.0:
+                steps.append(f"{_label(segs, i)} has no mass and no inertia ({_fields(s)})")
+                return steps, True
+            steps.append(
+                f"{_label(segs, i)} has no mass and moves along without turning ({_fields(s)})"
+            )
+            continue
+        if s.inertia != 0.0 or s.com == 0.0:
+            return None
+        if s.com == s.length:
+            steps.append(
+                f"{_label(segs, i)} turns about its centre of mass at its distal joint "
+                f"({_fields(s)})"
+            )
+            return steps, True
+        aligned = True
+        steps.append(f"{_label(segs, i)} turns about its centre of mass ({_fields(s)})")
+    if load != 0.0:
+        return None
+    steps.append("the tip carries no load (load_mass [kg] = 0.0)")
+    return steps, aligned
+
+
+def _check_mass_matrix(arm: ArmParams) -> None:
+    """Raise :class:`ParameterError` where ``M(q)`` is singular for some ``q``.
+
+    See the Notes of :class:`ArmParams` for the walk this implements.
+    """
+    segs = arm.segments
+    for j, s in enumerate(segs):
+        if s.inertia != 0.0 or (s.mass != 0.0 and s.com != 0.0):
+            continue  # segment j cannot turn about a fixed proximal joint without moving mass
+        found = _moving_tip_completes(segs, j + 1, arm.load_mass)
+        if found is None:
+            continue
+        rest, needs_line = found
+        chain = "; ".join(rest)
+        aligned = " (with the segments beyond lined up: joints at 0 or 180 degrees)" * needs_line
+        fixes = [f"give {_label(segs, j)} an inertia > 0"]
+        if s.mass != 0.0:
+            fixes.append("a com > 0")
+        if rest[-1].startswith("the tip"):
+            fixes.append("put a load_mass > 0 at the tip")
+        raise v.ParameterError(
+            f"{_label(segs, j)} makes the mass matrix singular: with {_fields(s)} it can "
+            f"turn about its proximal joint without moving any mass{aligned}, because "
+            f"{chain}. To fix it, {' or '.join(fixes)}"
+        )
+
+
 @dataclass(frozen=True)
 class Segment:
     """One rigid segment of the arm.
@@ -37,7 +112,8 @@ class Segment:
     length : float
         Distance from the proximal to the distal joint [m], > 0.
     mass : float
-        Segment mass [kg], > 0.
+        Segment mass [kg], >= 0 (a massless rod is allowed where it leaves
+        the mass matrix positive definite, see :class:`ArmParams`).
     com : float
         Distance of the centre of mass from the proximal joint along the
         segment [m], in ``[0, length]``.
@@ -46,6 +122,13 @@ class Segment:
         plane of motion [kg m^2], >= 0.
     name : str
         Label used in tables and plots.
+
+    Notes
+    -----
+    Each field is checked on its own here; combinations that make the arm's
+    mass matrix singular (for example a last segment with no mass, no
+    inertia and no load) are rejected by :class:`ArmParams`, which sees the
+    whole chain.
     """
 
     length: float
@@ -57,7 +140,7 @@ class Segment:
     def __post_init__(self) -> None:
         label = f"segment {self.name!r}" if self.name else "segment"
         length = v.real(f"{label}.length [m]", self.length, positive=True)
-        mass = v.real(f"{label}.mass [kg]", self.mass, positive=True)
+        mass = v.real(f"{label}.mass [kg]", self.mass, nonnegative=True)
         com = v.real(f"{label}.com [m]", self.com, nonnegative=True)
         if com > length:
             raise v.ParameterError(
@@ -89,6 +172,35 @@ class ArmParams:
         Gravitational acceleration along ``-y`` [m/s^2], >= 0.
     joint_names : sequence of str, optional
         One name per joint; defaults to ``joint1`` ... ``jointN``.
+
+    Raises
+    ------
+    ParameterError
+        For a field out of range, and for a chain whose mass matrix ``M(q)``
+        is singular at some posture ``q`` (see Notes); the message names the
+        segment (index and name), the fields and their values.
+
+    Notes
+    -----
+    ``M(q)`` is positive definite at ``q`` unless some joint motion moves no
+    mass at all: every point mass (each segment's centre of mass, the load)
+    at rest and every segment with inertia not turning. Walking the chain
+    from the shoulder, such a motion must start at a segment ``j`` that can
+    turn about its fixed proximal joint without moving mass: inertia 0 and
+    its centre of mass on that joint (``com = 0``) or no mass. Its distal
+    joint then moves, and every segment beyond must let it (with the joint
+    angles at 0 or 180 degrees, so that the segments line up): a segment
+    with mass turns about its centre of mass (needs inertia 0 and
+    ``com > 0``; with ``com = length`` its distal joint comes to rest and the
+    motion ends there), a massless segment with inertia translates, one with
+    neither ends the motion; a moving tip must carry no load. The check
+    follows exactly this walk (exact zeros, no tolerance), so it rejects
+    precisely the chains that are singular for some ``q``: for example a
+    last segment with mass, no inertia and ``com = 0`` and no load, or two
+    point-mass-free segments in a row (inertia 0, ``com = 0`` then inertia 0,
+    ``com = length``), singular only with the arm straight or folded. Zero
+    inertia with a load beyond, or with the mass off the joint and a rigid
+    segment beyond, is fine.
     """
 
     segments: tuple[Segment, ...]
@@ -119,6 +231,7 @@ class ArmParams:
                 f"joint_names must hold {len(segs)} strings, got {self.joint_names!r}"
             )
         object.__setattr__(self, "joint_names", names)
+        _check_mass_matrix(self)
 
     # --- derived, read-only views -------------------------------------------------
     @property
@@ -167,6 +280,15 @@ class ArmParams:
             The paper uses 0.3.
         include_load : bool
             Scale the endpoint load too (the paper does).
+
+        Notes
+        -----
+        Lengths and centres of mass are unchanged (a uniform change of
+        density). With the load scaled too and gravity unchanged, ``M(q)``,
+        the velocity terms and ``g(q)`` all scale by ``factor``: the scaled
+        arm under a torque ``tau`` [N m] moves exactly as this arm under
+        ``tau / factor`` (see the ``mass_scale`` of
+        :func:`tacitarm.arm.anthropometry.de_leva_arm`).
         """
         f = v.real("factor", factor, positive=True)
         segs = tuple(

@@ -2,18 +2,39 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
+
+import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.experiments.presets import CONTROLLER_NAMES, PAPER_LOADS, scenario
-from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
+from tacitarm._io import atomic_path
+from tacitarm.experiments.presets import (
+    CONTROLLER_NAMES,
+    PAPER_DURATION,
+    PAPER_LOADS,
+    PAPER_MASS_SCALE,
+    paper_task,
+    scenario,
+)
+from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
+from tacitarm.simulation import SimulationSettings
 from tacitarm.simulation.result import SimulationResult
 
-__all__ = ["FIGURES", "PaperRuns", "make_figures", "run_paper"]
+__all__ = ["FIGURES", "FIGURE_FORMATS", "PaperRuns", "make_figures", "run_paper"]
 
 Progress = Callable[[str], None] | None
+
+#: File formats :func:`make_figures` writes.
+FIGURE_FORMATS = ("png", "svg", "pdf")
+_CTRL_TITLE = {
+    "pd": "(A) PD feedback",
+    "tacit": "(B) tacit learning",
+    "high_gain_pd": "high-gain PD",
+}
 
 
 @dataclass(frozen=True)
@@ -26,31 +47,89 @@ class PaperRuns:
         ``(controller, load_kg) -> SimulationResult / CycleMetrics`` of the 70 s runs.
     directions : list of (SimulationResult, CycleMetrics)
         Tacit learning on the three tilted lines (0 kg).
+    settings : dict
+        The settings every run and its metrics used: ``engine``, ``com``,
+        ``dt`` [s], ``integrator`` and ``energy`` (the energy reading).
     """
 
     results: dict[tuple[str, float], SimulationResult]
     metrics: dict[tuple[str, float], CycleMetrics]
     directions: list[tuple[SimulationResult, CycleMetrics]]
+    settings: dict[str, Any] = field(default_factory=dict)
+
+
+def _check_dt(dt: Any) -> float:
+    dt = v.real("dt [s]", dt, positive=True)
+    period = paper_task().period
+    steps = round(period / dt)
+    if steps < 2 or abs(steps * dt - period) > 1e-9 * period:
+        raise v.ParameterError(
+            f"dt [s] must divide the {period:g} s reaching cycle into a whole number (>= 2) "
+            f"of steps (e.g. 1e-3, 5e-4, 2e-3), got {dt!r}"
+        )
+    return dt
 
 
 def run_paper(
-    *, engine: str = "native", com: str = "de_leva", progress: Progress = None
+    *,
+    engine: str = "native",
+    com: str = "de_leva",
+    dt: float = 1e-3,
+    integrator: str = "semi_implicit_euler",
+    energy: str = "abs_work",
+    progress: Progress = None,
 ) -> PaperRuns:
-    """Run the nine 70 s runs (3 controllers x 2 loads, 3 directions)."""
+    """Run the nine 70 s runs (3 controllers x 2 loads, 3 directions) and their metrics.
+
+    Parameters
+    ----------
+    engine : str
+        Physics engine, ``"native"`` or ``"mujoco"``.
+    com : {"de_leva", "mid"}
+        Centres of mass of the paper's arm.
+    dt : float
+        Step [s], > 0, a whole number of steps per 2 s cycle (the paper: 1e-3).
+    integrator : str
+        ``"semi_implicit_euler"`` (default) or ``"rk4"``.
+    energy : str
+        The energy reading of the metrics, one of
+        :data:`tacitarm.metrics.cycles.ENERGY_READINGS`.
+    progress : callable, optional
+        Called with one line before each run.
+
+    Returns
+    -------
+    PaperRuns
+        With every setting above in ``settings``.
+
+    Raises
+    ------
+    ParameterError
+        For a setting out of range, before any run starts.
+    """
+    dt = _check_dt(dt)
+    settings = SimulationSettings(duration=PAPER_DURATION, dt=dt, integrator=integrator,
+                                  engine=engine)  # fmt: skip
+    energy = v.choice("energy", energy, ENERGY_READINGS)
+    scenario("pd-0kg", com=com)  # validates com
+    if progress is not None and not callable(progress):
+        raise v.ParameterError(f"progress must be a callable or None, got {v._fmt(progress)}")
+    sim = {"dt": settings.dt, "integrator": settings.integrator, "engine": settings.engine}
     results, metrics, directions = {}, {}, []
     names = [(c, ld) for ld in PAPER_LOADS for c in CONTROLLER_NAMES]
+    total = len(names) + 3
     for i, (ctrl, load) in enumerate(names):
         if progress:
-            progress(f"run {i + 1}/9: {ctrl} at {load:g} kg")
-        res = scenario(f"{ctrl}-{load:g}kg", com=com).run(engine=engine)
+            progress(f"run {i + 1}/{total}: {ctrl} at {load:g} kg")
+        res = scenario(f"{ctrl}-{load:g}kg", com=com).run(**sim)
         results[(ctrl, load)] = res
-        metrics[(ctrl, load)] = cycle_metrics(res)
+        metrics[(ctrl, load)] = cycle_metrics(res, energy=energy)
     for d in range(3):
         if progress:
-            progress(f"run {7 + d}/9: tacit, direction {d + 1}")
-        res = scenario(f"tacit-direction{d + 1}", com=com).run(engine=engine)
-        directions.append((res, cycle_metrics(res)))
-    return PaperRuns(results, metrics, directions)
+            progress(f"run {len(names) + d + 1}/{total}: tacit, direction {d + 1}")
+        res = scenario(f"tacit-direction{d + 1}", com=com).run(**sim)
+        directions.append((res, cycle_metrics(res, energy=energy)))
+    return PaperRuns(results, metrics, directions, {"com": com, "energy": energy, **sim})
 
 
 def _fig(rows: int, cols: int, size):
@@ -61,29 +140,35 @@ def _fig(rows: int, cols: int, size):
     return fig, axes
 
 
+def _load(load: float) -> str:
+    return f"{load:g} kg load"
+
+
 def fig3(runs: PaperRuns):
     """Endpoint trajectories, PD (cool) and tacit (jet), both loads."""
     from tacitarm.plots import plot_endpoint_trajectory
 
-    fig, axes = _fig(2, 2, (9, 8))
+    fig, axes = _fig(2, 2, (9, 8.5))
     for i, load in enumerate(PAPER_LOADS):
         for j, ctrl in enumerate(("pd", "tacit")):
             ax = axes[i, j]
             plot_endpoint_trajectory(runs.results[(ctrl, load)], ax=ax)
-            ax.set_title(f"({'AB'[j]}) {'PD feedback' if j == 0 else 'tacit learning'}, "
-                         f"{load:g} kg")  # fmt: skip
+            ax.set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)}")
+            ax.legend(loc="upper left", fontsize=8)
     return fig
 
 
 def fig4(runs: PaperRuns, load: float = 0.5):
-    """Phase portraits of the three joints, PD against tacit."""
+    """Phase portraits of the three joints, PD against tacit, neutral posture marked."""
     from tacitarm.plots import plot_phase_portrait
 
-    fig, axes = _fig(2, 3, (12, 7))
+    fig, axes = _fig(2, 3, (13, 7.5))
     for i, ctrl in enumerate(("pd", "tacit")):
-        for j in range(3):
-            plot_phase_portrait(runs.results[(ctrl, load)], j, ax=axes[i, j])
-            axes[i, j].set_title(f"{'PD' if i == 0 else 'tacit'}, {load:g} kg")
+        res = runs.results[(ctrl, load)]
+        for j in range(res.n_joints if res.n_joints <= 3 else 3):
+            lc = plot_phase_portrait(res, j, ax=axes[i, j])
+            axes[i, j].set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)}: {res.arm.joint_names[j]}")
+        fig.colorbar(lc, ax=axes[i, :].tolist(), label="time [s]", aspect=30)
     return fig
 
 
@@ -91,34 +176,72 @@ def fig5(runs: PaperRuns):
     """Shoulder against elbow angle, both loads, PD and tacit, with the correlation."""
     from tacitarm.plots import plot_joint_pair
 
-    fig, axes = _fig(2, 2, (9, 8))
-    for i, load in enumerate(PAPER_LOADS):
-        for j, ctrl in enumerate(("pd", "tacit")):
+    fig, axes = _fig(2, 2, (10, 8.5))
+    for j, ctrl in enumerate(("pd", "tacit")):
+        for i, load in enumerate(PAPER_LOADS):
             r = runs.metrics[(ctrl, load)].correlation[-1]
-            plot_joint_pair(runs.results[(ctrl, load)], ax=axes[i, j], correlation=r)
-            axes[i, j].set_title(f"{'PD' if j == 0 else 'tacit'}, {load:g} kg (r of last cycle)")
+            lc = plot_joint_pair(runs.results[(ctrl, load)], ax=axes[i, j])
+            axes[i, j].set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)}\n"
+                                 f"r = {r:.2f} (shoulder-elbow correlation, last cycle)",
+                                 fontsize=10)  # fmt: skip
+            axes[i, j].legend(loc="lower left", fontsize=8)
+        fig.colorbar(lc, ax=axes[:, j].tolist(), label="time [s]", aspect=40)
     return fig
 
 
 def fig6(runs: PaperRuns, load: float = 0.5):
-    """The wrist's integrated torque term: computed for PD, applied by tacit."""
-    from tacitarm.plots import plot_feedback_integral
+    """The wrist's integrated torque term: computed for PD, applied by tacit.
 
-    fig, axes = _fig(1, 2, (11, 4))
+    Top: over the whole run; middle: every cycle overlaid against the time
+    within the cycle; bottom: the same less each cycle's mean, the shape
+    the term converges to.
+    """
+    from tacitarm.plots import plot_feedback_integral, plot_feedback_integral_cycles
+
+    fig, axes = _fig(3, 2, (11, 10.5))
     for j, ctrl in enumerate(("pd", "tacit")):
-        plot_feedback_integral(runs.results[(ctrl, load)], 2, ax=axes[0, j])
-        axes[0, j].set_title(f"{'PD (computed, not applied)' if j == 0 else 'tacit (applied)'}, "
-                             f"{load:g} kg")  # fmt: skip
+        res = runs.results[(ctrl, load)]
+        wrist = res.n_joints - 1  # PD does not apply the term; its gains still hold C
+        plot_feedback_integral(res, wrist, ax=axes[0, j])
+        lc = plot_feedback_integral_cycles(res, wrist, ax=axes[1, j])
+        plot_feedback_integral_cycles(res, wrist, ax=axes[2, j], centred=True)
+        what = "computed, not applied" if ctrl == "pd" else "applied as feedforward"
+        axes[0, j].set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)} ({what})")
+        axes[1, j].set_title("every cycle overlaid, coloured by time", fontsize=10)
+        axes[2, j].set_title("within-cycle shape: each cycle less its mean", fontsize=10)
+        fig.colorbar(lc, ax=axes[:, j].tolist(), label="time [s]", aspect=40)
     return fig
 
 
-def _cycles_fig(runs: PaperRuns, ctrl: str, load: float):
-    from tacitarm.plots import plot_cycle_metrics
+def _cycle_limits(runs: PaperRuns, load: float) -> list[tuple[float, float]]:
+    """Common y-limits of the error, energy and energy-per-joint panels of Figs. 7 and 8."""
+    ms = [runs.metrics[(c, load)] for c in ("tacit", "pd") if (c, load) in runs.metrics]
+    tops = [
+        max(float(np.nanmax(m.error_rms)) for m in ms),
+        max(float(np.nanmax([m.energy, m.energy_ff, m.energy_fb])) for m in ms),
+        max(float(np.nanmax(m.energy_joint)) for m in ms),
+    ]
+    # a little room below zero, so that a zero line (FF of PD) is not hidden by the axis
+    return [(-0.03 * t, 1.05 * t) if t > 0 else (-0.03, 1.0) for t in tops]
 
-    fig, axes = _fig(3, 1, (6, 8))
-    plot_cycle_metrics(runs.metrics[(ctrl, load)], axes[:, 0],
-                       joint_names=runs.results[(ctrl, load)].arm.joint_names)  # fmt: skip
-    axes[0, 0].set_title(f"{'tacit learning' if ctrl == 'tacit' else 'PD feedback'}, {load:g} kg")
+
+def _cycles_fig(runs: PaperRuns, ctrl: str, load: float):
+    from tacitarm.plots import energy_unit, plot_cycle_metrics
+
+    fig, axes = _fig(3, 1, (7, 8))
+    col = axes[:, 0]
+    res, m = runs.results[(ctrl, load)], runs.metrics[(ctrl, load)]
+    plot_cycle_metrics(m, col, joint_names=res.arm.joint_names)
+    unit = energy_unit(m.energy_reading)
+    col[0].text(0.98, 0.93, f"last cycle: {m.error_rms[-1]:.3f} m", transform=col[0].transAxes,
+                ha="right", va="top")  # fmt: skip
+    col[1].text(0.98, 0.93, f"last cycle: total {m.energy[-1]:.1f} {unit}\n"
+                f"FF {m.energy_ff[-1]:.1f} {unit}, FB {m.energy_fb[-1]:.1f} {unit}",
+                transform=col[1].transAxes, ha="right", va="top")  # fmt: skip
+    for ax, lim in zip(col, _cycle_limits(runs, load), strict=True):
+        ax.set_ylim(*lim)
+        ax.set_xlim(0.0, None)
+    col[0].set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)} (same scales in Figs. 7 and 8)")
     return fig
 
 
@@ -128,25 +251,50 @@ def fig7(runs: PaperRuns):
 
 
 def fig8(runs: PaperRuns):
-    """The same for PD with 0.5 kg."""
+    """The same for PD with 0.5 kg, on Fig. 7's scales."""
     return _cycles_fig(runs, "pd", 0.5)
 
 
 def fig9(runs: PaperRuns):
-    """Multidirectional reaching: three lines 60 degrees apart, error and energy of each."""
-    from tacitarm.plots import plot_endpoint_trajectory
+    """Multidirectional reaching: one panel per direction, then error and energy per cycle."""
+    from matplotlib.figure import Figure
 
-    fig, axes = _fig(1, 3, (14, 4.5))
+    from tacitarm.plots import energy_unit, plot_endpoint_trajectory
+
+    n = len(runs.directions)
+    fig = Figure(figsize=(5.0 * max(n, 2), 9.0), layout="constrained")
+    top = [f"d{d}" for d in range(n) for _ in range(2)]
+    half = n  # the bottom row: error on the left half, energy on the right half
+    bottom = ["err"] * half + ["energy"] * half
+    axd = fig.subplot_mosaic([top, bottom], height_ratios=[1.5, 1.0])
     for d, (res, _) in enumerate(runs.directions):
-        plot_endpoint_trajectory(res, ax=axes[0, 0], colorbar=d == 2)
-    axes[0, 0].set_title("tacit learning, three directions (jet: time)")
-    err = [m.error_rms[-1] for _, m in runs.directions]
-    energy = [m.energy[-1] for _, m in runs.directions]
-    labels = [f"dir. {d + 1}" for d in range(len(runs.directions))]
-    axes[0, 1].bar(labels, err, color="0.4")
-    axes[0, 1].set_ylabel("RMS error, last cycle [m]")
-    axes[0, 2].bar(labels, energy, color="0.4")
-    axes[0, 2].set_ylabel("energy, last cycle [J]")
+        ax = axd[f"d{d}"]
+        plot_endpoint_trajectory(res, ax=ax, shoulder=True)
+        tilt = math.degrees(res.task.tilt)
+        ax.lines[0].set_label(f"target line (Fig. 3's line rotated {tilt:.0f}°)")
+        load = res.arm.load_mass / PAPER_MASS_SCALE
+        ax.set_title(f"direction {d + 1}: line rotated {tilt:.0f}°\n"
+                     f"tacit learning, {_load(load)}", fontsize=10)  # fmt: skip
+        ax.legend(loc="upper left", fontsize=8, framealpha=0.9)
+    colours = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+    unit = "J"
+    for d, (res, m) in enumerate(runs.directions):
+        c = colours[d % len(colours)]
+        label = f"direction {d + 1} ({math.degrees(res.task.tilt):.0f}°)"
+        axd["err"].plot(m.t_end, m.error_rms, ".-", color=c, label=label)
+        axd["energy"].plot(m.t_end, m.energy, ".-", color=c, label=label)
+        unit = energy_unit(m.energy_reading)
+        if m.energy_reading != "abs_work":
+            unit += f"] ({m.energy_reading}"
+    axd["err"].set_ylabel("RMS error per cycle [m]")
+    axd["energy"].set_ylabel(f"energy per cycle [{unit}]")
+    axd["energy"].set_yscale("log")
+    for key in ("err", "energy"):
+        axd[key].set_xlabel("time [s] (end of cycle)")
+        axd[key].grid(True, alpha=0.3, which="both")
+        axd[key].set_xlim(0.0, None)
+        axd[key].legend(fontsize=8, loc="best")
+    axd["err"].set_ylim(0.0, None)
     return fig
 
 
@@ -155,11 +303,47 @@ FIGURES = {"fig3": fig3, "fig4": fig4, "fig5": fig5, "fig6": fig6, "fig7": fig7,
 
 
 def make_figures(
-    runs: PaperRuns, out_dir: str | Path, *, formats=("png", "svg"), progress: Progress = None
+    runs: PaperRuns,
+    out_dir: str | Path,
+    *,
+    formats: str | Sequence[str] = ("png", "svg"),
+    dpi: float = 110.0,
+    progress: Progress = None,
 ) -> dict[str, list[Path]]:
-    """Draw every figure into ``out_dir``; return ``name -> [paths]``."""
-    formats = tuple(v.choice("format", f, ("png", "svg", "pdf")) for f in formats)
+    """Draw every figure into ``out_dir``; return ``name -> [paths]``.
+
+    Every file is written under a temporary name beside its final one and
+    renamed when complete, so an interrupted call leaves no partial figure.
+
+    Parameters
+    ----------
+    runs : PaperRuns
+        From :func:`run_paper`.
+    out_dir : str or path-like
+        Created when missing.
+    formats : str or sequence of str
+        Any of :data:`FIGURE_FORMATS`.
+    dpi : float
+        Resolution of raster formats [dots per inch].
+    progress : callable, optional
+        Called with one line before each figure.
+
+    Returns
+    -------
+    dict
+        ``"fig3" -> [Path, ...]`` in the order of ``formats``.
+    """
+    if isinstance(formats, str):
+        formats = (formats,)
+    formats = tuple(v.choice("format", f, FIGURE_FORMATS) for f in formats)
+    if not formats:
+        raise v.ParameterError(f"formats must name at least one of {list(FIGURE_FORMATS)}, got ()")
+    dpi = v.real("dpi", dpi, positive=True)
+    if progress is not None and not callable(progress):
+        raise v.ParameterError(f"progress must be a callable or None, got {v._fmt(progress)}")
     out = Path(out_dir)
+    if out.exists() and not out.is_dir():
+        raise v.ParameterError(f"out_dir must be a folder, got the file {str(out)!r}")
     out.mkdir(parents=True, exist_ok=True)
     paths: dict[str, list[Path]] = {}
     for name, build in FIGURES.items():
@@ -169,6 +353,7 @@ def make_figures(
         paths[name] = []
         for fmt in formats:
             p = out / f"{name}.{fmt}"
-            fig.savefig(p, dpi=110)
+            with atomic_path(p) as tmp:
+                fig.savefig(tmp, format=fmt, dpi=dpi)
             paths[name].append(p)
     return paths

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,6 +23,7 @@ __all__ = [
     "PAPER_DURATION",
     "START_POSTURE",
     "Scenario",
+    "controller_gains",
     "make_controller",
     "paper_arm",
     "paper_gains",
@@ -82,14 +84,30 @@ def paper_task() -> LineTask:
     return LineTask(p1=(0.25, -0.5), p2=(0.35, -0.1), frequency=0.5, name="vertical")
 
 
-def make_controller(name: str) -> TaskSpaceController:
-    """``"pd"`` (eq. 1), ``"tacit"`` (eq. 2) or ``"high_gain_pd"`` (eq. 1 with 4 k)."""
+def controller_gains(name: str) -> TaskSpaceGains:
+    """The paper's gains of controller ``name``: eq. 4, with 4 k for ``"high_gain_pd"``."""
     name = v.choice("controller", name, CONTROLLER_NAMES)
-    if name == "pd":
-        return FeedbackController(paper_gains())
+    return paper_gains(k_factor=4.0 if name == "high_gain_pd" else 1.0)
+
+
+def make_controller(name: str, gains: TaskSpaceGains | None = None) -> TaskSpaceController:
+    """``"pd"`` (eq. 1), ``"tacit"`` (eq. 2) or ``"high_gain_pd"`` (eq. 1 with 4 k).
+
+    Parameters
+    ----------
+    name : str
+        One of :data:`CONTROLLER_NAMES`.
+    gains : TaskSpaceGains, optional
+        Gains to use instead of the paper's (:func:`controller_gains`).
+    """
+    name = v.choice("controller", name, CONTROLLER_NAMES)
+    if gains is None:
+        gains = controller_gains(name)
+    elif not isinstance(gains, TaskSpaceGains):
+        raise v.ParameterError(f"gains must be a TaskSpaceGains or None, got {gains!r}")
     if name == "tacit":
-        return TacitLearningController(paper_gains())
-    return FeedbackController(paper_gains(k_factor=4.0))
+        return TacitLearningController(gains)
+    return FeedbackController(gains)
 
 
 @dataclass(frozen=True)
@@ -109,6 +127,12 @@ class Scenario:
     duration : float
         [s].
     tags : tuple of str
+    load_kg : float
+        Hand load as the paper states it [kg] (``arm`` carries 0.3 times it).
+    com : str
+        Centres of mass of ``arm``: ``"de_leva"`` or ``"mid"``.
+    gains : TaskSpaceGains, optional
+        Gains instead of the controller's paper gains.
     """
 
     name: str
@@ -118,6 +142,14 @@ class Scenario:
     q0: tuple[float, ...] = START_POSTURE
     duration: float = PAPER_DURATION
     tags: tuple[str, ...] = field(default_factory=tuple)
+    load_kg: float = 0.0
+    com: str = "de_leva"
+    gains: TaskSpaceGains | None = None
+
+    @property
+    def controller_gains(self) -> TaskSpaceGains:
+        """The gains the controller runs with (the paper's unless overridden)."""
+        return controller_gains(self.controller) if self.gains is None else self.gains
 
     def run(self, **settings):
         """Simulate the scenario; keyword arguments go to :func:`tacitarm.simulate`."""
@@ -126,11 +158,96 @@ class Scenario:
         settings.setdefault("duration", self.duration)
         return simulate(
             self.arm,
-            make_controller(self.controller),
+            make_controller(self.controller, self.gains),
             self.task,
             self.q0,
             meta={"scenario": self.name, "controller_name": self.controller},
             **settings,
+        )
+
+    def with_changes(
+        self,
+        *,
+        controller: str | None = None,
+        load_kg: float | None = None,
+        k: float | None = None,
+        C: float | None = None,
+        tilt_deg: float | None = None,
+        duration: float | None = None,
+    ) -> Scenario:
+        """A copy with some settings replaced; ``None`` keeps the scenario's.
+
+        Parameters
+        ----------
+        controller : str, optional
+            One of :data:`CONTROLLER_NAMES`; takes that controller's paper gains.
+        load_kg : float, optional
+            Hand load as the paper states it [kg], >= 0 (scaled by 0.3 like the arm).
+        k : float, optional
+            Task-space stiffness k [N/m], > 0 (the paper: 20, or 80 for high-gain PD).
+        C : float, optional
+            Integration gain C [1/s] of tacit learning, > 0 (the paper: 0.15 on every joint);
+            only for ``controller="tacit"``.
+        tilt_deg : float, optional
+            Tilt of the line about its midpoint [degrees], counterclockwise, replacing
+            the scenario's.
+        duration : float, optional
+            Simulated time [s], > 0.
+        """
+        changes: dict = {}
+        labels = []
+        ctrl = self.controller
+        gains = self.gains
+        if controller is not None:
+            ctrl = v.choice("controller", controller, CONTROLLER_NAMES)
+            if ctrl != self.controller:
+                gains = None
+            changes["controller"] = ctrl
+            labels.append(f"controller {ctrl}")
+        if load_kg is not None:
+            load = v.real("load [kg]", load_kg, nonnegative=True)
+            changes["arm"] = paper_arm(load, com=self.com)
+            changes["load_kg"] = load
+            labels.append(f"load {load:g} kg")
+        if k is not None:
+            k = v.real("k [N/m]", k, positive=True)
+            gains = (controller_gains(ctrl) if gains is None else gains).replace(k=k)
+            labels.append(f"k {k:g} N/m")
+        if C is not None:
+            C = v.real("C [1/s]", C, positive=True)
+            if ctrl != "tacit":
+                raise v.ParameterError(
+                    f"C [1/s] is the gain of tacit learning's integral; controller {ctrl!r} "
+                    f"does not use it (C only with controller 'tacit'), got C = {C!r}"
+                )
+            gains = (controller_gains(ctrl) if gains is None else gains).replace(C=C)
+            labels.append(f"C {C:g} 1/s")
+        if tilt_deg is not None:
+            tilt = v.real("tilt [degrees]", tilt_deg)
+            changes["task"] = dataclasses.replace(self.task, tilt=math.radians(tilt))
+            labels.append(f"tilt {tilt:g} deg")
+        if duration is not None:
+            changes["duration"] = v.real("duration [s]", duration, positive=True)
+            labels.append(f"{changes['duration']:g} s")
+        if not labels:
+            return self
+        changes["gains"] = gains
+        changes["name"] = f"{self.name} ({', '.join(labels)})"
+        return dataclasses.replace(self, **changes)
+
+    def describe(self) -> str:
+        """One line: controller and gains, load, task and duration."""
+        g = self.controller_gains
+        gain = f"k {g.k:g} N/m"
+        if self.controller == "tacit":
+            cs = sorted(set(g.C))
+            gain += f", C {cs[0]:g} 1/s" if len(cs) == 1 else f", C {list(g.C)} 1/s"
+        simulated = self.arm.load_mass
+        return (
+            f"{self.controller} ({gain}); load {self.load_kg:g} kg (simulated "
+            f"{simulated:.3g} kg); {self.task.name} line tilted "
+            f"{math.degrees(self.task.tilt):g} deg at {self.task.frequency:g} Hz; "
+            f"{self.duration:g} s"
         )
 
 
@@ -144,13 +261,13 @@ def _registry() -> dict[str, Callable[[str], Scenario]]:
         for load in PAPER_LOADS:
             name = f"{ctrl}-{_load_label(load)}"
             reg[name] = lambda com, c=ctrl, ld=load, nm=name: Scenario(
-                nm, paper_arm(ld, com=com), c, paper_task(), tags=("table1",)
+                nm, paper_arm(ld, com=com), c, paper_task(), tags=("table1",), load_kg=ld, com=com
             )
     for i, task in enumerate(multidirectional(paper_task())):
         for ctrl in ("pd", "tacit"):
             name = f"{ctrl}-direction{i + 1}"
             reg[name] = lambda com, c=ctrl, t=task, nm=name: Scenario(
-                nm, paper_arm(0.0, com=com), c, t, tags=("multidirectional",)
+                nm, paper_arm(0.0, com=com), c, t, tags=("multidirectional",), com=com
             )
     return reg
 

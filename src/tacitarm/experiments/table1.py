@@ -6,14 +6,16 @@ import csv
 import io
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from tacitarm._validation import ParameterError
 from tacitarm.experiments import paper
 from tacitarm.experiments.presets import CONTROLLER_NAMES, PAPER_LOADS, scenario
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
 
-__all__ = ["Table1", "table1"]
+__all__ = ["Table1", "table1", "tabulate"]
 
 
 @dataclass(frozen=True)
@@ -137,7 +139,7 @@ def table1(
     dt: float = 1e-3,
     com: str = "de_leva",
     energy: str = "abs_work",
-    progress=None,
+    progress: Callable[[str], None] | None = None,
 ) -> Table1:
     """Run the six runs of Table 1 (3 controllers x 2 loads, 70 s each) and tabulate them.
 
@@ -160,6 +162,25 @@ def table1(
                 progress(f"Table 1: {sc.name} on {engine}")
             res = sc.run(engine=engine, integrator=integrator, dt=dt)
             metrics[(ctrl, load)] = cycle_metrics(res, energy=energy)
+    settings = {"engine": engine, "integrator": integrator, "dt": dt, "com": com, "energy": energy}
+    return tabulate(metrics, settings)
+
+
+def tabulate(metrics: dict[tuple[str, float], CycleMetrics], settings: dict[str, Any]) -> Table1:
+    """Table 1 from runs already made (for example by :func:`~.figures.run_paper`).
+
+    Parameters
+    ----------
+    metrics : dict
+        ``(controller, load_kg) -> CycleMetrics`` for every controller of
+        :data:`~tacitarm.experiments.presets.CONTROLLER_NAMES` at 0 and 0.5 kg,
+        70 s runs.
+    settings : dict
+        How they were made: ``engine``, ``integrator``, ``dt`` [s], ``com`` and ``energy``.
+    """
+    missing = [(c, ld) for ld in PAPER_LOADS for c in CONTROLLER_NAMES if (c, ld) not in metrics]
+    if missing:
+        raise ParameterError(f"metrics must hold every (controller, load) run, missing {missing}")
     rows = []
     for load in PAPER_LOADS:
         for t in paper.TABLE1_TIMES:
@@ -200,5 +221,4 @@ def table1(
                         "paper_energy_fb_var_j": _f(pfbv),
                     }
                 )
-    settings = {"engine": engine, "integrator": integrator, "dt": dt, "com": com, "energy": energy}
-    return Table1(rows, metrics, settings)
+    return Table1(rows, dict(metrics), dict(settings))

@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -72,6 +75,15 @@ class Table2:
         """JSON list, one object per load."""
         return json.dumps(self.rows, indent=1)
 
+    def to_csv(self) -> str:
+        """CSV, one line per load, the columns of :meth:`to_json`."""
+        buf = io.StringIO()
+        writer = csv.DictWriter(buf, fieldnames=list(self.rows[0]), lineterminator="\n")
+        writer.writeheader()
+        for r in self.rows:
+            writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
+        return buf.getvalue()
+
     def to_text(self) -> str:
         """A short table in the paper's layout, with ours beside theirs."""
         st = self.settings
@@ -107,13 +119,36 @@ def table2(
     *,
     cycles: int = 10,
     com: str = "de_leva",
-    progress=None,
+    engine: str = "native",
+    integrator: str = "semi_implicit_euler",
+    dt: float = 1e-3,
+    energy: str = "abs_work",
+    progress: Callable[[str], None] | None = None,
 ) -> Table2:
     """Solve both loads (the second warm-started from the first) and evaluate them.
 
-    ``progress``, when given, is called with a short message before each step.
+    Parameters
+    ----------
+    settings : OptimalControlSettings, optional
+        The optimiser's settings (collocation intervals, cost, tracking).
+    cycles : int
+        Periods of each replay of the optimum.
+    com : {"de_leva", "mid"}
+        Centres of mass of the arm.
+    engine, integrator, dt
+        Simulation settings of the replays and of the tacit runs compared with
+        them (see :func:`tacitarm.simulate`); dt in [s].
+    energy : str
+        Energy reading of the replays and tacit runs (see :mod:`tacitarm.metrics.cycles`).
+    progress : callable, optional
+        Called with a short message before each step (four in all).
     """
+    from tacitarm import _validation as v
+    from tacitarm.metrics.cycles import ENERGY_READINGS
+
     settings = OptimalControlSettings() if settings is None else settings
+    energy = v.choice("energy reading", energy, ENERGY_READINGS)
+    sim = {"engine": engine, "integrator": integrator, "dt": dt}
     rows, sols = [], {}
     prev = None
     for load in PAPER_LOADS:
@@ -125,9 +160,11 @@ def table2(
         sols[load] = sol
         if progress:
             progress(f"Table 2: replaying the optimum at {load:g} kg")
-        m = cycle_metrics(evaluate_solution(sol, cycles=cycles))
-        m_neutral = cycle_metrics(evaluate_solution(sol, cycles=cycles, feedback="neutral"))
-        tacit = cycle_metrics(scenario(f"tacit-{load:g}kg", com=com).run())
+        m = cycle_metrics(evaluate_solution(sol, cycles=cycles, **sim), energy=energy)
+        m_neutral = cycle_metrics(
+            evaluate_solution(sol, cycles=cycles, feedback="neutral", **sim), energy=energy
+        )
+        tacit = cycle_metrics(scenario(f"tacit-{load:g}kg", com=com).run(**sim), energy=energy)
         paper_err, paper_energy = paper.TABLE2[load]
         rows.append(
             {
@@ -146,4 +183,5 @@ def table2(
                 "warm_started": load != PAPER_LOADS[0],
             }
         )
-    return Table2(rows, sols, {**settings.to_dict(), "cycles": cycles, "com": com})
+    return Table2(rows, sols, {**settings.to_dict(), "cycles": cycles, "com": com, **sim,
+                               "energy": energy})  # fmt: skip

@@ -41,14 +41,106 @@ from tacitarm.arm.model import ArmParams
 from tacitarm.engines.native.dynamics import inverse_dynamics
 from tacitarm.tasks.line import LineTask
 
-__all__ = ["OptimalControlError", "OptimalControlSettings", "OptimalSolution", "solve_periodic"]
+__all__ = [
+    "OptimalControlError",
+    "OptimalControlSettings",
+    "OptimalSolution",
+    "failure_message",
+    "solve_periodic",
+]
 
 COSTS = ("abs_work", "torque_squared")
 TRACKING = ("hard", "weighted")
 
 
 class OptimalControlError(RuntimeError):
-    """The optimiser found no solution; the message says why, in plain words."""
+    """The optimiser found no solution; the message says why, in plain words.
+
+    Attributes
+    ----------
+    status : str
+        IPOPT's return status (``solver.stats()["return_status"]``), for
+        example ``"Maximum_Iterations_Exceeded"``.
+    iterations : int or None
+        Iterations IPOPT ran.
+    """
+
+    def __init__(self, message: str, status: str = "unknown", iterations: int | None = None):
+        super().__init__(message)
+        self.status = status
+        self.iterations = iterations
+
+
+#: IPOPT statuses that casadi reports as success.
+SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+#: How an interrupt (Ctrl-C) inside IPOPT comes back: re-raised as KeyboardInterrupt.
+INTERRUPTED = "User_Requested_Stop"
+
+
+def failure_message(status: str, iterations: int | None, settings: OptimalControlSettings) -> str:
+    """Explain an IPOPT return status in plain words: which option failed and what to try.
+
+    Parameters
+    ----------
+    status : str
+        IPOPT's ``return_status``.
+    iterations : int or None
+        Iterations run.
+    settings : OptimalControlSettings
+        The settings of the failed solve (their values are quoted).
+
+    Returns
+    -------
+    str
+    """
+    s = settings
+    its = "?" if iterations is None else str(iterations)
+    where = f"IPOPT found no optimal control ({status} after {its} iterations)"
+    grid = f"tracking={s.tracking!r} with n_intervals={s.n_intervals} (--tracking, --intervals)"
+    other_tracking = (
+        "tracking='weighted' (the endpoint pulled to the target by a penalty, "
+        f"tracking_weight={s.tracking_weight:g}) or more intervals (n_intervals, --intervals)"
+        if s.tracking == "hard"
+        else "a larger tracking_weight, or tracking='hard', or more intervals (n_intervals)"
+    )
+    if status == "Maximum_Iterations_Exceeded":
+        return (
+            f"{where}: the iteration limit max_iter={s.max_iter} was reached before it "
+            "converged. Try a larger max_iter (for example "
+            f"max_iter={max(2 * s.max_iter, 1000)}), "
+            "a warm start from a nearby solution (initial=...), or a larger smoothing "
+            f"(now {s.smoothing:g} W)"
+        )
+    if status in ("Maximum_CpuTime_Exceeded", "Maximum_WallTime_Exceeded"):
+        return f"{where}: IPOPT's time limit was reached. Try fewer intervals (n_intervals)"
+    if status == "Infeasible_Problem_Detected":
+        return (
+            f"{where}: the constraints are infeasible, the endpoint cannot follow the task "
+            f"with {grid}. Try {other_tracking}"
+        )
+    if status == "Restoration_Failed":
+        return (
+            f"{where}: IPOPT's restoration phase found no point that satisfies the dynamics "
+            f"and the tracking constraints ({grid}). Try {other_tracking}, or a warm start "
+            "(initial=...)"
+        )
+    if status in ("Search_Direction_Becomes_Too_Small", "Error_In_Step_Computation"):
+        return (
+            f"{where}: IPOPT could make no further progress with {grid} and smoothing="
+            f"{s.smoothing:g} W. Try a larger smoothing, {other_tracking}"
+        )
+    if status in ("Diverging_Iterates", "Invalid_Number_Detected"):
+        return (
+            f"{where}: the iterates left the range where the dynamics can be evaluated "
+            f"(with substeps={s.substeps} RK4 steps per interval). Try more substeps or more "
+            "intervals (n_intervals), or a warm start (initial=...)"
+        )
+    if status == "Not_Enough_Degrees_Of_Freedom":
+        return (
+            f"{where}: the constraints fix more than the variables allow with {grid}. "
+            "Try tracking='weighted'"
+        )
+    return f"{where}. With {grid}; try {other_tracking}, or a larger max_iter (now {s.max_iter})"
 
 
 @dataclass(frozen=True)
@@ -229,7 +321,13 @@ def solve_periodic(
     ParameterError
         When the target leaves the arm's workspace.
     OptimalControlError
-        When IPOPT fails; the message gives its status.
+        When IPOPT fails; the message gives its status, names the option that
+        failed (``max_iter``, ``tracking``, ``n_intervals``, ...) with its value
+        and says what to try (see :func:`failure_message`).
+    KeyboardInterrupt
+        When the solve is interrupted (Ctrl-C): IPOPT stops with
+        ``User_Requested_Stop``, which is re-raised as an interrupt, not
+        reported as a failure.
     """
     import casadi as ca
 
@@ -322,12 +420,17 @@ def solve_periodic(
         stats = sol.stats()
         get = sol.value
     except RuntimeError:
-        stats = opti.stats()
+        try:
+            stats = opti.stats()
+        except RuntimeError:  # no solver stats at all (failed before the first iteration)
+            stats = {}
+        status = str(stats.get("return_status", "unknown status"))
+        if status == INTERRUPTED:  # Ctrl-C inside IPOPT: an interrupt, not a failure
+            raise KeyboardInterrupt from None
+        iterations = stats.get("iter_count")
+        iterations = None if iterations is None else int(iterations)
         raise OptimalControlError(
-            f"IPOPT found no optimal control ({stats.get('return_status', 'unknown status')} "
-            f"after {stats.get('iter_count', '?')} iterations); with tracking='hard' the "
-            "trajectory may be infeasible for the dynamics, try tracking='weighted' or more "
-            "intervals"
+            failure_message(status, iterations, settings), status, iterations
         ) from None
     elapsed = time.perf_counter() - t0
     xs = np.asarray(get(X)).reshape(2 * n, N)

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 import shutil
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -11,7 +13,19 @@ from tacitarm import _validation as v
 from tacitarm.arm.kinematics import joint_positions
 from tacitarm.simulation.result import SimulationResult
 
-__all__ = ["animate_arm"]
+__all__ = ["MAX_FRAMES", "animate_arm", "frame_count"]
+
+#: Most frames one animation may have (a frame is held in memory while it is encoded).
+MAX_FRAMES = 2000
+
+
+def frame_count(start: float, stop: float, fps: int, speed: float) -> int:
+    """Number of frames of an animation from ``start`` to ``stop`` [s].
+
+    ``ceil((stop - start) * fps / speed)``: one frame every ``speed / fps``
+    simulated seconds.
+    """
+    return max(1, math.ceil((stop - start) * fps / speed - 1e-9))
 
 
 def animate_arm(
@@ -24,6 +38,8 @@ def animate_arm(
     speed: float = 1.0,
     trail: float = 1.0,
     dpi: int = 80,
+    max_frames: int = MAX_FRAMES,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Path:
     """Write an animation of ``result`` to ``path`` (``.gif``, or ``.mp4`` where ffmpeg exists).
 
@@ -42,10 +58,25 @@ def animate_arm(
         Length of the fading endpoint trail [s].
     dpi : int
         Resolution of the frames.
+    max_frames : int
+        Largest number of frames allowed (default :data:`MAX_FRAMES`); a longer
+        animation is refused before any frame is drawn.
+    progress : callable, optional
+        Called as ``progress(frame, total)`` after each frame is written.
 
     Returns
     -------
     Path
+
+    Raises
+    ------
+    ParameterError
+        For a bad window, fps, speed or suffix, or more frames than ``max_frames``.
+
+    Notes
+    -----
+    The file is written under a temporary name in the same folder and renamed
+    when complete, so an interrupted write leaves no partial file under ``path``.
     """
     from matplotlib.animation import FFMpegWriter, FuncAnimation, PillowWriter
     from matplotlib.figure import Figure
@@ -64,7 +95,15 @@ def animate_arm(
         raise v.ParameterError(
             f"start and stop [s] must satisfy 0 <= start < stop <= {t_end:g}, got {start}, {stop}"
         )
-    times = np.arange(start, stop, speed / fps)
+    max_frames = v.integer("max_frames", max_frames, minimum=1)
+    n_frames = frame_count(start, stop, fps, speed)
+    if n_frames > max_frames:
+        raise v.ParameterError(
+            f"the animation would have {n_frames} frames ((stop - start) * fps / speed = "
+            f"({stop:g} - {start:g}) s * {fps} / {speed:g}), more than the cap of {max_frames}; "
+            "raise speed, lower fps or shorten the window from start to stop"
+        )
+    times = start + np.arange(n_frames) * (speed / fps)
     idx = np.minimum(np.round(times / result.dt).astype(int), len(result.t) - 1)
     trail_n = max(1, round(trail / result.dt))
     P = joint_positions(result.arm.lengths, result.q[idx])
@@ -95,7 +134,15 @@ def animate_arm(
         label.set_text(f"t = {result.t[j]:.2f} s")
         return arm_line, target_dot, trail_plot, label
 
-    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False)
+    from tacitarm._io import atomic_path
+
+    anim = FuncAnimation(fig, draw, frames=len(idx), blit=False, cache_frame_data=False)
     writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps)
-    anim.save(str(path), writer=writer, dpi=dpi)
+
+    def step(frame: int, total: int) -> None:
+        if progress is not None:
+            progress(frame + 1, total)
+
+    with atomic_path(path) as tmp:
+        anim.save(str(tmp), writer=writer, dpi=dpi, progress_callback=step)
     return path
