@@ -15,14 +15,31 @@ from tacitarm.controllers import (
     TacitLearningController,
     TaskSpaceGains,
 )
+from tacitarm.engines.fields import ForceField, VelocityField
+from tacitarm.kernel import Kernel
 from tacitarm.metrics import cycle_metrics
-from tacitarm.simulation import SimulationDiverged, SimulationResult, simulate
-from tacitarm.tasks import LineTask, multidirectional
+from tacitarm.simulation import (
+    BatchResult,
+    Run,
+    SimulationDiverged,
+    SimulationResult,
+    simulate,
+    simulate_batch,
+)
+from tacitarm.tasks import CentreOutTask, LineTask, Task, multidirectional
 
 __version__ = "0.1.0"
 
 __all__ = [
     "ArmParams",
+    "BatchResult",
+    "CentreOutTask",
+    "ForceField",
+    "Kernel",
+    "Run",
+    "Task",
+    "VelocityField",
+    "simulate_batch",
     "ControlOutput",
     "Controller",
     "FeedbackController",

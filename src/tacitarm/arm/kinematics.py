@@ -78,7 +78,7 @@ def joint_velocities_to_endpoint(lengths: np.ndarray, q: np.ndarray, qd: np.ndar
 # --- compiled kernels (no allocation) ---------------------------------------------------
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(nogil=True, error_model="numpy", inline="always")
 def trig_kernel(n, q, s, c):  # pragma: no cover - compiled
     """Fill ``s``/``c`` with sin/cos of the absolute angles of the ``n`` joints ``q`` [rad]."""
     phi = 0.0
@@ -88,7 +88,7 @@ def trig_kernel(n, q, s, c):  # pragma: no cover - compiled
         c[i] = math.cos(phi)
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(nogil=True, error_model="numpy", inline="always")
 def endpoint_jacobian_kernel(n, lengths, s, c, p, jac):  # pragma: no cover - compiled
     """Endpoint ``p`` [m] and Jacobian ``jac`` [m/rad] from precomputed sin/cos."""
     jx = 0.0

@@ -13,12 +13,16 @@ test checks the imports.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+import dataclasses
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-__all__ = ["ControlOutput", "Controller", "Observation"]
+from tacitarm import _validation as v
+from tacitarm.kernel import Kernel
+
+__all__ = ["ControlOutput", "Controller", "Observation", "runs_own_kernel"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +45,10 @@ class Observation:
         Kinematic endpoint Jacobian [m/rad].
     dt : float
         Control period [s] (one simulation step).
+    target_velocity : ndarray, shape (2,)
+        Target velocity [m/s].
+    target_acceleration : ndarray, shape (2,)
+        Target acceleration [m/s^2].
     """
 
     t: float
@@ -50,6 +58,8 @@ class Observation:
     target: np.ndarray
     jacobian: np.ndarray
     dt: float
+    target_velocity: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
+    target_acceleration: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(2))
 
 
 class ControlOutput(NamedTuple):
@@ -84,3 +94,47 @@ class Controller(ABC):
     @abstractmethod
     def compute(self, obs: Observation) -> ControlOutput:
         """Return the feedback and feedforward torques [N m] for ``obs``."""
+
+    def kernel(self) -> Kernel | None:
+        """The compiled pieces of this controller, or ``None`` to run on the Python loop.
+
+        Return a :class:`tacitarm.kernel.Kernel` whose ``fn`` follows the
+        controller signature of :mod:`tacitarm.kernel` and implements the same
+        law as :meth:`compute`, whose ``state`` holds the current learned state
+        (copies) and whose ``state_names`` name it as :meth:`get_state` does.
+        """
+        return None
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """The learned state by name (copies); empty for a controller without state."""
+        return {}
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Set the learned state from :meth:`get_state` output (used to continue a run).
+
+        The default accepts only an empty state.
+        """
+        if state:
+            raise v.ParameterError(
+                f"{type(self).__name__} has no learned state, got {sorted(state)}"
+            )
+
+    def describe(self) -> dict:
+        """What is stored with a result: the class; subclasses add their parameters."""
+        cls = type(self)
+        return {"kind": "python", "class": f"{cls.__module__}.{cls.__qualname__}"}
+
+
+def runs_own_kernel(controller: Controller) -> bool:
+    """Whether ``controller``'s :meth:`~Controller.kernel` implements its own :meth:`~Controller.compute`.
+
+    False when the class that defines ``compute`` is more derived than the one
+    that defines ``kernel`` (a subclass changed the law but not its kernel), or
+    when ``kernel()`` returns ``None``.
+    """
+    mro = type(controller).__mro__
+    k_owner = next(c for c in mro if "kernel" in c.__dict__)
+    c_owner = next(c for c in mro if "compute" in c.__dict__)
+    if k_owner is Controller or not issubclass(k_owner, c_owner):
+        return False
+    return controller.kernel() is not None

@@ -24,7 +24,9 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.controllers._kernels import task_space_step
 from tacitarm.controllers.base import Controller, ControlOutput, Observation
+from tacitarm.kernel import Kernel
 
 __all__ = [
     "FeedbackController",
@@ -113,9 +115,11 @@ class TaskSpaceController(Controller):
 
     Notes
     -----
-    The simulation runs these controllers on a compiled path
-    (:mod:`tacitarm.controllers._kernels`); :meth:`compute` is the same law in
-    numpy, used on the plain-Python path and to cross-check the compiled one.
+    The simulation runs these controllers on the compiled loop through
+    :meth:`kernel` (:func:`tacitarm.controllers._kernels.task_space_step`);
+    :meth:`compute` is the same law in numpy, used on the plain-Python path
+    and tied to the kernel by parity tests. Both paths leave the learned
+    integral in :attr:`integral_` after a run.
     """
 
     kind = "task_space"
@@ -145,21 +149,44 @@ class TaskSpaceController(Controller):
         self.integral_ = self.integral_ + fb * obs.dt
         return ControlOutput(fb, ff)
 
-    def kernel_args(self) -> tuple:
-        """Arrays for the compiled kernel: ``(k, A, B, C, neutral, learn)``."""
+    def kernel(self) -> Kernel:
+        """The compiled law: ``params = (k, A, B, C, neutral, learn)``, ``state = (integral,)``."""
         g = self.gains
-        return (
-            g.k,
-            np.array(g.A),
-            np.array(g.B),
-            np.array(g.C),
-            np.array(g.neutral),
-            self.learning,
+        params = (
+            float(g.k),
+            np.array(g.A, dtype=float),
+            np.array(g.B, dtype=float),
+            np.array(g.C, dtype=float),
+            np.array(g.neutral, dtype=float),
+            bool(self.learning),
+        )
+        return Kernel(
+            task_space_step, params, (np.array(self.integral_, dtype=float),), ("integral_",)
         )
 
+    def get_state(self) -> dict[str, np.ndarray]:
+        """``{"integral_": ...}``, the integral of the feedback torque [N m s] (a copy)."""
+        return {"integral_": np.array(self.integral_, dtype=float)}
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Set :attr:`integral_` from ``state["integral_"]`` [N m s]."""
+        unknown = sorted(set(state) - {"integral_"})
+        if unknown:
+            raise v.ParameterError(f"unknown state {unknown}; allowed is ['integral_']")
+        if "integral_" in state:
+            self.integral_ = v.array(
+                "integral_ [N m s]", state["integral_"], (self.gains.n_joints,)
+            ).copy()
+
     def describe(self) -> dict[str, Any]:
-        """Name and gains, as stored with a result."""
-        return {"kind": self.kind, "learning": self.learning, "gains": self.gains.to_dict()}
+        """Kind, class, learning flag and gains, as stored with a result."""
+        cls = type(self)
+        return {
+            "kind": self.kind,
+            "class": f"{cls.__module__}.{cls.__qualname__}",
+            "learning": self.learning,
+            "gains": self.gains.to_dict(),
+        }
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}({self.gains!r})"

@@ -15,6 +15,7 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
+from tacitarm.kernel import Kernel
 
 __all__ = ["Engine"]
 
@@ -49,6 +50,19 @@ class Engine(ABC):
     @abstractmethod
     def step(self, tau: np.ndarray) -> None:
         """Advance one step ``dt`` [s] under joint torques ``tau`` [N m]."""
+
+    def kernel(self) -> Kernel | None:
+        """The compiled step (engine signature of :mod:`tacitarm.kernel`), or ``None``.
+
+        The loop calls :meth:`reset` with the initial state before a compiled
+        run and :meth:`sync` with the final state after it. An engine without a
+        kernel runs on the plain-Python loop.
+        """
+        return None
+
+    def sync(self, q: np.ndarray, qd: np.ndarray) -> None:
+        """Take the state the compiled loop ended with (default: :meth:`reset`)."""
+        self.reset(q, qd)
 
     @property
     @abstractmethod

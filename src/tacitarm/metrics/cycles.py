@@ -29,6 +29,7 @@ more than 100 % where the two parts work against each other (as the paper notes)
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -37,7 +38,15 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.simulation.result import SimulationResult
 
-__all__ = ["ENERGY_READINGS", "CycleMetrics", "cycle_metrics", "energy_per_cycle"]
+__all__ = [
+    "ENERGY_READINGS",
+    "CycleMetrics",
+    "accumulators",
+    "cycle_metrics",
+    "energy_per_cycle",
+    "metrics_from_accumulators",
+    "segment_rows",
+]
 
 ENERGY_READINGS = ("abs_work", "abs_work_no_2pi", "positive_work", "net_work", "torque_squared")
 
@@ -92,108 +101,135 @@ class CycleMetrics:
         return int(idx[0])
 
 
-def _cycles(result: SimulationResult, period: float | None) -> tuple[int, int]:
-    T = result.task.period if period is None else v.real("period [s]", period, positive=True)
-    per = round(T / result.dt)
-    if per < 2 or abs(per * result.dt - T) > 1e-9 * T:
-        raise v.ParameterError(
-            f"period [s] must be a whole number (>= 2) of steps of dt = {result.dt!r}, got {T!r}"
-        )
-    return per, result.t.shape[0] // per
+def segment_rows(result: SimulationResult, period: float | None = None) -> np.ndarray:
+    """Rows ``[start, stop)`` of the complete segments (cycles or trials) of ``result``.
+
+    A segment cut short by the end of the recording is left out. With
+    ``period`` [s] the run is cut into cycles of that length instead of the
+    task's own segments.
+    """
+    stride = int(result.settings.get("record_stride", 1))
+    dt = result.dt
+    n_rows = result.t.shape[0]
+    n_steps = n_rows * stride
+    if period is not None:
+        T = v.real("period [s]", period, positive=True)
+        per = round(T / dt)
+        if per < 2 or abs(per * dt - T) > 1e-9 * T:
+            raise v.ParameterError(
+                f"period [s] must be a whole number (>= 2) of steps of dt = {dt!r}, got {T!r}"
+            )
+        starts = np.arange(n_steps // per, dtype=np.int64) * per
+        bounds = np.stack([starts, starts + per], axis=1)
+    else:
+        bounds = np.asarray(result.task.segment_bounds(n_steps, dt), dtype=np.int64)
+    if stride > 1:
+        if np.any(bounds % stride):
+            raise v.ParameterError(
+                f"the record stride of {stride} steps must divide every segment boundary "
+                "to cut the recording into segments"
+            )
+        bounds = bounds // stride
+    return bounds[bounds[:, 1] <= n_rows].reshape(-1, 2)
 
 
-def _energy(tau: np.ndarray, qd: np.ndarray, dt: float, reading: str) -> np.ndarray:
-    """Energy per cycle and joint, from arrays of shape (K, S, n)."""
-    power = tau * qd
+def accumulators(result: SimulationResult, period: float | None = None) -> np.ndarray:
+    """The per-segment sums of :mod:`tacitarm.simulation._loopparts` from a recorded result.
+
+    The same sums the compiled loop accumulates with ``record="cycles"``;
+    :func:`metrics_from_accumulators` turns either into metrics, so that one
+    formula serves both.
+    """
+    from tacitarm.simulation._loopparts import N_HEAD, n_slots
+
+    bounds = segment_rows(result, period)
+    K, n = bounds.shape[0], result.n_joints
+    acc = np.zeros((K, n_slots(n)))
+    if K == 0:
+        return acc
+    lengths = bounds[:, 1] - bounds[:, 0]
+    seg = np.repeat(np.arange(K), lengths)
+    if np.all(bounds[1:, 0] == bounds[:-1, 1]):
+        rows = slice(int(bounds[0, 0]), int(bounds[-1, 1]))
+    else:
+        rows = np.concatenate([np.arange(a, b) for a, b in bounds])
+    offsets = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+
+    def sums(x: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(x, offsets, axis=0)
+
+    q, qd = result.q[rows], result.qd[rows]
+    fb, ff = result.tau_fb[rows], result.tau_ff[rows]
+    e = result.endpoint[rows] - result.target[rows]
+    acc[:, 0] = lengths
+    acc[:, 1] = sums((e * e).sum(axis=1))
+    shift = result.q[bounds[:, 0]][:, :2]
+    acc[:, 2:4] = shift
+    x = q[:, 0] - shift[seg, 0]
+    y = q[:, 1] - shift[seg, 1]
+    acc[:, 4:9] = sums(np.stack([x, y, x * x, y * y, x * y], axis=1))
+    for kind, tau in enumerate((fb + ff, fb, ff)):
+        pw = tau * qd
+        block = sums(np.stack([np.abs(pw), pw, tau * tau], axis=2))  # (K, n, 3)
+        lo = N_HEAD + 3 * kind * n
+        acc[:, lo : lo + 3 * n] = block.reshape(K, 3 * n)
+    return acc
+
+
+def _energy_from(acc: np.ndarray, kind: int, n: int, dt: float, reading: str) -> np.ndarray:
+    """Energy per segment and joint, shape ``(K, n)``, of torque ``kind`` (0 applied, 1 FB, 2 FF)."""
+    from tacitarm.simulation._loopparts import N_HEAD
+
+    lo = N_HEAD + 3 * kind * n
+    block = acc[:, lo : lo + 3 * n].reshape(-1, n, 3)
+    absw, net, sq = block[..., 0] * dt, block[..., 1] * dt, block[..., 2] * dt
     if reading == "abs_work":
-        return 2.0 * math.pi * np.abs(power).sum(axis=1) * dt
+        return 2.0 * math.pi * absw
     if reading == "abs_work_no_2pi":
-        return np.abs(power).sum(axis=1) * dt
+        return absw
     if reading == "positive_work":
-        return 2.0 * math.pi * np.maximum(power, 0.0).sum(axis=1) * dt
+        return 2.0 * math.pi * 0.5 * (absw + net)
     if reading == "net_work":
-        return 2.0 * math.pi * np.abs(power.sum(axis=1) * dt)
-    return (tau**2).sum(axis=1) * dt  # torque_squared
+        return 2.0 * math.pi * np.abs(net)
+    return sq  # torque_squared
 
 
-def energy_per_cycle(
-    result: SimulationResult,
-    torque: str = "applied",
-    reading: str = "abs_work",
-    period: float | None = None,
-) -> np.ndarray:
-    """Energy per cycle and joint, shape ``(K, n)`` [J].
-
-    Parameters
-    ----------
-    torque : {"applied", "feedback", "feedforward"}
-        Which torque's energy.
-    reading : str
-        One of :data:`ENERGY_READINGS`.
-    period : float, optional
-        Cycle length [s]; the task's period by default.
-    """
-    torque = v.choice("torque", torque, ("applied", "feedback", "feedforward"))
-    reading = v.choice("energy reading", reading, ENERGY_READINGS)
-    per, K = _cycles(result, period)
-    tau = {"applied": result.tau, "feedback": result.tau_fb, "feedforward": result.tau_ff}[torque]
-    n = result.n_joints
-    shape = (K, per, n)
-    return _energy(
-        tau[: K * per].reshape(shape), result.qd[: K * per].reshape(shape), result.dt, reading
-    )
-
-
-def cycle_metrics(
-    result: SimulationResult,
-    energy: str = "abs_work",
-    period: float | None = None,
-    joints: tuple[int, int] = (0, 1),
+def metrics_from_accumulators(
+    acc: np.ndarray, t_end: np.ndarray, dt: float, energy: str = "abs_work"
 ) -> CycleMetrics:
-    """Per-cycle error, energy, FF/FB shares, variability and joint synergy.
+    """Per-segment metrics from the sums of the compiled loop (or of :func:`accumulators`).
 
     Parameters
     ----------
-    result : SimulationResult
-        A run of at least one whole cycle.
+    acc : ndarray, shape (K, 9 + 9 n)
+        The sums (layout in :mod:`tacitarm.simulation._loopparts`).
+    t_end : ndarray, shape (K,)
+        End time of each segment [s].
+    dt : float
+        Time between the summed samples [s].
     energy : str
-        The energy reading (see the module docstring), default ``"abs_work"``.
-    period : float, optional
-        Cycle length [s]; the task's period by default.
-    joints : pair of int
-        The joints whose angle correlation measures synergy (shoulder, elbow).
-
-    Returns
-    -------
-    CycleMetrics
+        The energy reading.
     """
-    per, K = _cycles(result, period)
-    if K < 1:
-        raise v.ParameterError(
-            f"result must span at least one cycle of {per * result.dt:g} s, "
-            f"it spans {result.t.shape[0] * result.dt:g} s"
-        )
-    n = result.n_joints
-    for j in joints:
-        if not 0 <= j < n:
-            raise v.ParameterError(f"joints must be indices in [0, {n - 1}], got {joints!r}")
-    sl = slice(0, K * per)
-    err = np.linalg.norm(result.endpoint[sl] - result.target[sl], axis=1).reshape(K, per)
-    error_rms = np.sqrt(np.mean(err**2, axis=1))
-    e_joint = energy_per_cycle(result, "applied", energy, period)
-    e_ff = energy_per_cycle(result, "feedforward", energy, period).sum(axis=1)
-    e_fb = energy_per_cycle(result, "feedback", energy, period).sum(axis=1)
-    e_tot = e_joint.sum(axis=1)
+    from tacitarm.simulation._loopparts import N_HEAD
+
+    energy = v.choice("energy reading", energy, ENERGY_READINGS)
+    acc = np.asarray(acc, dtype=float)
+    n = (acc.shape[1] - N_HEAD) // 9
+    count = acc[:, 0]
     with np.errstate(invalid="ignore", divide="ignore"):
+        error_rms = np.sqrt(acc[:, 1] / count)
+        e_joint = _energy_from(acc, 0, n, dt, energy)
+        e_fb = _energy_from(acc, 1, n, dt, energy).sum(axis=1)
+        e_ff = _energy_from(acc, 2, n, dt, energy).sum(axis=1)
+        e_tot = e_joint.sum(axis=1)
         share_ff = np.where(e_tot > 0, e_ff / e_tot, np.nan)
         share_fb = np.where(e_tot > 0, e_fb / e_tot, np.nan)
-    a = result.q[sl, joints[0]].reshape(K, per)
-    b = result.q[sl, joints[1]].reshape(K, per)
-    a = a - a.mean(axis=1, keepdims=True)
-    b = b - b.mean(axis=1, keepdims=True)
-    denom = np.sqrt((a**2).sum(axis=1) * (b**2).sum(axis=1))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        corr = np.where(denom > 0, (a * b).sum(axis=1) / denom, np.nan)
+        sa, sb, saa, sbb, sab = (acc[:, k] for k in range(4, 9))
+        var_a = saa - sa * sa / count
+        var_b = sbb - sb * sb / count
+        cov = sab - sa * sb / count
+        denom = np.sqrt(var_a * var_b)
+        corr = np.where(denom > 0, cov / denom, np.nan)
 
     def variability(x: np.ndarray) -> np.ndarray:
         out = np.full_like(x, np.nan)
@@ -201,7 +237,7 @@ def cycle_metrics(
         return out
 
     return CycleMetrics(
-        t_end=(np.arange(K) + 1) * per * result.dt,
+        t_end=np.asarray(t_end, dtype=float),
         error_rms=error_rms,
         energy=e_tot,
         energy_ff=e_ff,
@@ -218,3 +254,73 @@ def cycle_metrics(
         },
         energy_reading=energy,
     )
+
+
+def energy_per_cycle(
+    result: SimulationResult,
+    torque: str = "applied",
+    reading: str = "abs_work",
+    period: float | None = None,
+) -> np.ndarray:
+    """Energy per cycle (or trial) and joint, shape ``(K, n)`` [J].
+
+    Parameters
+    ----------
+    torque : {"applied", "feedback", "feedforward"}
+        Which torque's energy.
+    reading : str
+        One of :data:`ENERGY_READINGS`.
+    period : float, optional
+        Cycle length [s]; the task's own segments by default.
+    """
+    torque = v.choice("torque", torque, ("applied", "feedback", "feedforward"))
+    reading = v.choice("energy reading", reading, ENERGY_READINGS)
+    kind = {"applied": 0, "feedback": 1, "feedforward": 2}[torque]
+    return _energy_from(accumulators(result, period), kind, result.n_joints, result.sample_dt,
+                        reading)  # fmt: skip
+
+
+def cycle_metrics(
+    result: SimulationResult,
+    energy: str = "abs_work",
+    period: float | None = None,
+    joints: tuple[int, int] = (0, 1),
+) -> CycleMetrics:
+    """Per-segment error, energy, FF/FB shares, variability and joint synergy.
+
+    Segments are the task's: reaching cycles for a periodic task, trials for
+    a trial task (see :meth:`tacitarm.tasks.Task.segment_bounds`).
+
+    Parameters
+    ----------
+    result : SimulationResult
+        A run of at least one whole segment.
+    energy : str
+        The energy reading (see the module docstring), default ``"abs_work"``.
+    period : float, optional
+        Cycle length [s]; the task's own segments by default.
+    joints : pair of int
+        The joints whose angle correlation measures synergy (shoulder, elbow);
+        only ``(0, 1)`` is accumulated by the compiled loop.
+
+    Returns
+    -------
+    CycleMetrics
+    """
+    energy = v.choice("energy reading", energy, ENERGY_READINGS)
+    n = result.n_joints
+    for j in joints:
+        if not 0 <= j < n:
+            raise v.ParameterError(f"joints must be indices in [0, {n - 1}], got {joints!r}")
+    bounds = segment_rows(result, period)
+    if bounds.shape[0] < 1:
+        span = result.t.shape[0] * result.sample_dt
+        raise v.ParameterError(
+            f"result must span at least one whole {result.task.segment_kind}, it spans {span:g} s"
+        )
+    if tuple(joints) != (0, 1):
+        order = list(joints) + [k for k in range(n) if k not in joints]
+        result = dataclasses.replace(result, q=result.q[:, order])
+    acc = accumulators(result, period)
+    t_end = bounds[:, 1] * result.sample_dt
+    return metrics_from_accumulators(acc, t_end, result.sample_dt, energy)

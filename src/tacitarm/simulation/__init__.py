@@ -1,6 +1,15 @@
 """The simulation loop and its result."""
 
+from tacitarm.simulation.batch import BatchResult, Run, simulate_batch
 from tacitarm.simulation.result import SimulationDiverged, SimulationResult
 from tacitarm.simulation.simulate import SimulationSettings, simulate
 
-__all__ = ["SimulationDiverged", "SimulationResult", "SimulationSettings", "simulate"]
+__all__ = [
+    "BatchResult",
+    "Run",
+    "SimulationDiverged",
+    "SimulationResult",
+    "SimulationSettings",
+    "simulate",
+    "simulate_batch",
+]

@@ -2,21 +2,31 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from dataclasses import dataclass, field
+import math
+import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from tacitarm import _io
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
-from tacitarm.tasks.line import LineTask
+from tacitarm.tasks.base import Task, task_from_dict
 
-__all__ = ["SimulationDiverged", "SimulationResult"]
+__all__ = ["SimulationDiverged", "SimulationResult", "assess"]
 
 _SERIES = ("t", "q", "qd", "endpoint", "target", "tau_fb", "tau_ff")
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
+#: Versions :meth:`SimulationResult.load` reads (1: before learned state and health).
+READABLE_VERSIONS = (1, 2)
+
+#: Relative change of the last cycle's error or energy over the one before it
+#: above which a run counts as not settled.
+SETTLE_TOLERANCE = 0.02
 
 
 @dataclass(frozen=True, eq=False)
@@ -40,12 +50,27 @@ class SimulationResult:
         State after the last step [rad], [rad/s].
     arm : ArmParams
         The plant.
-    task : LineTask
+    task : Task
         The target.
     controller : dict
-        Description of the controller (kind and gains).
+        Description of the controller (kind, class and gains).
     settings : dict
-        Step [s], integrator, engine, duration [s] and the rest of the run's settings.
+        Step [s], integrator, engine, duration [s], the path the run took
+        (``"compiled"`` or ``"python"``, and why), the record stride and the rest
+        of the run's settings.
+    meta : dict
+        Labels (for example the preset's name).
+    learned_state : dict of str to ndarray
+        The controller's learned state after the run (tacit learning's
+        ``integral_`` [N m s]); pass it on with ``reset=False`` to continue.
+    field : dict or None
+        Description of the force field at the hand, if any.
+    q0 : ndarray, shape (n,)
+        Initial joint angles [rad].
+    health : dict of str to str
+        What looks wrong with the run, by code (``"strayed"``, ``"spinning"``,
+        ``"unsettled"``), each with a sentence; empty when nothing does. See
+        :func:`assess`.
     """
 
     t: np.ndarray
@@ -58,14 +83,32 @@ class SimulationResult:
     final_q: np.ndarray
     final_qd: np.ndarray
     arm: ArmParams
-    task: LineTask
+    task: Task
     controller: dict[str, Any]
     settings: dict[str, Any]
-    meta: dict[str, Any] = field(default_factory=dict)
+    meta: dict[str, Any] = dataclasses.field(default_factory=dict)
+    learned_state: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
+    field: dict[str, Any] | None = None
+    q0: np.ndarray | None = None
+    health: dict[str, str] = dataclasses.field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for name in (*_SERIES, "final_q", "final_qd"):
+        if self.q0 is None:
+            object.__setattr__(self, "q0", np.array(self.q[0]) if len(self.q) else self.final_q)
+        for name in (*_SERIES, "final_q", "final_qd", "q0"):
             getattr(self, name).setflags(write=False)
+        for arr in self.learned_state.values():
+            arr.setflags(write=False)
+
+    @property
+    def status(self) -> str:
+        """``"ok"``, or the codes of :attr:`health` joined by commas."""
+        return ",".join(sorted(self.health)) if self.health else "ok"
+
+    @property
+    def sample_dt(self) -> float:
+        """Time between recorded rows [s] (``dt`` times the record stride)."""
+        return self.dt * int(self.settings.get("record_stride", 1))
 
     @property
     def tau(self) -> np.ndarray:
@@ -94,7 +137,10 @@ class SimulationResult:
 
     # --- persistence --------------------------------------------------------------
     def save(self, path: str | Path) -> Path:
-        """Write the result to ``path`` (a ``.npz`` file) and return the path."""
+        """Write the result to ``path`` (a ``.npz`` file) atomically and return the path.
+
+        The file appears under its name only when complete (see :mod:`tacitarm._io`).
+        """
         path = Path(path)
         if path.suffix != ".npz":
             path = (
@@ -107,35 +153,77 @@ class SimulationResult:
             "controller": self.controller,
             "settings": self.settings,
             "meta": self.meta,
+            "field": self.field,
+            "health": self.health,
+            "learned_state": sorted(self.learned_state),
         }
-        arrays = {name: getattr(self, name) for name in (*_SERIES, "final_q", "final_qd")}
-        np.savez_compressed(path, metadata=np.array(json.dumps(meta)), **arrays)
+        arrays = {name: getattr(self, name) for name in (*_SERIES, "final_q", "final_qd", "q0")}
+        arrays |= {f"state__{k}": a for k, a in self.learned_state.items()}
+        with _io.atomic_path(path) as tmp, open(tmp, "wb") as fh:
+            np.savez_compressed(fh, metadata=np.array(json.dumps(meta)), **arrays)
         return path
 
     @classmethod
     def load(cls, path: str | Path) -> SimulationResult:
-        """Read a result written by :meth:`save`."""
+        """Read a result written by :meth:`save`.
+
+        Raises
+        ------
+        FileNotFoundError
+            When there is no file.
+        ParameterError
+            When the file is not a complete tacitarm result (truncated, not an
+            npz, from an unknown format version, or missing a field), naming the
+            file and what is wrong.
+        """
         path = Path(path)
         if not path.exists():
             raise FileNotFoundError(f"no saved result at {str(path)!r}")
-        with np.load(path, allow_pickle=False) as data:
-            if "metadata" not in data:
-                raise v.ParameterError(f"{str(path)!r} is not a tacitarm result (no metadata)")
-            meta = json.loads(str(data["metadata"]))
-            arrays = {name: np.array(data[name]) for name in (*_SERIES, "final_q", "final_qd")}
-        if meta.get("format_version") != FORMAT_VERSION:
+        name = str(path)
+        try:
+            with np.load(path, allow_pickle=False) as data:
+                if "metadata" not in data:
+                    raise v.ParameterError(f"{name!r} is not a tacitarm result (no metadata)")
+                meta = json.loads(str(data["metadata"]))
+                if not isinstance(meta, dict):
+                    raise v.ParameterError(f"{name!r} has metadata that is not a mapping")
+                version = meta.get("format_version")
+                if version not in READABLE_VERSIONS:
+                    raise v.ParameterError(
+                        f"{name!r} has format_version {version!r}; this tacitarm reads "
+                        f"versions {list(READABLE_VERSIONS)}"
+                    )
+                wanted = (*_SERIES, "final_q", "final_qd") + (("q0",) if version >= 2 else ())
+                missing = [k for k in wanted if k not in data]
+                if missing:
+                    raise v.ParameterError(f"{name!r} is missing the field(s) {missing}")
+                arrays = {k: np.array(data[k]) for k in wanted}
+                state = {k: np.array(data[f"state__{k}"]) for k in meta.get("learned_state", [])}
+        except v.ParameterError:
+            raise
+        except (zipfile.BadZipFile, EOFError, ValueError, OSError) as exc:
             raise v.ParameterError(
-                f"{str(path)!r} has format_version {meta.get('format_version')!r}; "
-                f"this tacitarm reads version {FORMAT_VERSION}"
+                f"{name!r} is not a readable tacitarm result (truncated, or not an .npz "
+                f"file): {type(exc).__name__}: {exc}"
+            ) from None
+        except KeyError as exc:
+            raise v.ParameterError(f"{name!r} is missing the field {exc}") from None
+        try:
+            return cls(
+                **arrays,
+                arm=ArmParams.from_dict(meta["arm"]),
+                task=task_from_dict(meta["task"]),
+                controller=meta["controller"],
+                settings=meta["settings"],
+                meta=meta.get("meta", {}),
+                learned_state=state,
+                field=meta.get("field"),
+                health=dict(meta.get("health", {})),
             )
-        return cls(
-            **arrays,
-            arm=ArmParams.from_dict(meta["arm"]),
-            task=LineTask.from_dict(meta["task"]),
-            controller=meta["controller"],
-            settings=meta["settings"],
-            meta=meta["meta"],
-        )
+        except KeyError as exc:
+            raise v.ParameterError(f"{name!r} is missing the metadata field {exc}") from None
+        except (TypeError, v.ParameterError) as exc:
+            raise v.ParameterError(f"{name!r} holds an invalid description: {exc}") from None
 
 
 class SimulationDiverged(RuntimeError):
@@ -155,14 +243,84 @@ class SimulationDiverged(RuntimeError):
         Everything recorded before the divergence.
     """
 
-    def __init__(self, time: float, joint: int, joint_name: str, reason: str, partial):
+    def __init__(self, time: float, joint: int, joint_name: str, reason: str, partial,
+                 *, integrator: str | None = None, dt: float | None = None):  # fmt: skip
         self.time = time
         self.joint = joint
         self.joint_name = joint_name
         self.reason = reason
         self.partial = partial
+        tries = [f"a smaller dt (for example {dt / 2:g} s)" if dt else "a smaller dt"]
+        if integrator != "rk4":
+            tries.append("the rk4 integrator")
+        tries.append("smaller gains")
         super().__init__(
             f"simulation diverged at t = {time:.6g} s in joint {joint} ({joint_name}): {reason}. "
             "The result up to that point is in the exception's .partial attribute; "
-            "try a smaller dt, the rk4 integrator, or smaller gains."
+            f"try {', '.join(tries[:-1])} or {tries[-1]}."
         )
+
+
+def assess(result: SimulationResult) -> SimulationResult:
+    """Return ``result`` with :attr:`~SimulationResult.health` filled in.
+
+    The rules, each a code with a sentence:
+
+    ``strayed``
+        In the last complete segment (cycle or trial) the endpoint was farther
+        from the target than the task's own extent (the line's length, the
+        circle's diameter): it is not following the task.
+    ``spinning``
+        A joint turned more than a full turn (2 pi rad) away from its start.
+    ``unsettled``
+        For a periodic task with at least three whole cycles, the last cycle's
+        RMS error or energy changed by more than :data:`SETTLE_TOLERANCE`
+        (relative) from the cycle before it.
+    """
+    health: dict[str, str] = {}
+    names = result.arm.joint_names
+    if result.q.shape[0] > 0:
+        q = result.q
+        travel = np.array([max(q[:, i].max() - result.q0[i], result.q0[i] - q[:, i].min())
+                           for i in range(q.shape[1])])  # fmt: skip
+        worst = int(np.argmax(travel))
+        if travel[worst] > 2.0 * math.pi:
+            health["spinning"] = (
+                f"joint {worst} ({names[worst]}) turned {travel[worst] / (2 * math.pi):.1f} full "
+                "turns away from its start: the run is not a reaching movement"
+            )
+    try:
+        from tacitarm.metrics.cycles import segment_rows
+
+        bounds = segment_rows(result)
+    except v.ParameterError:
+        bounds = np.empty((0, 2), dtype=np.int64)
+    if bounds.shape[0] >= 1:
+        a, b = bounds[-1]
+        dist = np.linalg.norm(result.endpoint[a:b] - result.target[a:b], axis=1)
+        extent = result.task.extent()
+        if dist.size and float(dist.max()) > extent:
+            health["strayed"] = (
+                f"in the last {result.task.segment_kind} the endpoint strayed {dist.max():.3g} m "
+                f"from the target, more than the task's extent of {extent:.3g} m"
+            )
+    if result.task.segment_kind == "cycle" and bounds.shape[0] >= 3:
+        changes = {}
+        last = []
+        for a, b in bounds[-2:]:
+            e = result.endpoint[a:b] - result.target[a:b]
+            power = (result.tau_fb[a:b] + result.tau_ff[a:b]) * result.qd[a:b]
+            last.append((math.sqrt(float(np.mean(np.sum(e * e, axis=1)))),
+                         float(np.abs(power).sum())))  # fmt: skip
+        for k, key in enumerate(("error", "energy")):
+            before, after = last[0][k], last[1][k]
+            if before > 0:
+                changes[key] = abs(after - before) / before
+        moving = {k: c for k, c in changes.items() if c > SETTLE_TOLERANCE}
+        if moving:
+            detail = ", ".join(f"{k} by {100 * c:.1f} %" for k, c in moving.items())
+            health["unsettled"] = (
+                f"the last cycle has not settled: from the cycle before it the {detail} "
+                f"(tolerance {100 * SETTLE_TOLERANCE:g} %)"
+            )
+    return dataclasses.replace(result, health=health)

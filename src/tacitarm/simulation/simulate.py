@@ -1,7 +1,12 @@
-"""The simulation loop: engine, controller and task put together."""
+"""The simulation loop: engine, controller and task put together.
+
+:func:`simulate` runs one simulation (the batch of one of
+:func:`tacitarm.simulate_batch`) and returns its :class:`SimulationResult`.
+"""
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
 import warnings
@@ -14,17 +19,15 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
-from tacitarm.controllers.base import Controller, Observation
+from tacitarm.controllers.base import Controller
 from tacitarm.controllers.feedback import TaskSpaceController
-from tacitarm.engines import ENGINE_NAMES, engine_class
-from tacitarm.engines.native import NativeEngine
-from tacitarm.simulation import _fastloop
-from tacitarm.simulation.result import SimulationDiverged, SimulationResult
-from tacitarm.tasks.line import LineTask
+from tacitarm.engines import ENGINE_NAMES
+from tacitarm.engines.fields import ForceField
+from tacitarm.simulation import _loopparts, batch
+from tacitarm.simulation.result import SimulationDiverged, SimulationResult, assess
+from tacitarm.tasks.base import Task
 
-__all__ = ["SimulationSettings", "simulate"]
-
-_SERIES = ("q", "qd", "endpoint", "target", "tau_fb", "tau_ff")
+__all__ = ["SimulationSettings", "check_step_stability", "simulate"]
 
 log = logging.getLogger(__name__)
 
@@ -32,6 +35,9 @@ log = logging.getLogger(__name__)
 #: Semi-implicit Euler on an undamped oscillator is stable for ``dt w < 2``;
 #: the classical RK4 for ``dt w < 2 sqrt(2)``.
 _STABILITY = {"semi_implicit_euler": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
+
+#: Postures the step check samples beside the start posture (seeded, reproducible).
+N_CHECK_POSTURES = 64
 
 
 @dataclass(frozen=True)
@@ -51,8 +57,8 @@ class SimulationSettings:
     max_speed : float
         A joint faster than this [rad/s] stops the run as diverged.
     compiled : bool or None
-        ``None`` picks the compiled loop for built-in controllers (on either
-        engine) and the plain-Python loop for user controllers; ``False``
+        ``None`` picks the compiled loop for controllers with their own kernel
+        (on either engine) and the plain-Python loop for the others; ``False``
         forces the plain-Python loop; ``True`` requires the compiled loop.
     """
 
@@ -67,11 +73,12 @@ class SimulationSettings:
         dt = v.real("dt [s]", self.dt, positive=True)
         duration = v.real("duration [s]", self.duration, positive=True)
         if dt > duration:
-            raise v.ParameterError(f"dt [s] must not exceed duration {duration!r}, got {dt!r}")
+            raise v.ParameterError(f"dt [s] = {dt!r} must not exceed duration [s] = {duration!r}")
         steps = round(duration / dt)
         if abs(steps * dt - duration) > 1e-9 * duration:
             raise v.ParameterError(
-                f"duration [s] must be a whole number of steps of dt = {dt!r}, got {duration!r}"
+                f"duration [s] = {duration!r} is not a whole number of steps of dt [s] = {dt!r}: "
+                "choose a dt that divides it"
             )
         object.__setattr__(self, "dt", dt)
         object.__setattr__(self, "duration", duration)
@@ -100,53 +107,111 @@ class SimulationSettings:
         return v.from_mapping(cls, data)
 
 
-def _describe(controller: Controller) -> dict[str, Any]:
-    describe = getattr(controller, "describe", None)
-    if callable(describe):
-        return describe()
-    cls = type(controller)
-    return {"kind": "python", "class": f"{cls.__module__}.{cls.__qualname__}"}
+@functools.lru_cache(maxsize=64)
+def _postures_and_inverse_mass(arm: ArmParams, q0: tuple[float, ...]):
+    """The checked postures (start first) and their ``M(q)^-1`` (model side of the wall)."""
+    from tacitarm.engines.native.dynamics import lumped
+
+    n = arm.n_joints
+    rng = np.random.default_rng(0)
+    qs = np.vstack([np.array(q0)[None], rng.uniform(-math.pi, math.pi, (N_CHECK_POSTURES, n))])
+    lp = lumped(arm)
+    phi = np.cumsum(qs, axis=1)
+    mabs = lp.H[None] * np.cos(phi[:, :, None] - phi[:, None, :]) + np.diag(lp.inertia)[None]
+    T = np.tril(np.ones((n, n)))
+    M = T.T[None] @ mabs @ T[None]
+    J = np.stack([kinematics.jacobian(arm.lengths, q) for q in qs])
+    return qs, np.linalg.inv(M), np.swapaxes(J, 1, 2) @ J
 
 
-def check_step_stability(arm: ArmParams, controller: TaskSpaceController, q0, settings) -> None:
-    """Raise when ``dt`` is too large for the stiffest mode of the closed loop at ``q0``.
+def check_step_stability(
+    arm: ArmParams, controller: Controller, q0, dt: float, integrator: str
+) -> None:
+    """Raise when ``dt`` [s] is too large for the stiffest mode of the closed loop.
 
-    The linearised closed loop about ``q0`` has stiffness
-    ``K = k J^T J + diag(A)`` and damping ``diag(B)`` on the mass matrix
-    ``M(q0)``; its fastest rates are the largest eigenvalues of ``M^-1 K``
-    (as ``w^2``) and ``M^-1 D``. This is a model-based check, done by the
-    simulation loop, which owns both the plant and the controller.
+    Only for the task-space controllers, whose gains are known: the
+    linearised loop at a posture ``q`` has stiffness ``K = k J^T J + diag(A)``
+    and damping ``diag(B)`` on the mass matrix ``M(q)``; its fastest rates
+    are the largest eigenvalues of ``M^-1 K`` (as ``w^2``) and ``M^-1 D``.
+    The check looks at the start posture and at
+    :data:`N_CHECK_POSTURES` postures drawn uniformly over the joint space
+    (seed 0), and refuses a step unstable at any of them. It neglects
+    gravity, velocity terms and the slow learned integral, so a run that
+    passes can still diverge (then :class:`SimulationDiverged` says when).
+    This is a model-based check, done by the simulation loop, which owns
+    both the plant and the controller.
     """
-    from tacitarm.engines.native.dynamics import mass_matrix
+    if not isinstance(controller, TaskSpaceController):
+        return
+    _check(arm, controller.gains, tuple(float(x) for x in q0), float(dt), integrator)
 
-    g = controller.gains
-    M = mass_matrix(arm, q0)
-    J = kinematics.jacobian(arm.lengths, q0)
-    K = g.k * J.T @ J + np.diag(g.A)
-    D = np.diag(g.B)
-    eig = np.linalg.eigvals(np.linalg.solve(M[None], np.stack([K, D]))).real
-    w2, rate = float(eig[0].max()), float(eig[1].max())
-    omega = math.sqrt(max(w2, 0.0))
+
+@functools.lru_cache(maxsize=1024)
+def _check(arm, g, q0, dt, integrator) -> None:
+
+
+    qs, Minv, JtJ = _postures_and_inverse_mass(arm, q0)
+    K = g.k * JtJ + np.diag(g.A)[None]
+    D = np.broadcast_to(np.diag(g.B), K.shape)
+    eig_k = np.linalg.eigvals(Minv @ K).real.max(axis=1)
+    eig_d = np.linalg.eigvals(Minv @ D).real.max(axis=1)
+    omega = np.sqrt(np.maximum(eig_k, 0.0))
     # conservative bound from the modal stability regions: an oscillator with
     # frequency w and damping rate r is stable under semi-implicit Euler for
     # (dt w)^2 + 2 dt r < 4, and roughly under RK4 for (dt w / 2.83)^2 + dt r / 2.79 < 1
-    if settings.integrator == "semi_implicit_euler":
-        margin = (settings.dt * omega) ** 2 / 4.0 + settings.dt * rate / 2.0
+    if integrator == "semi_implicit_euler":
+        margin = (dt * omega) ** 2 / 4.0 + dt * eig_d / 2.0
     else:
-        margin = (settings.dt * omega / _STABILITY["rk4"]) ** 2 + settings.dt * rate / 2.785
-    if margin >= 1.0:
-        dt_max = settings.dt / math.sqrt(margin) if margin > 0 else math.inf
-        raise v.ParameterError(
-            f"dt [s] = {settings.dt!r} is unstable for this arm and these gains with "
-            f"{settings.integrator}: the stiffest closed-loop mode has {omega:.4g} rad/s and "
-            f"damping rate {rate:.4g} 1/s, so dt must be below about {dt_max:.3g} s"
+        margin = (dt * omega / _STABILITY["rk4"]) ** 2 + dt * eig_d / 2.785
+    worst = int(np.argmax(margin))
+    if margin[worst] >= 1.0:
+        dt_max = dt / math.sqrt(margin[worst])
+        where = (
+            "at the start posture"
+            if worst == 0
+            else f"at q = {np.round(qs[worst], 3).tolist()} rad (one of {N_CHECK_POSTURES} "
+            "postures sampled over the joint space beside the start posture)"
         )
+        advice = "" if integrator == "rk4" else ", or use integrator='rk4'"
+        raise v.ParameterError(
+            f"dt [s] = {dt!r} is unstable for this arm and these gains with {integrator}: "
+            f"{where} the stiffest closed-loop mode has {omega[worst]:.4g} rad/s and damping "
+            f"rate {eig_d[worst]:.4g} 1/s, so dt must be below about {dt_max:.3g} s{advice}"
+        )
+
+
+def make_result(p, stride: int = 1) -> SimulationResult:
+    """The :class:`SimulationResult` of one prepared and executed run."""
+    run = p.run
+    s = p.series
+    rows = s["q"].shape[0]
+    settings = {
+        **SimulationSettings(run.duration, run.dt, run.integrator, run.engine,
+                             run.max_speed).to_dict(),  # fmt: skip
+        "path": p.path,
+        "path_reason": p.path_reason,
+        "record_stride": int(stride),
+    }
+    return SimulationResult(
+        t=np.multiply(np.arange(rows, dtype=float), run.dt * stride, out=np.empty(rows)),
+        **s,
+        final_q=np.asarray(p.q, dtype=float),
+        final_qd=np.asarray(p.qd, dtype=float),
+        arm=run.arm,
+        task=run.task,
+        controller=run.controller.describe(),
+        settings=settings,
+        meta=dict(run.meta or {}),
+        learned_state=dict(p.state or {}),
+        field=None if run.field is None else run.field.to_dict(),
+        q0=p.q0,
+    )
 
 
 def simulate(
     arm: ArmParams,
     controller: Controller,
-    task: LineTask,
+    task: Task,
     q0,
     qd0=None,
     *,
@@ -156,6 +221,9 @@ def simulate(
     engine: str = "native",
     max_speed: float = 1000.0,
     compiled: bool | None = None,
+    field: ForceField | None = None,
+    reset: bool = True,
+    record: str = "full",
     meta: Mapping[str, Any] | None = None,
 ) -> SimulationResult:
     """Run ``controller`` on ``arm`` following ``task`` and return the recorded result.
@@ -165,22 +233,34 @@ def simulate(
     arm : ArmParams
         The plant, simulated by the engine and hidden from the controller.
     controller : Controller
-        A built-in controller (runs compiled) or any :class:`Controller` subclass
-        (runs in a plain-Python loop). It is reset before the run.
-    task : LineTask
-        The target.
+        A controller with its own kernel (runs compiled) or any :class:`Controller`
+        subclass (runs in a plain-Python loop). Its learned state after the run
+        is left on it and stored in the result.
+    task : Task
+        The target (:class:`~tacitarm.LineTask`, :class:`~tacitarm.CentreOutTask`, ...).
     q0 : sequence of float
         Initial joint angles [rad].
     qd0 : sequence of float, optional
         Initial joint velocities [rad/s]; zero by default.
     duration, dt, integrator, engine, max_speed, compiled
         See :class:`SimulationSettings`.
+    field : ForceField, optional
+        A force field at the hand, applied by the plant, unseen by the controller.
+    reset : bool
+        Reset the controller's learned state before the run (default); with
+        ``False`` the run continues from it (learn on one task, test on another).
+    record : str
+        ``"full"`` (default) or ``"every:K"`` (every K-th step).
     meta : mapping, optional
         Labels stored with the result (for example the preset's name).
 
     Returns
     -------
     SimulationResult
+        Its :attr:`~SimulationResult.health` names what looks wrong (the
+        endpoint far from the target, joints turning through full turns,
+        cycles that do not settle), each also issued as a
+        :class:`~tacitarm.TacitarmWarning`.
 
     Raises
     ------
@@ -191,21 +271,15 @@ def simulate(
         the exception holds the partial result.
     """
     settings = SimulationSettings(duration, dt, integrator, engine, max_speed, compiled)
-    if not isinstance(arm, ArmParams):
-        raise v.ParameterError(f"arm must be an ArmParams, got {type(arm).__name__}")
-    if not isinstance(controller, Controller):
+    mode, stride = batch.parse_record(record)
+    if mode == "cycles":
         raise v.ParameterError(
-            f"controller must be a tacitarm Controller, got {type(controller).__name__}"
+            "record must be 'full' or 'every:K' for simulate (use simulate_batch for 'cycles')"
         )
-    if not isinstance(task, LineTask):
-        raise v.ParameterError(f"task must be a LineTask, got {type(task).__name__}")
-    n = arm.n_joints
-    if controller.n_joints is not None and controller.n_joints != n:
-        raise v.ParameterError(
-            f"controller is built for {controller.n_joints} joints, the arm has {n}"
-        )
-    q0 = v.array("q0 [rad]", q0, (n,)).copy()
-    qd0 = np.zeros(n) if qd0 is None else v.array("qd0 [rad/s]", qd0, (n,)).copy()
+    run = batch.Run(arm, controller, task, q0, settings.duration, qd0, settings.dt,
+                    settings.integrator, settings.engine, field, settings.max_speed,
+                    dict(meta or {}))  # fmt: skip
+    p = batch.prepare(None, run, compiled=compiled, reset=reset)
     if task.max_distance() > arm.reach:
         warnings.warn(
             f"the target reaches {task.max_distance():.4g} m from the shoulder, beyond the "
@@ -213,117 +287,20 @@ def simulate(
             v.TacitarmWarning,
             stacklevel=2,
         )
-    builtin = isinstance(controller, TaskSpaceController)
-    if builtin:
-        check_step_stability(arm, controller, q0, settings)
-    use_compiled = builtin
-    if settings.compiled is True and not use_compiled:
-        raise v.ParameterError(
-            "compiled=True needs a built-in controller; got "
-            f"{type(controller).__name__}, which runs on the plain-Python loop"
-        )
-    if settings.compiled is False:
-        use_compiled = False
-    controller.reset()
-    eng = engine_class(settings.engine)(arm, settings.dt, settings.integrator)
-    N = settings.n_steps
-    out = _allocate(N, n)
-    status = np.zeros(3, dtype=np.int64)
-    q, qd = q0.copy(), qd0.copy()
-    if use_compiled and not isinstance(eng, NativeEngine):
-        _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status)
-        q, qd = eng.q, eng.qd
-    elif use_compiled:
-        _fastloop.closed_loop(
-            n, eng.integrator_code, arm.lengths, eng.model_arrays, settings.dt, N, q, qd,
-            controller.kernel_args(), task.kernel_args(), settings.max_speed,
-            (out["joint"], out["task"]), status,
-        )  # fmt: skip
-    else:
-        q, qd = _python_loop(eng, controller, task, arm, settings, q, qd, out, status)
-    code, done, joint = (int(x) for x in status)
-    result = SimulationResult(
-        t=np.multiply(np.arange(done, dtype=float), settings.dt, out=np.empty(done)),
-        **{key: out[key][:done] for key in _SERIES},
-        final_q=q,
-        final_qd=qd,
-        arm=arm,
-        task=task,
-        controller=_describe(controller),
-        settings={**settings.to_dict(), "path": "compiled" if use_compiled else "python"},
-        meta=dict(meta or {}),
-    )
-    if code != _fastloop.OK:
+    check_step_stability(arm, controller, p.q0, settings.dt, settings.integrator)
+    batch.execute([p], record, threads=None)
+    result = make_result(p, stride)
+    code, done, joint = p.status
+    if code != _loopparts.OK:
         reason = (
             "the state became non-finite"
-            if code == _fastloop.NONFINITE
+            if code == _loopparts.NONFINITE
             else f"its speed exceeded max_speed = {settings.max_speed:g} rad/s"
         )
-        raise SimulationDiverged(done * settings.dt, joint, arm.joint_names[joint], reason, result)
-    log.debug("simulated %d steps on %s (%s path)", N, settings.engine, result.settings["path"])
+        raise SimulationDiverged(done * settings.dt, joint, arm.joint_names[joint], reason,
+                                 result, integrator=settings.integrator, dt=settings.dt)  # fmt: skip
+    result = assess(result)
+    for message in result.health.values():
+        warnings.warn(message, v.TacitarmWarning, stacklevel=2)
+    log.debug("simulated %d steps on %s (%s path)", settings.n_steps, engine, p.path)
     return result
-
-
-def _mujoco_compiled(eng, controller, task, arm, settings, q, qd, out, status) -> None:
-    """The compiled loop around MuJoCo's ``mj_step``."""
-    from tacitarm.simulation import _mujoco_loop
-
-    eng.reset(q, qd)
-    d = eng.data
-    _mujoco_loop.mujoco_closed_loop(
-        arm.n_joints, eng.model._address, d._address, d.qpos, d.qvel, d.ctrl, arm.lengths,
-        settings.dt, settings.n_steps, controller.kernel_args(), task.kernel_args(),
-        settings.max_speed, (out["joint"], out["task"]), status,
-    )  # fmt: skip
-
-
-def _allocate(N: int, n: int) -> dict[str, np.ndarray]:
-    """C-contiguous record arrays carved from one block.
-
-    ``joint`` (shape ``(4, N, n)``) holds angles, velocities, feedback and
-    feedforward torques; ``task`` (shape ``(2, N, 2)``) endpoint and target.
-    The compiled loops take the two blocks, which keeps their argument lists
-    short.
-    """
-    block = np.empty(N * (4 * n + 4))
-    joint = block[: 4 * N * n].reshape(4, N, n)
-    task = block[4 * N * n :].reshape(2, N, 2)
-    return {
-        "joint": joint,
-        "task": task,
-        "q": joint[0],
-        "qd": joint[1],
-        "tau_fb": joint[2],
-        "tau_ff": joint[3],
-        "endpoint": task[0],
-        "target": task[1],
-    }
-
-
-def _python_loop(eng, controller, task, arm, settings, q, qd, out, status):
-    """The plain-Python loop: one controller call and one engine step per step."""
-    lengths = arm.lengths
-    dt = settings.dt
-    eng.reset(q, qd)
-    n = arm.n_joints
-    status[:] = (_fastloop.OK, settings.n_steps, -1)
-    for j in range(settings.n_steps):
-        t = j * dt
-        q, qd = eng.q, eng.qd
-        p = kinematics.endpoint(lengths, q)
-        jac = kinematics.jacobian(lengths, q)
-        r = task.target(t)
-        fb, ff = controller.compute(Observation(t, q, qd, p, r, jac, dt))
-        fb = v.array("controller feedback torque [N m]", fb, (n,), finite=False)
-        ff = v.array("controller feedforward torque [N m]", ff, (n,), finite=False)
-        out["q"][j], out["qd"][j], out["endpoint"][j], out["target"][j] = q, qd, p, r
-        out["tau_fb"][j], out["tau_ff"][j] = fb, ff
-        eng.step(fb + ff)
-        nq, nqd = eng.q, eng.qd
-        bad = ~(np.isfinite(nq) & np.isfinite(nqd))
-        fast = np.abs(nqd) > settings.max_speed
-        if bad.any() or fast.any():
-            code = _fastloop.NONFINITE if bad.any() else _fastloop.TOO_FAST
-            status[:] = (code, j + 1, int(np.argmax(bad) if bad.any() else np.argmax(np.abs(nqd))))
-            return nq, nqd
-    return eng.q, eng.qd

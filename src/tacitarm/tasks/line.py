@@ -10,19 +10,58 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import ClassVar
 
 import numpy as np
+from numba import njit
 
 from tacitarm import _validation as v
+from tacitarm.kernel import Kernel
+from tacitarm.tasks.base import Task, register_task
 
 __all__ = ["LineTask", "multidirectional"]
 
 
+#: Steps between exact evaluations of the target's sine in the compiled kernel.
+RESYNC = 1024
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def line_target(j, t, params, state, r, rd, rdd):
+    """Task kernel of :class:`LineTask` (signature of :mod:`tacitarm.kernel`).
+
+    ``params = (amplitude, midpoint, omega, phase, steps_per_cycle)``,
+    ``state = (osc,)`` with ``osc = (sin, cos, sin(omega dt), cos(omega dt))``.
+    The sine advances by an exact rotation of (sin, cos) each step and is
+    recomputed every :data:`RESYNC` steps: it agrees with
+    ``sin(omega t + phase)`` to about 1e-15 and saves a sine per step.
+    Returns the cycle index ``j // steps_per_cycle``.
+    """  # pragma: no cover - compiled
+    amp, mid, omega, phase, per = params
+    osc = state[0]
+    if j % RESYNC == 0:
+        arg = omega * t + phase
+        osc[0] = math.sin(arg)
+        osc[1] = math.cos(arg)
+    else:
+        s0 = osc[0]
+        c0 = osc[1]
+        osc[0] = s0 * osc[3] + c0 * osc[2]
+        osc[1] = c0 * osc[3] - s0 * osc[2]
+    sn = osc[0]
+    cs = osc[1]
+    w2 = omega * omega
+    for a in range(2):
+        r[a] = mid[a] + sn * amp[a]
+        rd[a] = omega * cs * amp[a]
+        rdd[a] = -w2 * sn * amp[a]
+    return j // per
+
+
+@register_task
 @dataclass(frozen=True)
-class LineTask:
+class LineTask(Task):
     """A target moving sinusoidally along a line (eq. 3).
 
     Parameters
@@ -45,6 +84,9 @@ class LineTask:
     tilt: float = 0.0
     phase: float = 0.0
     name: str = "line"
+
+    kind: ClassVar[str] = "line"
+    segment_kind: ClassVar[str] = "cycle"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "p1", v.vector("p1 [m]", self.p1, length=2))
@@ -82,6 +124,15 @@ class LineTask:
         mid, amp = self.midpoint, self.amplitude
         return np.stack([mid + amp, mid - amp])
 
+    def evaluate(self, t) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Target position [m], velocity [m/s] and acceleration [m/s^2] at ``t`` [s]."""
+        t = np.asarray(t, dtype=float)
+        w = 2.0 * math.pi * self.frequency
+        arg = w * t + self.phase
+        s, c = np.sin(arg)[..., None], np.cos(arg)[..., None]
+        amp = self.amplitude
+        return self.midpoint + s * amp, w * c * amp, -w * w * s * amp
+
     def target(self, t) -> np.ndarray:
         """Target position(s) [m], shape ``(..., 2)``, at time(s) ``t`` [s]."""
         t = np.asarray(t, dtype=float)
@@ -92,9 +143,42 @@ class LineTask:
         """Largest distance of the target from the origin (the shoulder) [m]."""
         return float(np.max(np.linalg.norm(self.endpoints, axis=1)))
 
-    def kernel_args(self) -> tuple:
-        """``(amplitude, midpoint, omega, phase)`` for the compiled loop."""
-        return (self.amplitude, self.midpoint, 2.0 * math.pi * self.frequency, self.phase)
+    def extent(self) -> float:
+        """Length of the line [m]."""
+        return float(2.0 * np.linalg.norm(self.amplitude))
+
+    def steps_per_cycle(self, dt: float) -> int:
+        """Steps of ``dt`` [s] in one cycle; raises unless the period is a whole number (>= 2)."""
+        per = round(self.period / dt)
+        if per < 2 or abs(per * dt - self.period) > 1e-9 * self.period:
+            raise v.ParameterError(
+                f"dt [s] = {dt!r} must divide the task's period of {self.period!r} s "
+                "into a whole number (>= 2) of steps"
+            )
+        return per
+
+    def kernel(self, dt: float) -> Kernel:
+        """``params = (amplitude, midpoint, omega, phase, steps_per_cycle)``, ``state = (osc,)``."""
+        w = 2.0 * math.pi * self.frequency
+        osc = np.array([0.0, 1.0, math.sin(w * dt), math.cos(w * dt)])
+        params = (
+            np.array(self.amplitude, dtype=float),
+            np.array(self.midpoint, dtype=float),
+            float(w),
+            float(self.phase),
+            int(self.steps_per_cycle(dt)),
+        )
+        return Kernel(line_target, params, (osc,), ("osc",))
+
+    def segment_bounds(self, n_steps: int, dt: float) -> np.ndarray:
+        """Whole cycles ``[k per, (k + 1) per)``; a trailing partial cycle is left out."""
+        per = self.steps_per_cycle(dt)
+        starts = np.arange(n_steps // per, dtype=np.int64) * per
+        return np.stack([starts, starts + per], axis=1)
+
+    def tilted_deg(self, angle_deg: float, name: str | None = None) -> LineTask:
+        """A copy with ``angle_deg`` [degrees] added to the tilt."""
+        return self.tilted(math.radians(v.real("angle [deg]", angle_deg)), name)
 
     def tilted(self, angle: float, name: str | None = None) -> LineTask:
         """A copy with ``angle`` [rad] added to the tilt."""
@@ -102,14 +186,6 @@ class LineTask:
             self, tilt=self.tilt + angle, name=self.name if name is None else name
         )
 
-    def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready values."""
-        return v.to_mapping(self)
-
-    @classmethod
-    def from_dict(cls, data: Mapping[str, Any]) -> LineTask:
-        """Build from :meth:`to_dict` output; unknown keys raise."""
-        return v.from_mapping(cls, data)
 
 
 def multidirectional(

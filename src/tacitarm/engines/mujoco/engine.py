@@ -10,6 +10,7 @@ from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
 from tacitarm.engines.base import Engine
 from tacitarm.engines.mujoco.model import INTEGRATORS, mujoco_xml
+from tacitarm.kernel import Kernel
 
 __all__ = ["MujocoEngine", "import_mujoco"]
 
@@ -65,6 +66,30 @@ class MujocoEngine(Engine):
         self.data.qpos[:] = self._check_state("q [rad]", q)
         self.data.qvel[:] = self._check_state("qd [rad/s]", qd)
 
+    def kernel(self) -> Kernel | None:
+        """``mj_step`` in the compiled loop (see :mod:`tacitarm.engines.mujoco._kernels`).
+
+        ``params`` are the addresses of this engine's ``mjModel``, ``mjData``
+        and its ``qpos``, ``qvel`` and ``ctrl`` arrays; the engine must stay
+        alive during the run (the simulation holds it).
+        """
+        from tacitarm.engines.mujoco import _kernels
+
+        if not _kernels.AVAILABLE:  # pragma: no cover - platform dependent
+            return None
+        d = self.data
+        params = (
+            int(self.model._address),
+            int(d._address),
+            int(d.qpos.ctypes.data),
+            int(d.qvel.ctypes.data),
+            int(d.ctrl.ctypes.data),
+        )
+        return Kernel(_kernels.mujoco_step, params, scratch_rows=1)
+
+    def sync(self, q, qd) -> None:
+        """The compiled loop stepped this engine's own ``mjData``: nothing to copy."""
+
     def step(self, tau) -> None:
         self.data.ctrl[:] = v.array("tau [N m]", tau, (self.arm.n_joints,))
         self._mj.mj_step(self.model, self.data)
@@ -106,6 +131,6 @@ class MujocoEngine(Engine):
 
     def write_xml(self, path: str | Path) -> Path:
         """Write the generated MJCF to ``path`` for MuJoCo's own tools; return the path."""
-        path = Path(path)
-        path.write_text(self.xml)
-        return path
+        from tacitarm import _io
+
+        return _io.write_text(Path(path), self.xml)

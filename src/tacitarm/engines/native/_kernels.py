@@ -29,7 +29,7 @@ SEMI_IMPLICIT_EULER = 0
 RK4 = 1
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(nogil=True, error_model="numpy", inline="always")
 def accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma: no cover
     """Joint accelerations ``qdd`` [rad/s^2] for sin/cos ``s, c`` of the absolute angles.
 
@@ -87,7 +87,7 @@ def accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma
         prev = work[R, i]
 
 
-@njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@njit(nogil=True, error_model="numpy", inline="always")
 def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work):
     """Advance ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under constant ``tau`` [N m].
 
@@ -133,3 +133,30 @@ def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scr
         q[i] += sixth * (qd[i] + 2.0 * vs2[i] + 2.0 * vs3[i] + vs4[i])
         a[i] = k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]
         qd[i] += sixth * a[i]
+
+
+# --- the engine kernels of the contract (tacitarm.kernel) ---------------------------------
+# ``params = (H, G, inertia, gravity)``; ``scratch`` of EULER_ROWS(n) / RK4_ROWS(n) rows.
+
+
+def scratch_rows(integrator: int, n: int) -> int:
+    """Rows of engine scratch for ``integrator`` and ``n`` joints."""
+    return (1 if integrator == SEMI_IMPLICIT_EULER else 9) + n + 3
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
+    """Semi-implicit Euler step of the native engine (engine signature of the contract)."""  # pragma: no cover
+    H, G, inertia, gravity = params
+    a = scratch[0]
+    accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, scratch[1:], a)
+    for i in range(n):
+        qd[i] += dt * a[i]
+        q[i] += dt * qd[i]
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
+    """Classical RK4 step of the native engine (engine signature of the contract)."""  # pragma: no cover
+    H, G, inertia, gravity = params
+    step_kernel(n, H, G, inertia, gravity, RK4, dt, q, qd, tau, s, c, scratch[:9], scratch[9:])

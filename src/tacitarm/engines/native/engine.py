@@ -10,6 +10,7 @@ from tacitarm.arm.model import ArmParams
 from tacitarm.engines.base import Engine
 from tacitarm.engines.native import _kernels
 from tacitarm.engines.native.dynamics import lumped
+from tacitarm.kernel import Kernel
 
 __all__ = ["NativeEngine"]
 
@@ -80,6 +81,16 @@ class NativeEngine(Engine):
             self._scratch,
             self._work,
         )
+
+    def kernel(self) -> Kernel:
+        """The compiled step: ``params = (H, G, inertia, gravity)`` (see :mod:`tacitarm.kernel`)."""
+        fn = (
+            _kernels.native_euler_step
+            if self.integrator_code == _kernels.SEMI_IMPLICIT_EULER
+            else _kernels.native_rk4_step
+        )
+        rows = _kernels.scratch_rows(self.integrator_code, self.arm.n_joints)
+        return Kernel(fn, self.model_arrays, scratch_rows=rows)
 
     @property
     def q(self) -> np.ndarray:

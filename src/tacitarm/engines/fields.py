@@ -1,0 +1,125 @@
+"""Force fields: forces the environment applies to the hand, unseen by the controller.
+
+A field is part of the plant's world. The simulation loop asks it, each step,
+for the joint torques of the force it applies at the endpoint, adds them to
+the controller's torque for the engine, and records only the controller's
+torque: the controller cannot sense the field except through its effect on
+the motion. The force is evaluated at the start of each step from the state
+there and held over the step, like the controller's torque, on every engine
+and integrator.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, ClassVar
+
+import numpy as np
+from numba import njit
+
+from tacitarm import _validation as v
+from tacitarm.kernel import Kernel
+
+__all__ = ["FIELD_KINDS", "ForceField", "VelocityField", "field_from_dict"]
+
+FIELD_KINDS: dict[str, type[ForceField]] = {}
+
+
+class ForceField(ABC):
+    """Base class of force fields (see :mod:`tacitarm.kernel` for the kernel signature)."""
+
+    kind: ClassVar[str]
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        if "kind" in cls.__dict__:
+            FIELD_KINDS[cls.kind] = cls
+
+    @abstractmethod
+    def joint_torque(self, t: float, q, qd, endpoint, jacobian) -> np.ndarray:
+        """Joint torques [N m] of the field at one instant (numpy, for the Python loop)."""
+
+    @abstractmethod
+    def kernel(self) -> Kernel:
+        """The compiled field."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON-ready values, with ``kind``."""
+        return {"kind": self.kind, **v.to_mapping(self)}
+
+
+def field_from_dict(data: Mapping[str, Any] | None) -> ForceField | None:
+    """Rebuild a field from :meth:`ForceField.to_dict` output (``None`` stays ``None``)."""
+    if data is None:
+        return None
+    data = dict(data)
+    kind = data.pop("kind", None)
+    if kind not in FIELD_KINDS:
+        raise v.ParameterError(f"field kind must be one of {sorted(FIELD_KINDS)}, got {kind!r}")
+    return v.from_mapping(FIELD_KINDS[kind], data)
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def velocity_field_torque(n, t, q, qd, p, jac, params, state, tau_ext):
+    """``tau_ext = J^T B_f (J qd)``: the joint torques of ``F = B_f v`` at the hand.
+
+    ``params = (B_f,)`` with ``B_f`` of shape ``(2, 2)`` [N s/m].
+    """  # pragma: no cover - compiled
+    Bf = params[0]
+    vx = 0.0
+    vy = 0.0
+    for i in range(n):
+        vx += jac[0, i] * qd[i]
+        vy += jac[1, i] * qd[i]
+    fx = Bf[0, 0] * vx + Bf[0, 1] * vy
+    fy = Bf[1, 0] * vx + Bf[1, 1] * vy
+    for i in range(n):
+        tau_ext[i] = jac[0, i] * fx + jac[1, i] * fy
+
+
+@dataclass(frozen=True)
+class VelocityField(ForceField):
+    """A velocity-dependent force at the hand, ``F = B_f v`` [N].
+
+    Parameters
+    ----------
+    B : 2x2 nested sequence of float
+        The field matrix [N s/m]. ``VelocityField.curl(13.0)`` gives the curl
+        field ``[[0, b], [-b, 0]]`` of Shadmehr and Mussa-Ivaldi (1994) (they
+        used 13 N s/m on the human arm; at the paper's 30 % masses a smaller
+        value is proportionate).
+    """
+
+    B: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+
+    kind: ClassVar[str] = "velocity"
+
+    def __post_init__(self) -> None:
+        try:
+            rows = tuple(tuple(row) for row in self.B)
+        except TypeError:
+            raise v.ParameterError(f"B [N s/m] must be a 2x2 matrix, got {self.B!r}") from None
+        if len(rows) != 2 or any(len(row) != 2 for row in rows):
+            raise v.ParameterError(f"B [N s/m] must be a 2x2 matrix, got {self.B!r}")
+        object.__setattr__(
+            self,
+            "B",
+            tuple(tuple(v.real(f"B[{i}][{k}] [N s/m]", x) for k, x in enumerate(row))
+                  for i, row in enumerate(rows)),
+        )  # fmt: skip
+
+    @classmethod
+    def curl(cls, b: float) -> VelocityField:
+        """The curl field ``[[0, b], [-b, 0]]`` [N s/m] (clockwise for ``b > 0``)."""
+        b = v.real("b [N s/m]", b)
+        return cls(((0.0, b), (-b, 0.0)))
+
+    def joint_torque(self, t, q, qd, endpoint, jacobian) -> np.ndarray:
+        jac = np.asarray(jacobian)
+        vel = jac @ np.asarray(qd)
+        return jac.T @ (np.array(self.B) @ vel)
+
+    def kernel(self) -> Kernel:
+        return Kernel(velocity_field_torque, (np.array(self.B, dtype=float),))

@@ -1,0 +1,304 @@
+"""Generate, compile and cache the simulation loop from its parts.
+
+For one combination of parts (engine step, controller, task, optional force
+field), number of joints, record mode and threading, :func:`loop_entry`
+writes the Python source of a loop that calls the parts' kernels (the
+signatures of :mod:`tacitarm.kernel`), compiles it with numba and returns
+the compiled function.
+
+Never stale
+-----------
+The generated file is named by a SHA-256 hash of its own text, of the full
+text of every source file its kernels depend on (found by walking the
+globals each compiled function refers to, transitively), and of the numba,
+numpy and Python versions. numba caches the compiled code beside that file
+(``cache=True``); an edit to any kernel's file changes the hash, so a new
+file is generated and compiled, and the old cache can never be picked up.
+
+Where the cache lives
+---------------------
+``$TACITARM_CACHE_DIR`` when set; else ``_generated/`` beside this module
+when the package folder is writable; else the user cache folder
+(``$XDG_CACHE_HOME/tacitarm`` or ``~/.cache/tacitarm``); else a temporary
+folder for this process, with one warning that compiled loops are not kept.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import inspect
+import logging
+import os
+import sys
+import tempfile
+import types
+import warnings
+from pathlib import Path
+
+import numba
+import numpy as np
+from numba.core.registry import CPUDispatcher
+
+from tacitarm import _io
+from tacitarm import _validation as v
+
+log = logging.getLogger(__name__)
+
+#: Bump when the template below changes in a way its text does not show.
+TEMPLATE_VERSION = "1"
+
+RECORD_MODES = ("full", "every", "cycles")
+
+
+def _writable(folder: Path) -> bool:
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-", delete=True)
+        probe.close()
+        return True
+    except OSError:
+        return False
+
+
+@functools.lru_cache(maxsize=1)
+def cache_dir() -> Path:
+    """The folder of generated loops and their compiled cache (see the module docstring)."""
+    env = os.environ.get("TACITARM_CACHE_DIR")
+    if env:
+        folder = Path(env)
+        if not _writable(folder):
+            raise v.ParameterError(f"TACITARM_CACHE_DIR = {env!r} is not a writable folder")
+        return folder
+    here = Path(__file__).resolve().parent / "_generated"
+    if _writable(here):
+        return here
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    user = (Path(xdg) if xdg else Path.home() / ".cache") / "tacitarm"
+    if _writable(user):
+        log.info("package folder is read-only; caching compiled loops in %s", user)
+        return user
+    tmp = Path(tempfile.mkdtemp(prefix="tacitarm-loops-"))
+    warnings.warn(
+        f"neither the package folder nor {user} is writable: compiled loops are kept in "
+        f"{tmp} for this process only (set TACITARM_CACHE_DIR to keep them)",
+        v.TacitarmWarning,
+        stacklevel=3,
+    )
+    return tmp
+
+
+def _code_names(code: types.CodeType) -> set[str]:
+    names = set(code.co_names)
+    for const in code.co_consts:
+        if isinstance(const, types.CodeType):
+            names |= _code_names(const)
+    return names
+
+
+def _source_digest(fn) -> tuple[str, list[str]]:
+    """Digest of every source a compiled function depends on, and the files read."""
+    files: dict[str, bytes] = {}
+    extra: list[bytes] = []
+    seen: set[int] = set()
+
+    def visit_module(mod: types.ModuleType) -> None:
+        if mod.__name__.split(".")[0] in ("numpy", "numba", "math", "llvmlite"):
+            return
+        path = getattr(mod, "__file__", None)
+        if path and path.endswith(".py") and path not in files:
+            files[path] = Path(path).read_bytes()
+            for obj in vars(mod).values():
+                if isinstance(obj, CPUDispatcher):
+                    visit(obj)
+
+    def visit(disp) -> None:
+        if id(disp) in seen:
+            return
+        seen.add(id(disp))
+        py = disp.py_func
+        try:
+            path = inspect.getsourcefile(py)
+        except TypeError:
+            path = None
+        if path and os.path.exists(path):
+            if path not in files:
+                files[path] = Path(path).read_bytes()
+        else:  # defined interactively: hash its code
+            extra.append(py.__code__.co_code + repr(py.__code__.co_consts).encode())
+        glb = py.__globals__
+        for name in _code_names(py.__code__):
+            obj = glb.get(name)
+            if isinstance(obj, CPUDispatcher):
+                visit(obj)
+            elif isinstance(obj, types.ModuleType):
+                visit_module(obj)
+
+    visit(fn)
+    h = hashlib.sha256()
+    for path in sorted(files):
+        h.update(hashlib.sha256(files[path]).digest())
+    for blob in extra:
+        h.update(hashlib.sha256(blob).digest())
+    return h.hexdigest(), sorted(files)
+
+
+def _tuple_of(name: str, count: int) -> str:
+    items = ", ".join(f"{name}[{i}][b]" for i in range(count))
+    return f"({items},)" if count == 1 else f"({items})"
+
+
+_TEMPLATE = '''\
+# Generated by tacitarm.simulation._codegen (template {version}); do not edit.
+# Parts: engine {engine}, controller {controller}, task {task}, field {field}.
+import numpy as np
+from numba import njit, prange
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel={parallel})
+def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_joint, rec_task,
+        stride, acc, n_seg, status):
+    B = q0.shape[0]
+    for b in {range}(B):
+        n = {n}
+        q = q0[b]
+        qd = qd0[b]
+        L = lengths[b]
+        st = status[b]
+        ep = {ep}
+        cp = {cp}
+        cs = {cs}
+        tp = {tp}
+        ts = {ts}
+        fp = {fp}
+        fs = {fs}
+        s = np.empty(n)
+        c = np.empty(n)
+        p = np.empty(2)
+        r = np.zeros(2)
+        rd = np.zeros(2)
+        rdd = np.zeros(2)
+        jac = np.empty((2, n))
+        qc = np.empty(n)
+        qdc = np.empty(n)
+        fb = np.zeros(n)
+        ff = np.zeros(n)
+        tau = np.empty(n)
+        text = np.zeros(n)
+        scratch = np.empty(({scratch_rows}, n))
+        rj = rec_joint[b]
+        rt = rec_task[b]
+        ac = acc[b]
+        st[0] = OK
+        st[1] = n_steps
+        st[2] = -1
+        for j in range(n_steps):
+            t = j * dt
+            seg = task_fn(j, t, tp, ts, r, rd, rdd)
+            trig_kernel(n, q, s, c)
+            endpoint_jacobian_kernel(n, L, s, c, p, jac)
+            for i in range(n):
+                qc[i] = q[i]
+                qdc[i] = qd[i]
+            ctrl_fn(n, t, dt, qc, qdc, p, jac, r, rd, rdd, cp, cs, fb, ff)
+            for i in range(n):
+                tau[i] = fb[i] + ff[i]
+{field_code}{record_code}            engine_fn(n, dt, q, qd, tau, s, c, ep, scratch)
+            if not state_ok(n, j, q, qd, max_speed, st):
+                break
+'''
+
+_FIELD = '''\
+            field_fn(n, t, q, qd, p, jac, fp, fs, text)
+            for i in range(n):
+                tau[i] += text[i]
+'''
+
+_RECORD = {
+    "full": "            record_row(n, j, q, qd, fb, ff, p, r, rj, rt)\n",
+    "every": (
+        "            if j % stride == 0:\n"
+        "                record_row(n, j // stride, q, qd, fb, ff, p, r, rj, rt)\n"
+    ),
+    "cycles": (
+        "            if seg >= 0 and seg < n_seg:\n"
+        "                accumulate(n, seg, q, qd, fb, ff, p, r, ac)\n"
+    ),
+}
+
+
+def _label(fn) -> str:
+    py = fn.py_func
+    return f"{py.__module__}.{py.__qualname__}"
+
+
+@functools.lru_cache(maxsize=256)
+def loop_entry(engine_fn, ctrl_fn, task_fn, field_fn, n: int, record: str, parallel: bool,
+               counts: tuple[int, ...], scratch_rows: int):  # fmt: skip
+    """The compiled loop for these parts (see the module docstring).
+
+    ``counts`` holds the lengths of the engine's params, the controller's
+    params and state, the task's params and state, and the field's params and
+    state. Memoised per process; cached on disk across processes.
+    """
+    from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
+    from tacitarm.simulation import _loopparts
+
+    if record not in RECORD_MODES:
+        raise v.ParameterError(f"record must be one of {RECORD_MODES}, got {record!r}")
+    ne, nc, ncs, nt, nts, nf, nfs = counts
+    source = _TEMPLATE.format(
+        version=TEMPLATE_VERSION,
+        engine=_label(engine_fn),
+        controller=_label(ctrl_fn),
+        task=_label(task_fn),
+        field="none" if field_fn is None else _label(field_fn),
+        parallel=bool(parallel),
+        range="prange" if parallel else "range",
+        n=int(n),
+        ep=_tuple_of("E", ne),
+        cp=_tuple_of("C", nc),
+        cs=_tuple_of("CS", ncs),
+        tp=_tuple_of("T", nt),
+        ts=_tuple_of("TS", nts),
+        fp=_tuple_of("F", nf),
+        fs=_tuple_of("FS", nfs),
+        scratch_rows=int(max(scratch_rows, 1)),
+        field_code="" if field_fn is None else _FIELD,
+        record_code=_RECORD[record],
+    )
+    parts = {
+        "engine_fn": engine_fn,
+        "ctrl_fn": ctrl_fn,
+        "task_fn": task_fn,
+        "field_fn": field_fn,
+        "trig_kernel": trig_kernel,
+        "endpoint_jacobian_kernel": endpoint_jacobian_kernel,
+        "state_ok": _loopparts.state_ok,
+        "record_row": _loopparts.record_row,
+        "accumulate": _loopparts.accumulate,
+    }
+    h = hashlib.sha256()
+    h.update(source.encode())
+    for name in sorted(parts):
+        fn = parts[name]
+        h.update(name.encode())
+        if fn is not None:
+            h.update(_source_digest(fn)[0].encode())
+    h.update(f"{numba.__version__} {np.__version__} {sys.version}".encode())
+    key = h.hexdigest()[:24]
+    folder = cache_dir()
+    path = folder / f"loop_{key}.py"
+    if not path.exists():
+        _io.write_text(path, source)
+    modname = f"tacitarm_generated_loop_{key}"
+    module = types.ModuleType(modname)
+    module.__file__ = str(path)
+    namespace = module.__dict__
+    namespace.update({k: f for k, f in parts.items() if f is not None})
+    namespace["OK"] = _loopparts.OK
+    code = compile(path.read_text(), str(path), "exec")
+    exec(code, namespace)
+    sys.modules[modname] = module
+    log.debug("loop %s for n=%d, record=%s, parallel=%s", path.name, n, record, parallel)
+    return namespace["run"]

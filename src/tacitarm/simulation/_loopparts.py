@@ -1,0 +1,114 @@
+"""Building blocks the generated loops share: divergence check, records, in-loop metrics.
+
+All are compiled with ``inline="always"`` into the generated entry points of
+:mod:`tacitarm.simulation._codegen`; none allocates.
+
+In-loop metrics
+---------------
+``acc[k]`` accumulates segment ``k`` (a reaching cycle or a trial) in
+:data:`N_HEAD` + 9 n slots:
+
+``0`` steps, ``1`` sum of squared endpoint error [m^2], ``2, 3`` the first
+shoulder and elbow angle of the segment [rad] (the shift of the sums below),
+``4..8`` shifted sums ``a, b, a^2, b^2, a b`` of those two angles, then for
+each torque ``k`` (applied, feedback, feedforward) and joint ``i`` at
+``N_HEAD + 3 (k n + i)``: the sums of ``|tau qd|`` [W], ``tau qd`` [W] and
+``tau^2`` [N^2 m^2]. :func:`tacitarm.metrics.cycles.metrics_from_accumulators`
+turns them into the per-segment metrics.
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+OK = 0
+NONFINITE = 1
+TOO_FAST = 2
+
+N_HEAD = 9
+
+
+def n_slots(n: int) -> int:
+    """Accumulator slots per segment for ``n`` joints."""
+    return N_HEAD + 9 * n
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def state_ok(n, j, q, qd, max_speed, status):  # pragma: no cover - compiled
+    """Check the state after step ``j``; on divergence fill ``status`` and return False.
+
+    ``status`` receives ``(code, steps completed, joint)``: code 1 when a state
+    became non-finite (the first such joint), 2 when a joint speed exceeded
+    ``max_speed`` [rad/s] (the fastest joint).
+    """
+    fastest = 0
+    for i in range(n):
+        if not (math.isfinite(q[i]) and math.isfinite(qd[i])):
+            status[0] = NONFINITE
+            status[1] = j + 1
+            status[2] = i
+            return False
+        if abs(qd[i]) > abs(qd[fastest]):
+            fastest = i
+    if abs(qd[fastest]) > max_speed:
+        status[0] = TOO_FAST
+        status[1] = j + 1
+        status[2] = fastest
+        return False
+    return True
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def record_row(n, row, q, qd, fb, ff, p, r, rec_joint, rec_task):  # pragma: no cover
+    """Write one row of the time series."""
+    for i in range(n):
+        rec_joint[0, row, i] = q[i]
+        rec_joint[1, row, i] = qd[i]
+        rec_joint[2, row, i] = fb[i]
+        rec_joint[3, row, i] = ff[i]
+    rec_task[0, row, 0] = p[0]
+    rec_task[0, row, 1] = p[1]
+    rec_task[1, row, 0] = r[0]
+    rec_task[1, row, 1] = r[1]
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def accumulate(n, seg, q, qd, fb, ff, p, r, acc):  # pragma: no cover - compiled
+    """Add one step to segment ``seg`` of ``acc`` (layout in the module docstring)."""
+    a = acc[seg]
+    if a[0] == 0.0:
+        a[2] = q[0]
+        a[3] = q[1]
+    a[0] += 1.0
+    dx = p[0] - r[0]
+    dy = p[1] - r[1]
+    a[1] += dx * dx + dy * dy
+    x = q[0] - a[2]
+    y = q[1] - a[3]
+    a[4] += x
+    a[5] += y
+    a[6] += x * x
+    a[7] += y * y
+    a[8] += x * y
+    for i in range(n):
+        w = qd[i]
+        f = fb[i]
+        g = ff[i]
+        t = f + g
+        k = N_HEAD + 3 * i
+        pw = t * w
+        a[k] += abs(pw)
+        a[k + 1] += pw
+        a[k + 2] += t * t
+        k = N_HEAD + 3 * (n + i)
+        pw = f * w
+        a[k] += abs(pw)
+        a[k + 1] += pw
+        a[k + 2] += f * f
+        k = N_HEAD + 3 * (2 * n + i)
+        pw = g * w
+        a[k] += abs(pw)
+        a[k + 1] += pw
+        a[k + 2] += g * g
