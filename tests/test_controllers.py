@@ -22,6 +22,7 @@ ALLOWED = {
     "collections",
     "__future__",
     "tacitarm._validation",
+    "tacitarm.kernel",
     "tacitarm.controllers",
 }
 
@@ -44,7 +45,8 @@ def test_controllers_cannot_import_the_dynamics(path):
 
 def test_observation_carries_no_model():
     fields = set(tacitarm.Observation.__dataclass_fields__)
-    assert fields == {"t", "q", "qd", "endpoint", "target", "jacobian", "dt"}
+    assert fields == {"t", "q", "qd", "endpoint", "target", "jacobian", "dt", "target_velocity",
+                      "target_acceleration"}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", ["pd", "tacit", "high_gain_pd"])

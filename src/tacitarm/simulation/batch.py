@@ -549,6 +549,7 @@ def simulate_batch(
     BatchResult
         A run that diverges stops and reports its own status; the others go on.
     """
+    from tacitarm.simulation.result import assess
     from tacitarm.simulation.simulate import check_step_stability, make_result
 
     if isinstance(runs, Run) or not isinstance(runs, Sequence):
@@ -573,7 +574,7 @@ def simulate_batch(
     results = None
     segments: list[Any] = []
     if mode != "cycles":
-        results = tuple(make_result(p, stride) for p in prepared)
+        results = tuple(assess(make_result(p, stride)) for p in prepared)
     else:
         for p in prepared:
             bounds = p.run.task.segment_bounds(p.n_steps, p.run.dt)

@@ -273,9 +273,11 @@ def assess(result: SimulationResult) -> SimulationResult:
     ``spinning``
         A joint turned more than a full turn (2 pi rad) away from its start.
     ``unsettled``
-        For a periodic task with at least three whole cycles, the last cycle's
-        RMS error or energy changed by more than :data:`SETTLE_TOLERANCE`
-        (relative) from the cycle before it.
+        For a periodic task with at least three whole cycles: the last cycle's
+        RMS error grew by more than :data:`SETTLE_TOLERANCE` (relative) over the
+        cycle before, or its energy changed by more than that while the error
+        did not fall by as much. A run still learning, whose error falls, is
+        not flagged.
     """
     health: dict[str, str] = {}
     names = result.arm.joint_names
@@ -305,22 +307,26 @@ def assess(result: SimulationResult) -> SimulationResult:
                 f"from the target, more than the task's extent of {extent:.3g} m"
             )
     if result.task.segment_kind == "cycle" and bounds.shape[0] >= 3:
-        changes = {}
         last = []
-        for a, b in bounds[-2:]:
-            e = result.endpoint[a:b] - result.target[a:b]
-            power = (result.tau_fb[a:b] + result.tau_ff[a:b]) * result.qd[a:b]
+        for lo, hi in bounds[-3:]:
+            e = result.endpoint[lo:hi] - result.target[lo:hi]
+            power = (result.tau_fb[lo:hi] + result.tau_ff[lo:hi]) * result.qd[lo:hi]
             last.append((math.sqrt(float(np.mean(np.sum(e * e, axis=1)))),
                          float(np.abs(power).sum())))  # fmt: skip
-        for k, key in enumerate(("error", "energy")):
-            before, after = last[0][k], last[1][k]
-            if before > 0:
-                changes[key] = abs(after - before) / before
-        moving = {k: c for k, c in changes.items() if c > SETTLE_TOLERANCE}
-        if moving:
-            detail = ", ".join(f"{k} by {100 * c:.1f} %" for k, c in moving.items())
+        (e0, w0), (e1, w1), (e2, w2) = last
+        problems = []
+        d_err = (e2 - e1) / e1 if e1 > 0 else 0.0
+        d_energy = (w2 - w1) / w1 if w1 > 0 else 0.0
+        if d_err > SETTLE_TOLERANCE:
+            problems.append(f"the RMS error grew by {100 * d_err:.1f} % in the last cycle")
+        elif abs(d_energy) > SETTLE_TOLERANCE and d_err > -SETTLE_TOLERANCE:
+            problems.append(
+                f"the energy changed by {100 * d_energy:+.1f} % in the last cycle while the "
+                f"error did not fall (it changed by {100 * d_err:+.1f} %)"
+            )
+        if problems:
             health["unsettled"] = (
-                f"the last cycle has not settled: from the cycle before it the {detail} "
-                f"(tolerance {100 * SETTLE_TOLERANCE:g} %)"
+                "the cycles are not settling: " + "; ".join(problems)
+                + f" (tolerance {100 * SETTLE_TOLERANCE:g} %)"
             )
     return dataclasses.replace(result, health=health)
