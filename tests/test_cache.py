@@ -1,0 +1,114 @@
+"""The compile cache never runs stale code, and a read-only package still imports and runs."""
+
+import os
+import shutil
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import tacitarm
+
+PACKAGE = Path(tacitarm.__file__).parent
+
+SCRIPT = """
+import warnings
+from tacitarm import simulate
+from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+res = simulate(paper_arm(0.5), make_controller("pd"), paper_task(), START_POSTURE, duration=0.2)
+print(repr(float(res.tau_fb[-1, 0])), res.settings["path"])
+"""
+
+
+def run_copy(root: Path, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
+    env = {k: v for k, v in os.environ.items() if k != "TACITARM_CACHE_DIR"}
+    env["PYTHONPATH"] = str(root)
+    env.update(env_extra or {})
+    return subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
+                          text=True, timeout=600, cwd=root)  # fmt: skip
+
+
+def copy_package(tmp_path: Path) -> Path:
+    root = tmp_path / "src"
+    shutil.copytree(PACKAGE, root / "tacitarm")  # with whatever compile cache it holds
+    return root
+
+
+def test_an_edited_kernel_is_recompiled(tmp_path):
+    root = copy_package(tmp_path)
+    first = run_copy(root)
+    assert first.returncode == 0, first.stderr
+    value, path = first.stdout.split()
+    assert path == "compiled"
+    # double the feedback torque in the controller's kernel, in the copy only
+    kernels = root / "tacitarm" / "controllers" / "_kernels.py"
+    text = kernels.read_text()
+    assert "        fb[i] = f\n" in text
+    kernels.write_text(text.replace("        fb[i] = f\n", "        fb[i] = 2.0 * f\n"))
+    second = run_copy(root)
+    assert second.returncode == 0, second.stderr
+    doubled = float(second.stdout.split()[0])
+    assert doubled != float(value)
+    # and the edit is undone: back to the first value, from the first loop's cache
+    kernels.write_text(text)
+    third = run_copy(root)
+    assert float(third.stdout.split()[0]) == float(value)
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write to read-only folders")
+def test_read_only_package_falls_back_to_the_user_cache(tmp_path):
+    root = copy_package(tmp_path)
+    shutil.rmtree(root / "tacitarm" / "simulation" / "_generated", ignore_errors=True)
+    for p in [root, *root.rglob("*")]:
+        p.chmod(p.stat().st_mode & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
+    try:
+        cache = tmp_path / "user-cache"
+        out = run_copy(root, {"XDG_CACHE_HOME": str(cache)})
+        assert out.returncode == 0, out.stderr
+        assert list((cache / "tacitarm").glob("loop_*.py"))
+        # no home and no writable cache: runs uncached with one warning
+        out = run_copy(root, {"XDG_CACHE_HOME": "/proc/no-such-dir", "HOME": "/proc/none"})
+        assert out.returncode == 0, out.stderr
+        assert out.stderr.count("TacitarmWarning") == 1
+    finally:
+        for p in [root, *root.rglob("*")]:
+            p.chmod(p.stat().st_mode | stat.S_IWUSR)
+
+
+def test_cache_folder_from_the_environment(tmp_path):
+    root = copy_package(tmp_path)
+    cache = tmp_path / "loops"
+    out = run_copy(root, {"TACITARM_CACHE_DIR": str(cache)})
+    assert out.returncode == 0, out.stderr
+    assert list(cache.glob("loop_*.py"))
+
+
+def test_cache_folder_fallbacks(tmp_path, monkeypatch):
+    """The choice of folder, as a non-root user with a read-only package would see it."""
+    from tacitarm.simulation import _codegen
+
+    package = Path(_codegen.__file__).resolve().parent / "_generated"
+    real = _codegen._writable
+
+    def writable(folder):
+        return False if Path(folder) == package else real(folder)
+
+    monkeypatch.delenv("TACITARM_CACHE_DIR", raising=False)
+    monkeypatch.setattr(_codegen, "_writable", writable)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    _codegen.cache_dir.cache_clear()
+    try:
+        assert _codegen.cache_dir() == tmp_path / "xdg" / "tacitarm"
+        _codegen.cache_dir.cache_clear()
+        monkeypatch.setenv("XDG_CACHE_HOME", "/proc/no-such-dir")
+        with pytest.warns(tacitarm.TacitarmWarning, match="for this process only"):
+            folder = _codegen.cache_dir()
+        assert folder.exists() and folder != package
+        _codegen.cache_dir.cache_clear()
+        monkeypatch.setenv("TACITARM_CACHE_DIR", "/proc/no-such-dir")
+        with pytest.raises(tacitarm.ParameterError, match="TACITARM_CACHE_DIR"):
+            _codegen.cache_dir()
+    finally:
+        _codegen.cache_dir.cache_clear()
