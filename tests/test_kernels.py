@@ -24,6 +24,9 @@ from tacitarm.metrics import cycle_metrics
 
 mujoco = pytest.importorskip("mujoco")
 
+# these are tests of the loop's mechanics on short runs, which are still settling
+pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
+
 
 def chain(n: int, load: float = 0.1) -> ArmParams:
     """An n-link arm of the paper's total length (0.637 m) and 30 % of its mass, tapering."""

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import logging
+
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -23,6 +25,8 @@ from tacitarm.experiments.presets import (
 from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
 from tacitarm.simulation import SimulationSettings
 from tacitarm.simulation.result import SimulationResult
+
+log = logging.getLogger(__name__)
 
 __all__ = ["FIGURES", "FIGURE_FORMATS", "PaperRuns", "make_figures", "run_paper"]
 
@@ -121,15 +125,32 @@ def run_paper(
     for i, (ctrl, load) in enumerate(names):
         if progress:
             progress(f"run {i + 1}/{total}: {ctrl} at {load:g} kg")
-        res = scenario(f"{ctrl}-{load:g}kg", com=com).run(**sim)
+        res = _quiet_run(scenario(f"{ctrl}-{load:g}kg", com=com), sim)
         results[(ctrl, load)] = res
         metrics[(ctrl, load)] = cycle_metrics(res, energy=energy)
     for d in range(3):
         if progress:
             progress(f"run {len(names) + d + 1}/{total}: tacit, direction {d + 1}")
-        res = scenario(f"tacit-direction{d + 1}", com=com).run(**sim)
+        res = _quiet_run(scenario(f"tacit-direction{d + 1}", com=com), sim)
         directions.append((res, cycle_metrics(res, energy=energy)))
     return PaperRuns(results, metrics, directions, {"com": com, "energy": energy, **sim})
+
+
+def _quiet_run(sc, sim):
+    """Run a scenario; what looks wrong goes to the log and stays on ``result.health``.
+
+    Some of the paper's runs fail here (direction 2 spins the elbow): the
+    claims and the report show it from ``health``, so the warnings that
+    :func:`tacitarm.simulate` issues are logged instead of repeated.
+    """
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", v.TacitarmWarning)
+        res = sc.run(**sim)
+    for code, message in res.health.items():
+        log.info("%s: %s: %s", sc.name, code, message)
+    return res
 
 
 def _fig(rows: int, cols: int, size):

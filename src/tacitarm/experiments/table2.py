@@ -114,6 +114,21 @@ class Table2:
         return "\n".join(lines)
 
 
+def _quiet(run: Callable[..., Any], *args: Any, **kwargs: Any):
+    """Run a simulation whose health is reported in the table, not as warnings.
+
+    The replay with eq. 1 about the neutral posture falls off the optimal orbit
+    at 0.5 kg (the arm spins); the table shows it in ``neutral_feedback_status``.
+    """
+    import warnings
+
+    from tacitarm import _validation as v
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", v.TacitarmWarning)
+        return run(*args, **kwargs)
+
+
 def table2(
     settings: OptimalControlSettings | None = None,
     *,
@@ -160,11 +175,12 @@ def table2(
         sols[load] = sol
         if progress:
             progress(f"Table 2: replaying the optimum at {load:g} kg")
-        m = cycle_metrics(evaluate_solution(sol, cycles=cycles, **sim), energy=energy)
-        m_neutral = cycle_metrics(
-            evaluate_solution(sol, cycles=cycles, feedback="neutral", **sim), energy=energy
-        )
-        tacit = cycle_metrics(scenario(f"tacit-{load:g}kg", com=com).run(**sim), energy=energy)
+        replay = _quiet(evaluate_solution, sol, cycles=cycles, **sim)
+        neutral = _quiet(evaluate_solution, sol, cycles=cycles, feedback="neutral", **sim)
+        m = cycle_metrics(replay, energy=energy)
+        m_neutral = cycle_metrics(neutral, energy=energy)
+        tacit_run = _quiet(scenario(f"tacit-{load:g}kg", com=com).run, **sim)
+        tacit = cycle_metrics(tacit_run, energy=energy)
         paper_err, paper_energy = paper.TABLE2[load]
         rows.append(
             {
@@ -178,6 +194,8 @@ def table2(
                 "tacit_error_rms_m": float(tacit.error_rms[-1]),
                 "neutral_feedback_error_rms_m": float(m_neutral.error_rms[-1]),
                 "neutral_feedback_energy_j": float(m_neutral.energy[-1]),
+                "replay_status": replay.status,
+                "neutral_feedback_status": neutral.status,
                 "solve_time_s": sol.solve_time,
                 "iterations": sol.iterations,
                 "warm_started": load != PAPER_LOADS[0],

@@ -218,6 +218,7 @@ def _stack(values: list[Any], what: str) -> np.ndarray:
 def _signature(k: Kernel | None) -> tuple:
     if k is None:
         return (None,)
+
     def sig(x):
         if isinstance(x, (bool, np.bool_)):
             return "b"
@@ -226,6 +227,7 @@ def _signature(k: Kernel | None) -> tuple:
         if isinstance(x, (float, np.floating)):
             return "f"
         return np.shape(x)
+
     return (k.fn, tuple(sig(p) for p in k.params), tuple(np.shape(s) for s in k.state),
             k.scratch_rows)  # fmt: skip
 
@@ -362,8 +364,7 @@ def execute(prepared: list[_Prepared], record: str, threads: int | None) -> None
     want = old if threads is None else v.integer("threads", threads, minimum=1)
     if want > numba.config.NUMBA_NUM_THREADS:
         raise v.ParameterError(
-            f"threads must be at most {numba.config.NUMBA_NUM_THREADS} on this machine, "
-            f"got {want}"
+            f"threads must be at most {numba.config.NUMBA_NUM_THREADS} on this machine, got {want}"
         )
     numba.set_num_threads(want)
     try:
@@ -398,7 +399,11 @@ def _accumulate_series(p: _Prepared) -> np.ndarray:
             pw = tau * qd
             for i in range(n):
                 base = _loopparts.N_HEAD + 3 * (kind * n + i)
-                row[base : base + 3] = np.abs(pw[:, i]).sum(), pw[:, i].sum(), (tau[:, i] ** 2).sum()
+                row[base : base + 3] = (
+                    np.abs(pw[:, i]).sum(),
+                    pw[:, i].sum(),
+                    (tau[:, i] ** 2).sum(),
+                )
     return acc
 
 

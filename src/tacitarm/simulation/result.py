@@ -275,8 +275,9 @@ def assess(result: SimulationResult) -> SimulationResult:
     ``unsettled``
         For a periodic task with at least three whole cycles: the last cycle's
         RMS error grew by more than :data:`SETTLE_TOLERANCE` (relative) over the
-        cycle before, or its energy changed by more than that while the error
-        did not fall by as much. A run still learning, whose error falls, is
+        cycle before, or its energy changed by more than that and by no less
+        than in the cycle before (the changes do not shrink). A run still
+        learning or still in its start-up transient, whose changes shrink, is
         not flagged.
     """
     health: dict[str, str] = {}
@@ -316,17 +317,19 @@ def assess(result: SimulationResult) -> SimulationResult:
         (e0, w0), (e1, w1), (e2, w2) = last
         problems = []
         d_err = (e2 - e1) / e1 if e1 > 0 else 0.0
+        d_prev = (w1 - w0) / w0 if w0 > 0 else 0.0
         d_energy = (w2 - w1) / w1 if w1 > 0 else 0.0
         if d_err > SETTLE_TOLERANCE:
             problems.append(f"the RMS error grew by {100 * d_err:.1f} % in the last cycle")
-        elif abs(d_energy) > SETTLE_TOLERANCE and d_err > -SETTLE_TOLERANCE:
+        if abs(d_energy) > SETTLE_TOLERANCE and abs(d_energy) >= abs(d_prev):
             problems.append(
-                f"the energy changed by {100 * d_energy:+.1f} % in the last cycle while the "
-                f"error did not fall (it changed by {100 * d_err:+.1f} %)"
+                f"the energy changed by {100 * d_energy:+.1f} % in the last cycle, no less than "
+                f"the {100 * d_prev:+.1f} % of the cycle before"
             )
         if problems:
             health["unsettled"] = (
-                "the cycles are not settling: " + "; ".join(problems)
+                "the cycles are not settling: "
+                + "; ".join(problems)
                 + f" (tolerance {100 * SETTLE_TOLERANCE:g} %)"
             )
     return dataclasses.replace(result, health=health)

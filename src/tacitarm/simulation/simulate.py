@@ -149,7 +149,6 @@ def check_step_stability(
 @functools.lru_cache(maxsize=1024)
 def _check(arm, g, q0, dt, integrator) -> None:
 
-
     qs, Minv, JtJ = _postures_and_inverse_mass(arm, q0)
     K = g.k * JtJ + np.diag(g.A)[None]
     D = np.broadcast_to(np.diag(g.B), K.shape)
@@ -186,8 +185,9 @@ def make_result(p, stride: int = 1) -> SimulationResult:
     s = p.series
     rows = s["q"].shape[0]
     settings = {
-        **SimulationSettings(run.duration, run.dt, run.integrator, run.engine,
-                             run.max_speed).to_dict(),  # fmt: skip
+        **SimulationSettings(
+            run.duration, run.dt, run.integrator, run.engine, run.max_speed
+        ).to_dict(),  # fmt: skip
         "path": p.path,
         "path_reason": p.path_reason,
         "record_stride": int(stride),

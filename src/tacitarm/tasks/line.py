@@ -187,7 +187,6 @@ class LineTask(Task):
         )
 
 
-
 def multidirectional(
     base: LineTask | None = None, directions: int = 3, spacing: float = math.pi / 3
 ) -> tuple[LineTask, ...]:
