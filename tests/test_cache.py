@@ -26,8 +26,14 @@ def run_copy(root: Path, env_extra: dict[str, str] | None = None) -> subprocess.
     env = {k: v for k, v in os.environ.items() if k != "TACITARM_CACHE_DIR"}
     env["PYTHONPATH"] = str(root)
     env.update(env_extra or {})
-    return subprocess.run([sys.executable, "-c", SCRIPT], env=env, capture_output=True,
-                          text=True, timeout=600, cwd=root)  # fmt: skip
+    return subprocess.run(
+        [sys.executable, "-c", SCRIPT],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=root,
+    )
 
 
 def copy_package(tmp_path: Path) -> Path:

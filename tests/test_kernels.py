@@ -82,10 +82,12 @@ def test_compiled_equals_python(integrator, n, engine, with_field):
         # same law, same floating-point operations up to the target's sine (rotation
         # in the kernel, np.sin in Python: 1e-15) and summation order: ~1e-13 here
         for key in ("q", "qd", "tau_fb", "tau_ff", "endpoint", "target"):
-            np.testing.assert_allclose(getattr(fast, key), getattr(slow, key), rtol=0,
-                                       atol=1e-10, err_msg=f"{name} {key}")  # fmt: skip
-        np.testing.assert_allclose(fast.learned_state["integral_"],
-                                   slow.learned_state["integral_"], rtol=0, atol=1e-10)  # fmt: skip
+            np.testing.assert_allclose(
+                getattr(fast, key), getattr(slow, key), rtol=0, atol=1e-10, err_msg=f"{name} {key}"
+            )
+        np.testing.assert_allclose(
+            fast.learned_state["integral_"], slow.learned_state["integral_"], rtol=0, atol=1e-10
+        )
         # the controller keeps its state on both paths
         np.testing.assert_array_equal(fast_c.integral_, fast.learned_state["integral_"])
         np.testing.assert_array_equal(slow_c.integral_, slow.learned_state["integral_"])
@@ -98,8 +100,16 @@ def test_divergence_report_is_the_same_on_both_paths(engine):
     reports = []
     for compiled in (True, False):
         with pytest.raises(ta.SimulationDiverged) as info:
-            simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=2.0,
-                     engine=engine, max_speed=1.0, compiled=compiled)  # fmt: skip
+            simulate(
+                arm,
+                make_controller("tacit"),
+                task,
+                START_POSTURE,
+                duration=2.0,
+                engine=engine,
+                max_speed=1.0,
+                compiled=compiled,
+            )
         e = info.value
         reports.append((e.time, e.joint, e.reason, e.partial.t.shape[0]))
     assert reports[0] == reports[1]
@@ -108,8 +118,9 @@ def test_divergence_report_is_the_same_on_both_paths(engine):
 def test_zero_field_gives_the_same_bits_as_no_field():
     arm, task = paper_arm(0.5), paper_task()
     a = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=4.0)
-    b = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=4.0,
-                 field=VelocityField())  # fmt: skip
+    b = simulate(
+        arm, make_controller("tacit"), task, START_POSTURE, duration=4.0, field=VelocityField()
+    )
     for key in ("q", "qd", "tau_fb", "tau_ff"):
         assert np.array_equal(getattr(a, key), getattr(b, key)), key
 
@@ -126,8 +137,10 @@ def test_field_is_applied_by_the_plant_and_unseen_by_the_controller():
 
 def test_batch_equals_single_runs_bit_for_bit():
     arm, task = paper_arm(0.5), paper_task()
-    gains = [TaskSpaceGains(START_POSTURE, k, (0, 0, 0.05), 0.01, C)
-             for k, C in ((20.0, 0.15), (10.0, 0.3), (40.0, 0.05), (20.0, 0.6))]  # fmt: skip
+    gains = [
+        TaskSpaceGains(START_POSTURE, k, (0, 0, 0.05), 0.01, C)
+        for k, C in ((20.0, 0.15), (10.0, 0.3), (40.0, 0.05), (20.0, 0.6))
+    ]
     runs = [Run(arm, TacitLearningController(g), task, START_POSTURE, 6.0) for g in gains]
     batch = simulate_batch(runs, record="full", threads=2)
     for g, res in zip(gains, batch.results, strict=True):
@@ -144,11 +157,15 @@ def test_in_loop_cycle_metrics_equal_cycle_metrics_of_the_full_record():
     from tacitarm.metrics import ENERGY_READINGS
 
     arm, task = paper_arm(0.5), paper_task()
-    runs = [Run(arm, make_controller(name), task, START_POSTURE, 9.0)
-            for name in ("pd", "tacit", "high_gain_pd")]  # fmt: skip
+    runs = [
+        Run(arm, make_controller(name), task, START_POSTURE, 9.0)
+        for name in ("pd", "tacit", "high_gain_pd")
+    ]
     full = simulate_batch(runs, record="full")
-    runs = [Run(arm, make_controller(name), task, START_POSTURE, 9.0)
-            for name in ("pd", "tacit", "high_gain_pd")]  # fmt: skip
+    runs = [
+        Run(arm, make_controller(name), task, START_POSTURE, 9.0)
+        for name in ("pd", "tacit", "high_gain_pd")
+    ]
     cyc = simulate_batch(runs, record="cycles")
     assert cyc.results is None
     for i in range(3):
@@ -156,21 +173,47 @@ def test_in_loop_cycle_metrics_equal_cycle_metrics_of_the_full_record():
             a = cycle_metrics(full.results[i], energy=reading)
             b = cyc.segment_metrics(i, reading)
             assert len(a) == len(b) == 4  # whole cycles only
-            for key in ("t_end", "error_rms", "energy", "energy_ff", "energy_fb", "share_ff",
-                        "share_fb", "energy_joint", "correlation"):  # fmt: skip
-                np.testing.assert_allclose(getattr(b, key), getattr(a, key), rtol=1e-9,
-                                           atol=0, err_msg=f"{i} {reading} {key}")  # fmt: skip
+            for key in (
+                "t_end",
+                "error_rms",
+                "energy",
+                "energy_ff",
+                "energy_fb",
+                "share_ff",
+                "share_fb",
+                "energy_joint",
+                "correlation",
+            ):
+                np.testing.assert_allclose(
+                    getattr(b, key),
+                    getattr(a, key),
+                    rtol=1e-9,
+                    atol=0,
+                    err_msg=f"{i} {reading} {key}",
+                )
     df = cyc.cycles()
-    for col in ("run", "cycle", "t_end_s", "error_rms_m", "energy_j", "energy_ff_j",
-                "energy_fb_j", "share_ff", "share_fb", "correlation"):  # fmt: skip
+    for col in (
+        "run",
+        "cycle",
+        "t_end_s",
+        "error_rms_m",
+        "energy_j",
+        "energy_ff_j",
+        "energy_fb_j",
+        "share_ff",
+        "share_fb",
+        "correlation",
+    ):
         assert col in df.columns
     assert len(df) == 12 and df["cycle"].tolist()[:4] == [1, 2, 3, 4]
 
 
 def test_a_diverging_run_does_not_stop_the_others():
     arm, task = paper_arm(0.5), paper_task()
-    runs = [Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0),
-            Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0, max_speed=1.0)]  # fmt: skip
+    runs = [
+        Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0),
+        Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0, max_speed=1.0),
+    ]
     out = simulate_batch(runs, record="cycles")
     assert out.status[0]["status"] == "ok" and out.status[0]["t_stop_s"] == 4.0
     assert out.status[1]["status"] == "diverged" and out.status[1]["t_stop_s"] < 1.0
@@ -180,8 +223,10 @@ def test_a_diverging_run_does_not_stop_the_others():
 
 def test_bad_run_is_rejected_before_any_work_with_its_index():
     arm, task = paper_arm(0.5), paper_task()
-    runs = [Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0),
-            Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0, dt=-1e-3)]  # fmt: skip
+    runs = [
+        Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0),
+        Run(arm, make_controller("tacit"), task, START_POSTURE, 4.0, dt=-1e-3),
+    ]
     with pytest.raises(ta.ParameterError, match=r"runs\[1\]: dt \[s\] must be > 0"):
         simulate_batch(runs)
     with pytest.raises(ta.ParameterError, match="record must be"):
@@ -194,8 +239,9 @@ def test_bad_run_is_rejected_before_any_work_with_its_index():
 def test_record_every_k_subsamples_the_full_record():
     arm, task = paper_arm(0.5), paper_task()
     full = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=4.0)
-    sub = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=4.0,
-                   record="every:10")  # fmt: skip
+    sub = simulate(
+        arm, make_controller("tacit"), task, START_POSTURE, duration=4.0, record="every:10"
+    )
     np.testing.assert_array_equal(sub.q, full.q[::10])
     np.testing.assert_array_equal(sub.t, full.t[::10])
     assert sub.sample_dt == pytest.approx(0.01)
@@ -247,7 +293,7 @@ def test_centre_out_trials_and_metrics_per_trial():
     m = cycle_metrics(res)
     assert len(m) == 4 and np.allclose(m.t_end, [2.0, 4.0, 6.0, 8.0])
     # the kernel's target equals the task's own numpy formula
-    r, rd, rdd = task.evaluate(res.t)
+    r = task.evaluate(res.t)[0]
     np.testing.assert_allclose(res.target, r, rtol=0, atol=1e-12)
     # the reach goes out to the circle and back
     d = np.linalg.norm(res.target - np.array(task.centre), axis=1)

@@ -12,8 +12,8 @@ test checks the imports.
 
 from __future__ import annotations
 
-from abc import ABC, abstractmethod
 import dataclasses
+from abc import ABC, abstractmethod
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -126,7 +126,7 @@ class Controller(ABC):
 
 
 def runs_own_kernel(controller: Controller) -> bool:
-    """Whether ``controller``'s :meth:`~Controller.kernel` implements its own :meth:`~Controller.compute`.
+    """Whether ``controller``'s kernel implements its own :meth:`~Controller.compute`.
 
     False when the class that defines ``compute`` is more derived than the one
     that defines ``kernel`` (a subclass changed the law but not its kernel), or

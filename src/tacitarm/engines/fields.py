@@ -106,9 +106,11 @@ class VelocityField(ForceField):
         object.__setattr__(
             self,
             "B",
-            tuple(tuple(v.real(f"B[{i}][{k}] [N s/m]", x) for k, x in enumerate(row))
-                  for i, row in enumerate(rows)),
-        )  # fmt: skip
+            tuple(
+                tuple(v.real(f"B[{i}][{k}] [N s/m]", x) for k, x in enumerate(row))
+                for i, row in enumerate(rows)
+            ),
+        )
 
     @classmethod
     def curl(cls, b: float) -> VelocityField:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import logging
-
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field

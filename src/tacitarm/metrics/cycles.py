@@ -177,7 +177,7 @@ def accumulators(result: SimulationResult, period: float | None = None) -> np.nd
 
 
 def _energy_from(acc: np.ndarray, kind: int, n: int, dt: float, reading: str) -> np.ndarray:
-    """Energy per segment and joint, shape ``(K, n)``, of torque ``kind`` (0 applied, 1 FB, 2 FF)."""
+    """Energy per segment and joint ``(K, n)`` of torque ``kind`` (0 applied, 1 FB, 2 FF)."""
     from tacitarm.simulation._loopparts import N_HEAD
 
     lo = N_HEAD + 3 * kind * n
@@ -276,8 +276,9 @@ def energy_per_cycle(
     torque = v.choice("torque", torque, ("applied", "feedback", "feedforward"))
     reading = v.choice("energy reading", reading, ENERGY_READINGS)
     kind = {"applied": 0, "feedback": 1, "feedforward": 2}[torque]
-    return _energy_from(accumulators(result, period), kind, result.n_joints, result.sample_dt,
-                        reading)  # fmt: skip
+    return _energy_from(
+        accumulators(result, period), kind, result.n_joints, result.sample_dt, reading
+    )
 
 
 def cycle_metrics(

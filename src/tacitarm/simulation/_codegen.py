@@ -46,7 +46,7 @@ from tacitarm import _validation as v
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "1"
+TEMPLATE_VERSION = "2"
 
 RECORD_MODES = ("full", "every", "cycles")
 
@@ -54,8 +54,8 @@ RECORD_MODES = ("full", "every", "cycles")
 def _writable(folder: Path) -> bool:
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        probe = tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-", delete=True)
-        probe.close()
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+            pass
         return True
     except OSError:
         return False
@@ -192,7 +192,7 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
         st[0] = OK
         st[1] = n_steps
         st[2] = -1
-        for j in range(n_steps):
+{cycles_init}        for j in range(n_steps):
             t = j * dt
             seg = task_fn(j, t, tp, ts, r, rd, rdd)
             trig_kernel(n, q, s, c)
@@ -206,13 +206,60 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
 {field_code}{record_code}            engine_fn(n, dt, q, qd, tau, s, c, ep, scratch)
             if not state_ok(n, j, q, qd, max_speed, st):
                 break
-"""
+{cycles_final}"""
 
 _FIELD = """\
             field_fn(n, t, q, qd, p, jac, fp, fs, text)
             for i in range(n):
                 tau[i] += text[i]
 """
+
+
+def _cycles_code(n: int) -> tuple[str, str, str]:
+    """Scalar accumulators for ``record="cycles"``: (init, per step, final flush).
+
+    The sums live in local variables (registers) and are flushed to ``ac[cur]``
+    when the segment changes; the slots follow :mod:`._loopparts`.
+    """
+    names = ["x_cnt", "x_err", "x_a0", "x_b0", "x_sa", "x_sb", "x_saa", "x_sbb", "x_sab"]
+    for kind in range(3):
+        for i in range(n):
+            names += [f"x_{kind}_{i}_abs", f"x_{kind}_{i}_net", f"x_{kind}_{i}_sq"]
+    ind8, ind12, ind16 = " " * 8, " " * 12, " " * 16
+    zero = "".join(f"{ind8}{v} = 0.0\n" for v in names) + f"{ind8}cur = -1\n"
+    flush_lines = [f"{{ind}}ac[cur, {k}] += {v}\n" for k, v in enumerate(names)]
+
+    def flush(ind: str) -> str:
+        return "".join(line.format(ind=ind) for line in flush_lines)
+
+    reset = "".join(f"{ind16}{v} = 0.0\n" for v in names)
+    step = (
+        f"{ind12}if seg != cur:\n"
+        f"{ind16}if cur >= 0 and cur < n_seg:\n"
+        + flush(ind16 + "    ")
+        + reset
+        + f"{ind16}cur = seg\n"
+        f"{ind16}x_a0 = q[0]\n{ind16}x_b0 = q[1]\n"
+        f"{ind12}if seg >= 0 and seg < n_seg:\n"
+        f"{ind16}x_cnt += 1.0\n"
+        f"{ind16}ex = p[0] - r[0]\n{ind16}ey = p[1] - r[1]\n"
+        f"{ind16}x_err += ex * ex + ey * ey\n"
+        f"{ind16}xa = q[0] - x_a0\n{ind16}xb = q[1] - x_b0\n"
+        f"{ind16}x_sa += xa\n{ind16}x_sb += xb\n{ind16}x_saa += xa * xa\n"
+        f"{ind16}x_sbb += xb * xb\n{ind16}x_sab += xa * xb\n"
+    )
+    for i in range(n):
+        step += f"{ind16}w = qd[{i}]\n{ind16}f = fb[{i}]\n{ind16}g = ff[{i}]\n{ind16}tt = f + g\n"
+        for kind, var in enumerate(("tt", "f", "g")):
+            step += (
+                f"{ind16}pw = {var} * w\n"
+                f"{ind16}x_{kind}_{i}_abs += abs(pw)\n"
+                f"{ind16}x_{kind}_{i}_net += pw\n"
+                f"{ind16}x_{kind}_{i}_sq += {var} * {var}\n"
+            )
+    final = f"{ind8}if cur >= 0 and cur < n_seg:\n" + flush(ind8 + "    ")
+    return zero, step, final
+
 
 _RECORD = {
     "full": "            record_row(n, j, q, qd, fb, ff, p, r, rj, rt)\n",
@@ -233,8 +280,17 @@ def _label(fn) -> str:
 
 
 @functools.lru_cache(maxsize=256)
-def loop_entry(engine_fn, ctrl_fn, task_fn, field_fn, n: int, record: str, parallel: bool,
-               counts: tuple[int, ...], scratch_rows: int):  # fmt: skip
+def loop_entry(
+    engine_fn,
+    ctrl_fn,
+    task_fn,
+    field_fn,
+    n: int,
+    record: str,
+    parallel: bool,
+    counts: tuple[int, ...],
+    scratch_rows: int,
+):
     """The compiled loop for these parts (see the module docstring).
 
     ``counts`` holds the lengths of the engine's params, the controller's
@@ -247,6 +303,7 @@ def loop_entry(engine_fn, ctrl_fn, task_fn, field_fn, n: int, record: str, paral
     if record not in RECORD_MODES:
         raise v.ParameterError(f"record must be one of {RECORD_MODES}, got {record!r}")
     ne, nc, ncs, nt, nts, nf, nfs = counts
+    cyc = _cycles_code(int(n))
     source = _TEMPLATE.format(
         version=TEMPLATE_VERSION,
         engine=_label(engine_fn),
@@ -265,7 +322,9 @@ def loop_entry(engine_fn, ctrl_fn, task_fn, field_fn, n: int, record: str, paral
         fs=_tuple_of("FS", nfs),
         scratch_rows=int(max(scratch_rows, 1)),
         field_code="" if field_fn is None else _FIELD,
-        record_code=_RECORD[record],
+        record_code=cyc[1] if record == "cycles" else _RECORD[record],
+        cycles_init=cyc[0] if record == "cycles" else "",
+        cycles_final=cyc[2] if record == "cycles" else "",
     )
     parts = {
         "engine_fn": engine_fn,

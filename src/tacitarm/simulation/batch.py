@@ -10,9 +10,9 @@ the other on the plain-Python loop.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from collections.abc import Mapping, Sequence
-import dataclasses
 from dataclasses import dataclass
 from typing import Any
 
@@ -228,14 +228,28 @@ def _signature(k: Kernel | None) -> tuple:
             return "f"
         return np.shape(x)
 
-    return (k.fn, tuple(sig(p) for p in k.params), tuple(np.shape(s) for s in k.state),
-            k.scratch_rows)  # fmt: skip
+    return (
+        k.fn,
+        tuple(sig(p) for p in k.params),
+        tuple(np.shape(s) for s in k.state),
+        k.scratch_rows,
+    )
 
 
 def _group_key(p: _Prepared) -> tuple:
     r = p.run
-    return (r.engine, r.integrator, p.n, float(r.dt), p.n_steps, float(r.max_speed),
-            _signature(p.ek), _signature(p.ck), _signature(p.tk), _signature(p.fk))  # fmt: skip
+    return (
+        r.engine,
+        r.integrator,
+        p.n,
+        float(r.dt),
+        p.n_steps,
+        float(r.max_speed),
+        _signature(p.ek),
+        _signature(p.ck),
+        _signature(p.tk),
+        _signature(p.fk),
+    )
 
 
 def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -> None:
@@ -278,12 +292,47 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
     if first.run.engine != "native":
         for p in group:
             p.engine.reset(p.q0, p.qd0)
-    counts = (len(ek.params), len(ck.params), len(ck.state), len(tk.params), len(tk.state),
-              0 if fk is None else len(fk.params), 0 if fk is None else len(fk.state))  # fmt: skip
-    entry = _codegen.loop_entry(ek.fn, ck.fn, tk.fn, None if fk is None else fk.fn, n, mode,
-                                bool(parallel and B > 1), counts, ek.scratch_rows)  # fmt: skip
-    entry(N, float(run0.dt), float(run0.max_speed), lengths, q, qd, E, C, CS, T, TS, F, FS,
-          rec_joint, rec_task, stride, acc, n_seg, status)  # fmt: skip
+    counts = (
+        len(ek.params),
+        len(ck.params),
+        len(ck.state),
+        len(tk.params),
+        len(tk.state),
+        0 if fk is None else len(fk.params),
+        0 if fk is None else len(fk.state),
+    )
+    entry = _codegen.loop_entry(
+        ek.fn,
+        ck.fn,
+        tk.fn,
+        None if fk is None else fk.fn,
+        n,
+        mode,
+        bool(parallel and B > 1),
+        counts,
+        ek.scratch_rows,
+    )
+    entry(
+        N,
+        float(run0.dt),
+        float(run0.max_speed),
+        lengths,
+        q,
+        qd,
+        E,
+        C,
+        CS,
+        T,
+        TS,
+        F,
+        FS,
+        rec_joint,
+        rec_task,
+        stride,
+        acc,
+        n_seg,
+        status,
+    )
     for b, p in enumerate(group):
         p.q, p.qd = q[b].copy(), qd[b].copy()
         p.status = tuple(int(x) for x in status[b])
@@ -294,10 +343,13 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
             done = p.status[1]
             rows = -(-done // stride)
             p.series = {
-                "q": rec_joint[b, 0, :rows], "qd": rec_joint[b, 1, :rows],
-                "tau_fb": rec_joint[b, 2, :rows], "tau_ff": rec_joint[b, 3, :rows],
-                "endpoint": rec_task[b, 0, :rows], "target": rec_task[b, 1, :rows],
-            }  # fmt: skip
+                "q": rec_joint[b, 0, :rows],
+                "qd": rec_joint[b, 1, :rows],
+                "tau_fb": rec_joint[b, 2, :rows],
+                "tau_ff": rec_joint[b, 3, :rows],
+                "endpoint": rec_task[b, 0, :rows],
+                "target": rec_task[b, 1, :rows],
+            }
         if first.run.engine != "native":
             p.engine.sync(p.q, p.qd)
 
@@ -510,16 +562,27 @@ def _status_dict(p: _Prepared) -> dict[str, Any]:
     code, done, joint = p.status
     dt = p.run.dt
     if code == _loopparts.OK:
-        return {"status": "ok", "t_stop_s": done * dt, "joint": None, "reason": "",
-                "path": p.path, "path_reason": p.path_reason}  # fmt: skip
+        return {
+            "status": "ok",
+            "t_stop_s": done * dt,
+            "joint": None,
+            "reason": "",
+            "path": p.path,
+            "path_reason": p.path_reason,
+        }
     reason = (
         "the state became non-finite"
         if code == _loopparts.NONFINITE
         else f"its speed exceeded max_speed = {p.run.max_speed:g} rad/s"
     )
-    return {"status": "diverged", "t_stop_s": done * dt,
-            "joint": p.run.arm.joint_names[joint], "reason": reason,
-            "path": p.path, "path_reason": p.path_reason}  # fmt: skip
+    return {
+        "status": "diverged",
+        "t_stop_s": done * dt,
+        "joint": p.run.arm.joint_names[joint],
+        "reason": reason,
+        "path": p.path,
+        "path_reason": p.path_reason,
+    }
 
 
 def simulate_batch(

@@ -243,8 +243,17 @@ class SimulationDiverged(RuntimeError):
         Everything recorded before the divergence.
     """
 
-    def __init__(self, time: float, joint: int, joint_name: str, reason: str, partial,
-                 *, integrator: str | None = None, dt: float | None = None):  # fmt: skip
+    def __init__(
+        self,
+        time: float,
+        joint: int,
+        joint_name: str,
+        reason: str,
+        partial,
+        *,
+        integrator: str | None = None,
+        dt: float | None = None,
+    ):
         self.time = time
         self.joint = joint
         self.joint_name = joint_name
@@ -284,8 +293,12 @@ def assess(result: SimulationResult) -> SimulationResult:
     names = result.arm.joint_names
     if result.q.shape[0] > 0:
         q = result.q
-        travel = np.array([max(q[:, i].max() - result.q0[i], result.q0[i] - q[:, i].min())
-                           for i in range(q.shape[1])])  # fmt: skip
+        travel = np.array(
+            [
+                max(q[:, i].max() - result.q0[i], result.q0[i] - q[:, i].min())
+                for i in range(q.shape[1])
+            ]
+        )
         worst = int(np.argmax(travel))
         if travel[worst] > 2.0 * math.pi:
             health["spinning"] = (
@@ -312,9 +325,10 @@ def assess(result: SimulationResult) -> SimulationResult:
         for lo, hi in bounds[-3:]:
             e = result.endpoint[lo:hi] - result.target[lo:hi]
             power = (result.tau_fb[lo:hi] + result.tau_ff[lo:hi]) * result.qd[lo:hi]
-            last.append((math.sqrt(float(np.mean(np.sum(e * e, axis=1)))),
-                         float(np.abs(power).sum())))  # fmt: skip
-        (e0, w0), (e1, w1), (e2, w2) = last
+            last.append(
+                (math.sqrt(float(np.mean(np.sum(e * e, axis=1)))), float(np.abs(power).sum()))
+            )
+        (_, w0), (e1, w1), (e2, w2) = last
         problems = []
         d_err = (e2 - e1) / e1 if e1 > 0 else 0.0
         d_prev = (w1 - w0) / w0 if w0 > 0 else 0.0

@@ -187,7 +187,7 @@ def make_result(p, stride: int = 1) -> SimulationResult:
     settings = {
         **SimulationSettings(
             run.duration, run.dt, run.integrator, run.engine, run.max_speed
-        ).to_dict(),  # fmt: skip
+        ).to_dict(),
         "path": p.path,
         "path_reason": p.path_reason,
         "record_stride": int(stride),
@@ -276,9 +276,20 @@ def simulate(
         raise v.ParameterError(
             "record must be 'full' or 'every:K' for simulate (use simulate_batch for 'cycles')"
         )
-    run = batch.Run(arm, controller, task, q0, settings.duration, qd0, settings.dt,
-                    settings.integrator, settings.engine, field, settings.max_speed,
-                    dict(meta or {}))  # fmt: skip
+    run = batch.Run(
+        arm,
+        controller,
+        task,
+        q0,
+        settings.duration,
+        qd0,
+        settings.dt,
+        settings.integrator,
+        settings.engine,
+        field,
+        settings.max_speed,
+        dict(meta or {}),
+    )
     p = batch.prepare(None, run, compiled=compiled, reset=reset)
     if task.max_distance() > arm.reach:
         warnings.warn(
@@ -297,8 +308,15 @@ def simulate(
             if code == _loopparts.NONFINITE
             else f"its speed exceeded max_speed = {settings.max_speed:g} rad/s"
         )
-        raise SimulationDiverged(done * settings.dt, joint, arm.joint_names[joint], reason,
-                                 result, integrator=settings.integrator, dt=settings.dt)  # fmt: skip
+        raise SimulationDiverged(
+            done * settings.dt,
+            joint,
+            arm.joint_names[joint],
+            reason,
+            result,
+            integrator=settings.integrator,
+            dt=settings.dt,
+        )
     result = assess(result)
     for message in result.health.values():
         warnings.warn(message, v.TacitarmWarning, stacklevel=2)

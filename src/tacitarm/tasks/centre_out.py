@@ -129,11 +129,13 @@ class CentreOutTask(Task):
         object.__setattr__(self, "n_targets", v.integer("n_targets", self.n_targets, minimum=1))
         object.__setattr__(self, "n_trials", v.integer("n_trials", self.n_trials, minimum=1))
         for name in ("hold", "dwell"):
-            object.__setattr__(self, name, v.real(f"{name} [s]", getattr(self, name),
-                                                  nonnegative=True))  # fmt: skip
+            object.__setattr__(
+                self, name, v.real(f"{name} [s]", getattr(self, name), nonnegative=True)
+            )
         for name in ("reach", "back"):
-            object.__setattr__(self, name, v.real(f"{name} [s]", getattr(self, name),
-                                                  positive=True))  # fmt: skip
+            object.__setattr__(
+                self, name, v.real(f"{name} [s]", getattr(self, name), positive=True)
+            )
         object.__setattr__(self, "seed", v.integer("seed", self.seed, minimum=0))
         if not isinstance(self.name, str):
             raise v.ParameterError(f"name must be a string, got {self.name!r}")

@@ -158,7 +158,7 @@ class LineTask(Task):
         return per
 
     def kernel(self, dt: float) -> Kernel:
-        """``params = (amplitude, midpoint, omega, phase, steps_per_cycle)``, ``state = (osc,)``."""
+        """``params = (amplitude, midpoint, omega, phase, per)``, ``state = (osc,)``."""
         w = 2.0 * math.pi * self.frequency
         osc = np.array([0.0, 1.0, math.sin(w * dt), math.cos(w * dt)])
         params = (

@@ -146,7 +146,7 @@ def scratch_rows(integrator: int, n: int) -> int:
 
 @njit(nogil=True, error_model="numpy", inline="always")
 def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
-    """Semi-implicit Euler step of the native engine (engine signature of the contract)."""  # pragma: no cover
+    """Semi-implicit Euler step of the native engine (engine signature of the contract)."""
     H, G, inertia, gravity = params
     a = scratch[0]
     accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, scratch[1:], a)
@@ -157,6 +157,6 @@ def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
 
 @njit(nogil=True, error_model="numpy", inline="always")
 def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
-    """Classical RK4 step of the native engine (engine signature of the contract)."""  # pragma: no cover
+    """Classical RK4 step of the native engine (engine signature of the contract)."""
     H, G, inertia, gravity = params
     step_kernel(n, H, G, inertia, gravity, RK4, dt, q, qd, tau, s, c, scratch[:9], scratch[9:])

@@ -83,7 +83,7 @@ class NativeEngine(Engine):
         )
 
     def kernel(self) -> Kernel:
-        """The compiled step: ``params = (H, G, inertia, gravity)`` (see :mod:`tacitarm.kernel`)."""
+        """The compiled step; ``params = (H, G, inertia, gravity)`` (:mod:`tacitarm.kernel`)."""
         fn = (
             _kernels.native_euler_step
             if self.integrator_code == _kernels.SEMI_IMPLICIT_EULER
