@@ -105,3 +105,49 @@ def endpoint_jacobian_kernel(n, lengths, s, c, p, jac):  # pragma: no cover - co
         py -= lengths[i] * c[i]
     p[0] = px
     p[1] = py
+
+
+#: Largest change of an absolute angle [rad] in one step that :func:`trig_advance_kernel`
+#: rotates by its series; a larger change is evaluated exactly.
+ROTATE_MAX = 0.02
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def trig_reset_kernel(n, q, s, c, phi):  # pragma: no cover - compiled
+    """Exact sin/cos of the absolute angles of ``q`` [rad], and the angles in ``phi``."""
+    acc = 0.0
+    for i in range(n):
+        acc += q[i]
+        phi[i] = acc
+        s[i] = math.sin(acc)
+        c[i] = math.cos(acc)
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def trig_advance_kernel(n, q, s, c, phi):  # pragma: no cover - compiled
+    """Advance sin/cos of the absolute angles from ``phi`` to those of ``q`` by rotation.
+
+    Each absolute angle moves by ``d = phi_new - phi`` [rad]; ``(s, c)`` is
+    rotated by ``d`` with ``sin d`` and ``cos d`` from their Taylor series
+    (to ``d^7`` and ``d^8``: truncation below 1e-20 for ``|d| <=``
+    :data:`ROTATE_MAX`), which costs a few multiplications instead of a
+    ``sincos`` call. A larger step is evaluated exactly. The rounding of the
+    rotations accumulates to about 1e-15 over the steps between exact
+    evaluations (the loop resets every 1024 steps).
+    """
+    acc = 0.0
+    for i in range(n):
+        acc += q[i]
+        d = acc - phi[i]
+        phi[i] = acc
+        if abs(d) <= ROTATE_MAX:
+            d2 = d * d
+            sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)))
+            cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0 * (1.0 - d2 / 56.0)))
+            s0 = s[i]
+            c0 = c[i]
+            s[i] = s0 * cd + c0 * sd
+            c[i] = c0 * cd - s0 * sd
+        else:
+            s[i] = math.sin(acc)
+            c[i] = math.cos(acc)

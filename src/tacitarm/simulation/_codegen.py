@@ -46,7 +46,7 @@ from tacitarm import _validation as v
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "2"
+TEMPLATE_VERSION = "3"
 
 RECORD_MODES = ("full", "every", "cycles")
 
@@ -174,6 +174,9 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
         fs = {fs}
         s = np.empty(n)
         c = np.empty(n)
+        sr = np.empty(n)
+        cr = np.empty(n)
+        ph = np.empty(n)
         p = np.empty(2)
         r = np.zeros(2)
         rd = np.zeros(2)
@@ -195,7 +198,13 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
 {cycles_init}        for j in range(n_steps):
             t = j * dt
             seg = task_fn(j, t, tp, ts, r, rd, rdd)
-            trig_kernel(n, q, s, c)
+            if j % 1024 == 0:
+                trig_reset_kernel(n, q, sr, cr, ph)
+            else:
+                trig_advance_kernel(n, q, sr, cr, ph)
+            for i in range(n):
+                s[i] = sr[i]
+                c[i] = cr[i]
             endpoint_jacobian_kernel(n, L, s, c, p, jac)
             for i in range(n):
                 qc[i] = q[i]
@@ -297,7 +306,11 @@ def loop_entry(
     params and state, the task's params and state, and the field's params and
     state. Memoised per process; cached on disk across processes.
     """
-    from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
+    from tacitarm.arm.kinematics import (
+        endpoint_jacobian_kernel,
+        trig_advance_kernel,
+        trig_reset_kernel,
+    )
     from tacitarm.simulation import _loopparts
 
     if record not in RECORD_MODES:
@@ -331,7 +344,8 @@ def loop_entry(
         "ctrl_fn": ctrl_fn,
         "task_fn": task_fn,
         "field_fn": field_fn,
-        "trig_kernel": trig_kernel,
+        "trig_reset_kernel": trig_reset_kernel,
+        "trig_advance_kernel": trig_advance_kernel,
         "endpoint_jacobian_kernel": endpoint_jacobian_kernel,
         "state_ok": _loopparts.state_ok,
         "record_row": _loopparts.record_row,
