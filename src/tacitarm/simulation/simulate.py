@@ -38,6 +38,8 @@ _STABILITY = {"semi_implicit_euler": 2.0, "rk4": 2.0 * math.sqrt(2.0)}
 
 #: Postures the step check samples beside the start posture (seeded, reproducible).
 N_CHECK_POSTURES = 64
+#: Stability margin (1 = the linear limit) above which the step check warns.
+CAUTION_MARGIN = 0.25
 
 
 @dataclass(frozen=True)
@@ -135,7 +137,8 @@ def check_step_stability(
     are the largest eigenvalues of ``M^-1 K`` (as ``w^2``) and ``M^-1 D``.
     The check looks at the start posture and at
     :data:`N_CHECK_POSTURES` postures drawn uniformly over the joint space
-    (seed 0), and refuses a step unstable at any of them. It neglects
+    (seed 0), refuses a step unstable at any of them, and warns when the step
+    is within a factor 2 of that limit (:data:`CAUTION_MARGIN`). It neglects
     gravity, velocity terms and the slow learned integral, so a run that
     passes can still diverge (then :class:`SimulationDiverged` says when).
     This is a model-based check, done by the simulation loop, which owns
@@ -163,19 +166,29 @@ def _check(arm, g, q0, dt, integrator) -> None:
     else:
         margin = (dt * omega / _STABILITY["rk4"]) ** 2 + dt * eig_d / 2.785
     worst = int(np.argmax(margin))
+    where = (
+        "at the start posture"
+        if worst == 0
+        else f"at q = {np.round(qs[worst], 3).tolist()} rad (one of {N_CHECK_POSTURES} "
+        "postures sampled over the joint space beside the start posture)"
+    )
+    advice = "" if integrator == "rk4" else ", or use integrator='rk4'"
     if margin[worst] >= 1.0:
         dt_max = dt / math.sqrt(margin[worst])
-        where = (
-            "at the start posture"
-            if worst == 0
-            else f"at q = {np.round(qs[worst], 3).tolist()} rad (one of {N_CHECK_POSTURES} "
-            "postures sampled over the joint space beside the start posture)"
-        )
-        advice = "" if integrator == "rk4" else ", or use integrator='rk4'"
         raise v.ParameterError(
             f"dt [s] = {dt!r} is unstable for this arm and these gains with {integrator}: "
             f"{where} the stiffest closed-loop mode has {omega[worst]:.4g} rad/s and damping "
             f"rate {eig_d[worst]:.4g} 1/s, so dt must be below about {dt_max:.3g} s{advice}"
+        )
+    if margin[worst] >= CAUTION_MARGIN:
+        warnings.warn(
+            f"dt [s] = {dt!r} is within a factor {1 / math.sqrt(margin[worst]):.2g} of the "
+            f"linear stability limit with {integrator} ({where}): the check linearises the "
+            "loop without gravity and velocity terms, and such a step can still diverge; "
+            f"a dt below {dt * math.sqrt(CAUTION_MARGIN / margin[worst]):.3g} s keeps a factor 2"
+            f"{advice}",
+            v.TacitarmWarning,
+            stacklevel=4,
         )
 
 

@@ -1,0 +1,753 @@
+"""Run a sweep into a resumable store: :func:`run_sweep`.
+
+The runs of an experiment (``experiment.specs()``, in its order) are cut
+into chunks of ``chunk_size`` runs; chunk ``c`` holds runs ``c *
+chunk_size`` onwards. Each chunk is a pure function of the experiment and
+its index (:func:`compute_chunk`): its runs go through
+:func:`tacitarm.simulate_batch` with ``record="cycles"``, which gives the
+same bits for a run whatever batch it is in, so the stored values do not
+depend on the chunk size, the threads or the machine that ran the chunk.
+The process that called :func:`run_sweep` writes every chunk
+(:mod:`tacitarm.sweeps.store`); with Dask (:mod:`tacitarm.sweeps.distributed`)
+the workers compute and the client writes, so the store stays consistent.
+
+Each run is classified with :func:`tacitarm.sweeps.classify.classify_run`.
+A run that cannot be run at all (its parameters fail validation, for example
+a step too large for its gains) is stored with status and class
+``"invalid"`` and the error as its reason; the other runs go on.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+import sys
+import threading
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from tacitarm._validation import ParameterError
+from tacitarm.sweeps import store as st
+
+__all__ = ["ChunkResult", "SweepSummary", "compute_chunk", "run_sweep"]
+
+log = logging.getLogger(__name__)
+
+#: Default number of runs per chunk: about 16 chunks, between 8 and 256 runs each.
+MIN_CHUNK, MAX_CHUNK, TARGET_CHUNKS = 8, 256, 16
+#: Seconds between two plain progress lines when stderr is not a terminal.
+LINE_INTERVAL_S = 5.0
+
+# numba's default threading layer (workqueue) must not be entered by two
+# Python threads at once; a Dask worker with several threads runs one chunk
+# at a time through this lock (the chunk itself is parallel over numba threads).
+_SIM_LOCK = threading.Lock()
+
+
+def default_chunk_size(total: int) -> int:
+    """Runs per chunk for a sweep of ``total`` runs: ``ceil(total / 16)`` within [8, 256]."""
+    return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(max(total, 1) / TARGET_CHUNKS)))
+
+
+# --- one chunk -------------------------------------------------------------------------------
+@dataclasses.dataclass
+class ChunkResult:
+    """What :func:`compute_chunk` returns (and a Dask worker sends back).
+
+    Attributes
+    ----------
+    index : int
+        The chunk's index.
+    runs : pyarrow.Table
+        One row per run (without the swept parameters, which the writer adds).
+    cycles : pyarrow.Table
+        One row per run and cycle.
+    version : str
+        ``tacitarm.__version__`` of the process that computed it.
+    sim_s : float
+        Wall time of :func:`tacitarm.simulate_batch` [s].
+    total_s : float
+        Wall time of the whole chunk (building runs, simulating, tables) [s].
+    """
+
+    index: int
+    runs: Any
+    cycles: Any
+    version: str
+    sim_s: float
+    total_s: float
+
+
+def _classifier() -> tuple[Callable[..., tuple[str, str]] | None, Callable[..., dict] | None]:
+    try:
+        from tacitarm.sweeps import classify
+    except ImportError:
+        return None, None
+    return getattr(classify, "classify_run", None), getattr(classify, "run_class_inputs", None)
+
+
+def classifier_name() -> str:
+    """``"tacitarm.sweeps.classify"`` when the classifier is importable, else ``"unclassified"``."""
+    fn, _ = _classifier()
+    return "tacitarm.sweeps.classify" if fn is not None else "unclassified"
+
+
+def _simulate(runs: list[Any], threads: int | None):
+    from tacitarm import simulate_batch
+
+    with _SIM_LOCK:
+        return simulate_batch(runs, record="cycles", threads=threads)
+
+
+def compute_chunk(
+    index: int,
+    run_ids: Sequence[int],
+    specs: Sequence[Mapping[str, Any]],
+    build_run: Callable[[Mapping[str, Any]], Any],
+    threads: int | None = None,
+) -> ChunkResult:
+    """Simulate one chunk and return its tables; a pure function of its arguments.
+
+    Parameters
+    ----------
+    index : int
+        The chunk's index (stored as the ``chunk`` column).
+    run_ids : sequence of int
+        The global index of each run of the chunk.
+    specs : sequence of mapping
+        The resolved run table of each run (``Experiment.specs()[i]``).
+    build_run : callable
+        ``spec -> tacitarm.Run``.
+    threads : int, optional
+        numba threads for :func:`tacitarm.simulate_batch` (default: numba's setting).
+
+    Returns
+    -------
+    ChunkResult
+    """
+    import numpy as np
+    import pandas as pd
+    import pyarrow as pa
+
+    import tacitarm
+
+    t0 = time.perf_counter()
+    if len(run_ids) != len(specs):
+        raise ParameterError(f"run_ids has {len(run_ids)} entries, specs {len(specs)}")
+    built: list[Any] = []
+    errors: dict[int, str] = {}
+    for k, spec in enumerate(specs):
+        try:
+            built.append(build_run(spec))
+        except ParameterError as exc:
+            built.append(None)
+            errors[k] = str(exc)
+    ok_idx = [k for k, r in enumerate(built) if r is not None]
+    statuses: dict[int, dict[str, Any]] = {}
+    frames: list[Any] = []
+    t_sim = time.perf_counter()
+    sim_s = 0.0
+
+    def take(batch, ks: list[int]) -> None:
+        df = batch.cycles()
+        if len(df.columns):
+            df["run"] = np.asarray([run_ids[k] for k in ks], dtype=np.int64)[
+                df["run"].to_numpy()
+            ]
+            frames.append(df)
+        for j, k in enumerate(ks):
+            statuses[k] = dict(batch.status[j])
+            statuses[k]["final_q"] = np.asarray(batch.final_q[j], dtype=float)
+
+    try:
+        t_sim = time.perf_counter()
+        batch = _simulate([built[k] for k in ok_idx], threads) if ok_idx else None
+        sim_s += time.perf_counter() - t_sim
+        if batch is not None:
+            take(batch, ok_idx)
+    except ParameterError:
+        # one run's parameters are refused (e.g. a step too large for its gains):
+        # run them one by one (same bits) and store the refused ones as invalid
+        sim_s += time.perf_counter() - t_sim
+        for k in ok_idx:
+            try:
+                t_sim = time.perf_counter()
+                one = _simulate([built[k]], threads)
+                sim_s += time.perf_counter() - t_sim
+            except ParameterError as exc:
+                errors[k] = str(exc).removeprefix("runs[0]: ")
+                continue
+            take(one, [k])
+    cycles = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
+    if len(cycles.columns):
+        cycles = cycles.sort_values(["run", "cycle"], kind="stable").reset_index(drop=True)
+    classify, inputs = _classifier()
+    by_run = dict(iter(cycles.groupby("run", sort=False))) if len(cycles) else {}
+    metric_cols = [c for c in cycles.columns if c not in ("run", "cycle")]
+    rows: list[dict[str, Any]] = []
+    for k, rid in enumerate(run_ids):
+        row: dict[str, Any] = {"run": int(rid), "chunk": int(index)}
+        if k in errors:
+            row.update(
+                status="invalid",
+                **{"class": "invalid"},
+                reason=errors[k],
+                status_reason=errors[k],
+                joint=None,
+                t_stop_s=0.0,
+                n_cycles=0,
+                path=None,
+            )
+            rows.append(row)
+            continue
+        s = statuses[k]
+        mine = by_run.get(rid)
+        n_cycles = 0 if mine is None else len(mine)
+        if classify is None:
+            cls, why = "unclassified", "tacitarm.sweeps.classify is not available"
+        else:
+            one = mine if mine is not None else cycles.iloc[0:0]
+            extra = inputs(built[k]) if inputs is not None else {}
+            plain = {key: val for key, val in s.items() if key != "final_q"}
+            cls, why = classify(one, plain, **extra)
+        row.update(
+            status=s["status"],
+            **{"class": cls},
+            reason=why,
+            status_reason=s.get("reason") or "",
+            joint=s.get("joint"),
+            t_stop_s=float(s["t_stop_s"]),
+            n_cycles=n_cycles,
+            path=s.get("path"),
+        )
+        if mine is not None:
+            last = mine.iloc[-1]
+            for c in metric_cols:
+                row[c] = last[c]
+        q = s["final_q"]
+        for j, name in enumerate(built[k].arm.joint_names):
+            row[f"final_q_{name}_rad"] = float(q[j]) if j < q.shape[0] else math.nan
+        rows.append(row)
+    runs_table = _runs_arrow(rows, metric_cols)
+    if len(cycles.columns):
+        cycles_table = pa.Table.from_pandas(cycles, preserve_index=False)
+    else:
+        cycles_table = pa.table(
+            {"run": pa.array([], pa.int64()), "cycle": pa.array([], pa.int64())}
+        )
+    return ChunkResult(
+        index=int(index),
+        runs=runs_table,
+        cycles=cycles_table,
+        version=tacitarm.__version__,
+        sim_s=sim_s,
+        total_s=time.perf_counter() - t0,
+    )
+
+
+_FIXED = (
+    ("run", "int64"),
+    ("chunk", "int64"),
+    ("status", "string"),
+    ("class", "string"),
+    ("reason", "string"),
+    ("status_reason", "string"),
+    ("joint", "string"),
+    ("t_stop_s", "float64"),
+    ("n_cycles", "int64"),
+    ("path", "string"),
+)
+
+
+def _runs_arrow(rows: list[dict[str, Any]], metric_cols: list[str]):
+    """The runs rows as a pyarrow table with fixed types (so every chunk has the same schema)."""
+    import pyarrow as pa
+
+    names = [n for n, _ in _FIXED]
+    extra: list[str] = []
+    for c in metric_cols:
+        if c not in names:
+            extra.append(c)
+    for r in rows:
+        for c in r:
+            if c not in names and c not in extra:
+                extra.append(c)
+    cols = {}
+    for name, typ in _FIXED:
+        cols[name] = pa.array([r.get(name) for r in rows], type=getattr(pa, typ)())
+    for name in extra:
+        values = [r.get(name) for r in rows]
+        typ = pa.int64() if name == "n_cycles" else pa.float64()
+        cols[name] = pa.array(
+            [math.nan if v is None else float(v) for v in values], type=typ
+        )
+    return pa.table(cols)
+
+
+# --- swept columns ---------------------------------------------------------------------------
+def _swept_type(values: list[Any]):
+    """One arrow type for a swept column over the whole experiment."""
+    import pyarrow as pa
+
+    kinds = {type(v) for v in values if v is not None}
+    if not kinds:
+        return pa.null(), lambda v: v
+    if kinds <= {bool}:
+        return pa.bool_(), bool
+    if kinds <= {int}:
+        return pa.int64(), int
+    if kinds <= {int, float}:
+        return pa.float64(), float
+    if kinds <= {str}:
+        return pa.string(), str
+    return pa.string(), lambda v: None if v is None else repr(v)
+
+
+class _SweptColumns:
+    """The swept parameters of every run, typed over the whole experiment."""
+
+    def __init__(self, experiment: Any, total: int) -> None:
+        self.names = list(experiment.swept_columns()) if total else []
+        values = [experiment.swept_values(i) for i in range(total)] if self.names else []
+        self.values = values
+        self.types = {}
+        for name in self.names:
+            column = [_plain(v.get(name)) for v in values]
+            self.types[name] = _swept_type(column)
+
+    def add_to(self, table, run_ids: range):
+        import pyarrow as pa
+
+        for pos, name in enumerate(self.names):
+            typ, conv = self.types[name]
+            col = [self.values[i].get(name) for i in run_ids]
+            arr = pa.array([None if v is None else conv(_plain(v)) for v in col], type=typ)
+            table = table.add_column(1 + pos, name, arr)
+        return table
+
+
+def _plain(v: Any) -> Any:
+    try:
+        import numpy as np
+
+        if isinstance(v, np.generic):
+            return v.item()
+    except ImportError:  # pragma: no cover
+        pass
+    return v
+
+
+# --- progress --------------------------------------------------------------------------------
+class _Progress:
+    """A tqdm bar (terminal), plain periodic lines (not a terminal), a callback, or nothing."""
+
+    def __init__(
+        self,
+        progress: Any,
+        total: int,
+        initial: int,
+        label: str,
+        stream: TextIO | None = None,
+        interval: float = LINE_INTERVAL_S,
+    ) -> None:
+        self.stream = sys.stderr if stream is None else stream
+        self.total, self.done, self.label = total, initial, label
+        self.initial = initial
+        self.callback: Callable[[int, int], Any] | None = None
+        self.bar = None
+        self.interval = interval
+        self.t0 = self.last = time.monotonic()
+        if callable(progress):
+            self.mode = "callback"
+            self.callback = progress
+        elif progress in (None, True, "auto"):
+            tty = getattr(self.stream, "isatty", None)
+            self.mode = "bar" if tty is not None and tty() else "lines"
+        elif progress in (False, "off", "none"):
+            self.mode = "off"
+        elif progress in ("bar", "lines"):
+            self.mode = progress
+        else:
+            raise ParameterError(
+                "progress must be None, True, False, 'auto', 'bar', 'lines', 'off' or a "
+                f"callable(done, total), got {progress!r}"
+            )
+        if self.mode == "bar":
+            from tqdm.auto import tqdm
+
+            self.bar = tqdm(
+                total=total,
+                initial=initial,
+                unit="run",
+                desc=label,
+                file=self.stream,
+                dynamic_ncols=True,
+                smoothing=0.1,
+            )
+        elif self.mode == "lines" and initial:
+            self._line(f"resuming: {initial} of {total} runs already done")
+
+    def _line(self, text: str) -> None:
+        self.stream.write(f"{self.label}: {text}\n")
+        self.stream.flush()
+
+    def update(self, n: int) -> None:
+        self.done += n
+        if self.bar is not None:
+            self.bar.update(n)
+        elif self.callback is not None:
+            self.callback(self.done, self.total)
+        elif self.mode == "lines":
+            now = time.monotonic()
+            if now - self.last >= self.interval:
+                self.last = now
+                self._line(self._state(now))
+
+    def _state(self, now: float) -> str:
+        ran = self.done - self.initial
+        elapsed = max(now - self.t0, 1e-9)
+        rate = ran / elapsed
+        pct = 100.0 * self.done / self.total if self.total else 100.0
+        left = (self.total - self.done) / rate if rate > 0 else math.inf
+        eta = f"about {_duration(left)} left" if math.isfinite(left) else "time left unknown"
+        return f"{self.done}/{self.total} runs ({pct:.0f} %), {rate:.3g} runs/s, {eta}"
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+        elif self.mode == "lines":
+            now = time.monotonic()
+            self._line(self._state(now).split(", about")[0] + f", {_duration(now - self.t0)}")
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 90:
+        return f"{seconds:.0f} s"
+    if seconds < 5400:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
+
+
+# --- the sweep -------------------------------------------------------------------------------
+@dataclasses.dataclass
+class SweepSummary:
+    """What :func:`run_sweep` returns.
+
+    Attributes
+    ----------
+    out_dir : pathlib.Path
+        The sweep folder.
+    name : str
+        The experiment's name.
+    runs_total : int
+        Runs in the experiment.
+    runs_done : int
+        Runs stored (all of them once the sweep is complete).
+    runs_ran : int
+        Runs computed by this call (the rest were already stored).
+    chunks_total, chunks_ran : int
+        Chunks in all and computed by this call.
+    chunk_size : int
+        Runs per chunk.
+    resumed : bool
+        Whether the folder already held part of this sweep.
+    complete : bool
+        Whether the sweep is complete (consolidated).
+    wall_s : float
+        Wall time of this call [s].
+    sim_s : float
+        Time spent in :func:`tacitarm.simulate_batch`, summed over chunks [s].
+    where : str
+        ``"local"``, ``"LocalCluster(N)"`` or the scheduler's address.
+    statuses, classes : dict
+        Counts of the stored runs by status and by class.
+    """
+
+    out_dir: Path
+    name: str
+    runs_total: int
+    runs_done: int
+    runs_ran: int
+    chunks_total: int
+    chunks_ran: int
+    chunk_size: int
+    resumed: bool
+    complete: bool
+    wall_s: float
+    sim_s: float
+    where: str
+    statuses: dict[str, int]
+    classes: dict[str, int]
+
+    def __str__(self) -> str:
+        parts = [
+            f"sweep {self.name!r}: {self.runs_done} of {self.runs_total} runs stored in "
+            f"{self.out_dir}",
+            f"({self.runs_ran} run now in {self.wall_s:.1f} s on {self.where}"
+            + (", resumed)" if self.resumed else ")"),
+        ]
+        if self.classes:
+            parts.append("classes: " + ", ".join(f"{k} {v}" for k, v in self.classes.items()))
+        return " ".join(parts)
+
+
+def _experiment_document(experiment: Any) -> dict[str, Any]:
+    for attr in ("to_dict", "as_dict", "document"):
+        fn = getattr(experiment, attr, None)
+        if callable(fn):
+            return dict(fn())
+    doc: dict[str, Any] = {"name": getattr(experiment, "name", None), "run": experiment.run}
+    sweep = getattr(experiment, "sweep", None)
+    if sweep is not None:
+        doc["sweep"] = sweep
+    return doc
+
+
+def _builder(experiment: Any) -> Callable[[Mapping[str, Any]], Any]:
+    fn = getattr(experiment, "build_run", None)
+    if callable(fn):
+        return fn
+    from tacitarm.sweeps.experiment import build_run
+
+    return build_run
+
+
+def _changes(experiment: Any, manifest: Mapping[str, Any], document: Mapping[str, Any]):
+    old_doc = manifest.get("experiment", {})
+    lines: list[str] = []
+    describe = getattr(experiment, "describe_changes", None)
+    rebuild = getattr(type(experiment), "from_dict", None)
+    if callable(describe) and callable(rebuild):
+        try:
+            old = rebuild(old_doc)
+            # describe_changes(other): what changed from ``other`` to this experiment
+            lines = list(describe(old))
+        except Exception:  # a document of another version: fall back to the plain diff
+            log.debug("describe_changes failed; using the document diff", exc_info=True)
+            lines = []
+    if not lines:
+        lines = st.describe_document_changes(old_doc, document)
+    return lines
+
+
+def _open(
+    root: Path,
+    experiment: Any,
+    total: int,
+    chunk_size: int | None,
+    document: Mapping[str, Any],
+    version: str,
+) -> tuple[dict[str, Any], bool]:
+    """Create the manifest of a new sweep or check that ``root`` holds this one."""
+    digest = experiment.digest()
+    if (root / st.MANIFEST).is_file():
+        manifest = st.read_manifest(root)
+        if manifest.get("digest") != digest:
+            lines = _changes(experiment, manifest, document)
+            what = "; ".join(lines[:12]) + (" ..." if len(lines) > 12 else "")
+            raise st.StoreError(
+                f"{str(root)!r} holds another experiment ({manifest.get('name')!r}, digest "
+                f"{str(manifest.get('digest'))[:12]}), not this one ({experiment.name!r}, "
+                f"digest {digest[:12]}); what changed: {what or 'the digest only'}. "
+                "Choose a new output folder, or remove this one to start over."
+            )
+        if manifest.get("tacitarm_version") != version:
+            raise st.StoreError(
+                f"{str(root)!r} was written by tacitarm {manifest.get('tacitarm_version')}, "
+                f"this is tacitarm {version}: the results would mix versions. Choose a new "
+                "output folder, or remove this one to start over."
+            )
+        if chunk_size is not None and chunk_size != manifest["chunk_size"]:
+            raise st.StoreError(
+                f"{str(root)!r} was started with chunk_size = {manifest['chunk_size']}, got "
+                f"chunk_size = {chunk_size}; leave chunk_size out to resume"
+            )
+        if manifest["runs"] != total:
+            raise st.StoreError(
+                f"{str(root)!r} expects {manifest['runs']} runs, the experiment has {total}"
+            )
+        return manifest, True
+    if not st.is_empty_folder(root):
+        raise st.StoreError(
+            f"{str(root)!r} is not empty and is not a tacitarm sweep folder (no "
+            f"{st.MANIFEST}); choose a new or empty output folder"
+        )
+    size = default_chunk_size(total) if chunk_size is None else chunk_size
+    manifest = st.new_manifest(
+        name=str(experiment.name),
+        digest=digest,
+        experiment=document,
+        version=version,
+        chunk_size=size,
+        runs=total,
+        swept_columns=list(experiment.swept_columns()),
+        classifier=classifier_name(),
+    )
+    st.write_manifest(root, manifest)
+    return manifest, False
+
+
+def run_sweep(
+    experiment: Any,
+    out_dir: str | os.PathLike[str],
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    threads: int | None = None,
+    chunk_size: int | None = None,
+    progress: Any = None,
+    retries: int = 2,
+) -> SweepSummary:
+    """Run every run of ``experiment`` into the store ``out_dir``, resuming if it is there.
+
+    Parameters
+    ----------
+    experiment : Experiment
+        What :func:`tacitarm.sweeps.experiment.load_experiment` returns (or an
+        object with the same ``name``, ``run``, ``specs()``,
+        ``swept_columns()``, ``swept_values(i)`` and ``digest()``).
+    out_dir : str or path-like
+        The sweep folder: created if missing; a folder holding part of this
+        sweep is resumed (its complete chunks are kept); one holding another
+        experiment is refused with what changed.
+    workers : int, optional
+        Start a Dask ``LocalCluster`` of this many worker processes.
+    scheduler : str, optional
+        Address of a running Dask scheduler (``"tcp://HOST:PORT"``) to send
+        the chunks to. At most one of ``workers`` and ``scheduler``.
+    threads : int, optional
+        numba threads per chunk (default: all cores locally; on a
+        ``LocalCluster``, the cores divided by ``workers``; on a cluster,
+        each worker's numba setting).
+    chunk_size : int, optional
+        Runs per chunk (default: :func:`default_chunk_size`; on resume, the
+        folder's, and another value is refused).
+    progress : None, bool, str or callable
+        ``None``/``True``/``"auto"``: a tqdm bar when stderr is a terminal,
+        else a plain line every few seconds; ``"bar"``, ``"lines"``,
+        ``False``/``"off"``; or ``callable(done, total)`` called after each
+        chunk is stored.
+    retries : int
+        With Dask: times a chunk whose task raised is resubmitted (a chunk
+        whose worker died is rerun by the scheduler in any case).
+
+    Returns
+    -------
+    SweepSummary
+    """
+    import tacitarm
+
+    from tacitarm import _validation as v
+
+    if workers is not None:
+        workers = v.integer("workers", workers, minimum=1)
+    if threads is not None:
+        threads = v.integer("threads", threads, minimum=1)
+    if chunk_size is not None:
+        chunk_size = v.integer("chunk_size", chunk_size, minimum=1)
+    retries = v.integer("retries", retries, minimum=0)
+    if scheduler is not None and not isinstance(scheduler, str):
+        raise ParameterError(f"scheduler must be an address string, got {scheduler!r}")
+    if workers is not None and scheduler is not None:
+        raise ParameterError(
+            f"give workers (a LocalCluster) or scheduler (an existing cluster), not both: "
+            f"got workers={workers!r} and scheduler={scheduler!r}"
+        )
+    t0 = time.perf_counter()
+    root = Path(out_dir)
+    if root.exists() and not root.is_dir():
+        raise st.StoreError(f"out_dir {str(root)!r} exists and is not a folder")
+    root.mkdir(parents=True, exist_ok=True)
+    specs = list(experiment.specs())
+    total = len(specs)
+    version = tacitarm.__version__
+    document = _experiment_document(experiment)
+    build = _builder(experiment)
+    with st.locked(root):
+        st.remove_temporaries(root)
+        manifest, resumed = _open(root, experiment, total, chunk_size, document, version)
+        size = int(manifest["chunk_size"])
+        n_chunks = int(manifest["chunks"])
+        if manifest.get("complete"):
+            done: set[int] = set(range(n_chunks))
+        else:
+            (root / st.CHUNKS).mkdir(exist_ok=True)
+            done = st.complete_chunks(root, manifest)
+        pending = [c for c in range(n_chunks) if c not in done]
+        runs_before = sum(len(st.chunk_runs(manifest, c)) for c in done)
+        swept = _SweptColumns(experiment, total) if pending else None
+        where = "local"
+        sim_s = 0.0
+        ran = 0
+        bar = _Progress(progress, total, runs_before, f"sweep {experiment.name}")
+        try:
+
+            def tasks() -> Iterable[tuple[int, range, list]]:
+                for c in pending:
+                    ids = st.chunk_runs(manifest, c)
+                    yield c, ids, [specs[i] for i in ids]
+
+            def store(result: ChunkResult) -> None:
+                nonlocal sim_s, ran
+                if result.version != version:
+                    raise RuntimeError(
+                        f"chunk {result.index} was computed by tacitarm {result.version}, "
+                        f"this client is tacitarm {version}: install the same version everywhere"
+                    )
+                ids = st.chunk_runs(manifest, result.index)
+                assert swept is not None
+                st.write_chunk(root, result.index, swept.add_to(result.runs, ids), result.cycles)
+                sim_s += result.sim_s
+                ran += len(ids)
+                bar.update(len(ids))
+
+            if pending:
+                if workers is None and scheduler is None:
+                    for c, ids, chunk_specs in tasks():
+                        store(compute_chunk(c, list(ids), chunk_specs, build, threads))
+                else:
+                    from tacitarm.sweeps import distributed
+
+                    where = distributed.run_chunks(
+                        tasks(),
+                        store,
+                        build_run=build,
+                        warm_spec=specs[0],
+                        workers=workers,
+                        scheduler=scheduler,
+                        threads=threads,
+                        retries=retries,
+                        key_prefix=f"tacitarm-{manifest['digest'][:12]}",
+                    )
+        finally:
+            bar.close()
+        if not manifest.get("complete"):
+            if st.complete_chunks(root, manifest) != set(range(n_chunks)):
+                raise RuntimeError(f"not every chunk of {str(root)!r} was stored")  # a bug
+            st.consolidate(root, manifest)
+        elif (root / st.CHUNKS).exists():
+            st.remove_chunks(root)  # killed after consolidating, before cleaning up
+    info = st.status(root)
+    summary = SweepSummary(
+        out_dir=root,
+        name=str(experiment.name),
+        runs_total=total,
+        runs_done=info["runs_done"],
+        runs_ran=ran,
+        chunks_total=n_chunks,
+        chunks_ran=len(pending),
+        chunk_size=size,
+        resumed=resumed,
+        complete=info["complete"],
+        wall_s=time.perf_counter() - t0,
+        sim_s=sim_s,
+        where=where,
+        statuses=info["statuses"],
+        classes=info["classes"],
+    )
+    log.info("%s", summary)
+    return summary

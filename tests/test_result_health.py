@@ -1,0 +1,173 @@
+"""Issue 8, the simulation side: files never half-written, clear load errors, nonsense named."""
+
+import json
+import math
+import zipfile
+
+import numpy as np
+import pytest
+
+import tacitarm
+from tacitarm import ParameterError, SimulationResult, simulate
+from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.simulation.simulate import check_step_stability
+
+
+@pytest.fixture(scope="module")
+def saved(tmp_path_factory):
+    res = simulate(
+        paper_arm(0.5), make_controller("tacit"), paper_task(), START_POSTURE, duration=2.0
+    )
+    path = res.save(tmp_path_factory.mktemp("saved") / "run.npz")
+    return res, path
+
+
+def test_save_round_trips_learned_state_health_and_q0(saved):
+    res, path = saved
+    back = SimulationResult.load(path)
+    np.testing.assert_array_equal(back.learned_state["integral_"], res.learned_state["integral_"])
+    np.testing.assert_array_equal(back.q0, START_POSTURE)
+    assert back.health == res.health and back.field is None
+
+
+def test_interrupted_save_leaves_no_file(saved, tmp_path, monkeypatch):
+    res, _ = saved
+
+    def boom(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(np, "savez_compressed", boom)
+    with pytest.raises(KeyboardInterrupt):
+        res.save(tmp_path / "run.npz")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_truncated_file_is_a_clear_error(saved, tmp_path):
+    _, path = saved
+    data = path.read_bytes()
+    bad = tmp_path / "truncated.npz"
+    bad.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ParameterError, match=r"truncated\.npz.*not a readable tacitarm result"):
+        SimulationResult.load(bad)
+
+
+def test_not_an_npz_is_a_clear_error(tmp_path):
+    bad = tmp_path / "notes.npz"
+    bad.write_text("hello")
+    with pytest.raises(ParameterError, match="notes.npz"):
+        SimulationResult.load(bad)
+
+
+def rewrite(path, out, *, drop=(), meta_change=None):
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files if k not in drop}
+    meta = json.loads(str(arrays["metadata"]))
+    if meta_change:
+        meta_change(meta)
+    arrays["metadata"] = np.array(json.dumps(meta))
+    np.savez(out, **arrays)
+    return out
+
+
+def test_other_version_missing_field_and_bad_metadata(saved, tmp_path):
+    _, path = saved
+    future = rewrite(path, tmp_path / "v9.npz", meta_change=lambda m: m.update(format_version=9))
+    with pytest.raises(ParameterError, match=r"v9\.npz.*format_version 9"):
+        SimulationResult.load(future)
+    missing = rewrite(path, tmp_path / "noq.npz", drop=("qd",))
+    with pytest.raises(ParameterError, match=r"noq\.npz.*missing the field\(s\) \['qd'\]"):
+        SimulationResult.load(missing)
+    noarm = rewrite(path, tmp_path / "noarm.npz", meta_change=lambda m: m.pop("arm"))
+    with pytest.raises(ParameterError, match=r"noarm\.npz.*missing the metadata field 'arm'"):
+        SimulationResult.load(noarm)
+    with zipfile.ZipFile(tmp_path / "nometa.npz", "w") as z:
+        z.writestr("q.npy", b"")
+    with pytest.raises(ParameterError, match="nometa.npz"):
+        SimulationResult.load(tmp_path / "nometa.npz")
+    with pytest.raises(FileNotFoundError, match="no saved result"):
+        SimulationResult.load(tmp_path / "absent.npz")
+
+
+def test_a_heavy_load_run_is_named_nonsense():
+    # at the paper's gains a 1.0 kg load (0.3 kg scaled) is not tracked: the arm spins
+    with pytest.warns(tacitarm.TacitarmWarning) as record:
+        res = simulate(
+            paper_arm(1.0), make_controller("tacit"), paper_task(), START_POSTURE, duration=70.0
+        )
+    assert {"spinning", "strayed"} <= set(res.health)
+    assert res.status != "ok"
+    text = " ".join(str(w.message) for w in record)
+    assert "full turns" in text and "strayed" in text
+
+
+def test_direction_2_is_named_unsettled_or_spinning():
+    task = paper_task().tilted(math.radians(60.0))
+    with pytest.warns(tacitarm.TacitarmWarning):
+        res = simulate(
+            paper_arm(0.0), make_controller("tacit"), task, START_POSTURE, duration=70.0
+        )
+    assert res.health and res.status != "ok"
+
+
+def test_the_papers_runs_are_healthy():
+    for load in (0.0, 0.5):
+        for name in ("pd", "tacit", "high_gain_pd"):
+            res = simulate(
+                paper_arm(load), make_controller(name), paper_task(), START_POSTURE, duration=70.0
+            )
+            assert res.health == {} and res.status == "ok", (name, load, res.health)
+
+
+def test_step_check_says_what_it_checked_and_never_advises_rk4_to_rk4():
+    arm, ctrl = paper_arm(), make_controller("high_gain_pd")
+    with pytest.raises(ParameterError, match="integrator='rk4'") as euler:
+        check_step_stability(arm, ctrl, START_POSTURE, 0.1, "semi_implicit_euler")
+    with pytest.raises(ParameterError) as rk4:
+        check_step_stability(arm, ctrl, START_POSTURE, 0.1, "rk4")
+    assert "integrator='rk4'" not in str(rk4.value)
+    # both were refused at a sampled posture, not the start one, and say so
+    for exc in (euler, rk4):
+        assert "sampled over the joint space" in str(exc.value)
+    # at the start posture hanging straight down, Euler at 0.05 s is refused there
+    with pytest.raises(ParameterError, match="at the start posture"):
+        check_step_stability(arm, ctrl, (0.0, 0.0, 0.0), 0.05, "semi_implicit_euler")
+
+
+def test_a_step_close_to_the_limit_warns_and_then_diverges_with_rk4():
+    # RK4 at 0.04 s passes the linear check but diverges at 1.68 s: the check warns first
+    with pytest.warns(tacitarm.TacitarmWarning, match="within a factor"):
+        with pytest.raises(tacitarm.SimulationDiverged) as info:
+            simulate(
+                paper_arm(),
+                make_controller("high_gain_pd"),
+                paper_task(),
+                START_POSTURE,
+                duration=10.0,
+                dt=0.04,
+                integrator="rk4",
+            )
+    assert "rk4 integrator" not in str(info.value)
+
+
+def test_divergence_advice_depends_on_the_integrator():
+    from tacitarm.simulation.result import SimulationDiverged
+
+    on_rk4 = SimulationDiverged(1.0, 0, "shoulder", "x", None, integrator="rk4", dt=1e-3)
+    on_euler = SimulationDiverged(
+        1.0, 0, "shoulder", "x", None, integrator="semi_implicit_euler", dt=1e-3
+    )
+    assert "rk4" not in str(on_rk4) and "rk4 integrator" in str(on_euler)
+    assert "0.0005 s" in str(on_rk4)
+
+
+def test_dt_that_does_not_divide_the_duration_names_dt():
+    with pytest.raises(ParameterError, match=r"dt \[s\] = 0\.0015") as info:
+        simulate(
+            paper_arm(),
+            make_controller("pd"),
+            paper_task(),
+            START_POSTURE,
+            duration=70.0,
+            dt=0.0015,
+        )
+    assert "got 70.0" not in str(info.value)

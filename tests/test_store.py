@@ -1,0 +1,395 @@
+"""The sweep store: layout, load/status, resume, refusal of a changed experiment, SIGKILL."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+import tacitarm
+from tacitarm.experiments.presets import (
+    START_POSTURE,
+    controller_gains,
+    make_controller,
+    paper_arm,
+    paper_task,
+)
+from tacitarm.sweeps import load, run_sweep, status
+from tacitarm.sweeps import store as st
+from tacitarm.sweeps.store import StoreError
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def build_run(spec: dict) -> tacitarm.Run:
+    """A run of the paper's arm and line from a small spec (the fake experiment's)."""
+    gains = dataclasses.replace(
+        controller_gains(spec["controller"]), k=spec["gains"]["k"], C=spec["gains"]["C"]
+    )
+    q0 = tuple(q + spec.get("q0_offset", 0.0) for q in START_POSTURE)
+    return tacitarm.Run(
+        paper_arm(spec["load_kg"]),
+        make_controller(spec["controller"], gains),
+        paper_task(),
+        q0,
+        spec["duration_s"],
+        dt=spec.get("dt", 1e-3),
+    )
+
+
+class FakeExperiment:
+    """The interface of ``tacitarm.sweeps.experiment.Experiment`` that the runner uses."""
+
+    def __init__(self, grid: dict[str, list], run: dict, name: str = "fake") -> None:
+        self.name = name
+        self.run = run
+        self.grid = grid
+        self.sweep = {k: list(v) for k, v in grid.items()}
+        self.build_run = build_run  # a plain function: picklable by reference
+
+    def swept_columns(self) -> list[str]:
+        return list(self.grid)
+
+    def _combos(self) -> list[tuple]:
+        return list(itertools.product(*self.grid.values()))
+
+    def swept_values(self, i: int) -> dict:
+        return dict(zip(self.grid, self._combos()[i], strict=True))
+
+    def specs(self) -> list[dict]:
+        out = []
+        for combo in self._combos():
+            spec = json.loads(json.dumps(self.run))
+            for key, value in zip(self.grid, combo, strict=True):
+                node = spec
+                *head, last = key.split(".")
+                for part in head:
+                    node = node[part]
+                node[last] = value
+            out.append(spec)
+        return out
+
+    def digest(self) -> str:
+        doc = json.dumps({"run": self.run, "sweep": self.sweep}, sort_keys=True)
+        return hashlib.sha256(doc.encode()).hexdigest()
+
+
+BASE_RUN = {
+    "controller": "tacit",
+    "load_kg": 0.5,
+    "duration_s": 4.0,
+    "gains": {"k": 20.0, "C": 0.15},
+}
+
+
+def small_experiment(duration_s: float = 4.0, ks=(10.0, 20.0, 40.0, 80.0), **kw) -> FakeExperiment:
+    run = dict(BASE_RUN, duration_s=duration_s)
+    grid = {"gains.k": list(ks), "gains.C": [0.05, 0.15, 0.3], "load_kg": [0.0, 1.0]}
+    grid.update(kw)
+    return FakeExperiment(grid, run)
+
+
+def assert_same_store(a: Path, b: Path) -> None:
+    """The two stores hold the same runs with the same bits (NaN equal to NaN)."""
+    ra, ca = load(a)
+    rb, cb = load(b)
+    assert list(ra.columns) == list(rb.columns)
+    assert list(ca.columns) == list(cb.columns)
+    pd.testing.assert_frame_equal(ra, rb, check_exact=True)
+    pd.testing.assert_frame_equal(ca, cb, check_exact=True)
+    for col in ca.columns:
+        x, y = ca[col].to_numpy(), cb[col].to_numpy()
+        if x.dtype.kind == "f":
+            assert np.array_equal(x.view(np.int64), y.view(np.int64)), col
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> Path:
+    """The small sweep, uninterrupted, in chunks of 5."""
+    out = tmp_path_factory.mktemp("ref") / "sweep"
+    run_sweep(small_experiment(), out, chunk_size=5, progress=False)
+    return out
+
+
+# --- layout and tables -------------------------------------------------------------------------
+def test_layout_and_tables(reference):
+    exp = small_experiment()
+    manifest = json.loads((reference / "manifest.json").read_text())
+    assert manifest["digest"] == exp.digest()
+    assert manifest["tacitarm_version"] == tacitarm.__version__
+    assert manifest["complete"] is True
+    assert manifest["runs"] == 24 and manifest["chunk_size"] == 5 and manifest["chunks"] == 5
+    assert manifest["experiment"]["run"] == exp.run
+    assert (reference / "runs.parquet").is_file() and (reference / "cycles.parquet").is_file()
+    assert not (reference / "chunks").exists()
+    assert not [p for p in reference.iterdir() if ".tmp-" in p.name]
+    runs, cycles = load(reference)
+    assert list(runs.index) == list(range(24)) and runs.index.name == "run"
+    for i in range(24):
+        for key, value in exp.swept_values(i).items():
+            assert runs.loc[i, key] == value
+    for col in ("status", "class", "reason", "t_stop_s", "n_cycles", "error_rms_m", "energy_j"):
+        assert col in runs.columns
+    assert set(runs["status"]) <= {"ok", "diverged", "invalid"}
+    assert (runs["class"] != "").all()
+    assert runs["class"].isin(["converged", "slow", "unsettled", "diverged", "out_of_reach"]).all()
+    # the runs table's metrics are the last cycle's
+    last = cycles.groupby("run").tail(1).set_index("run")
+    assert np.array_equal(runs.loc[last.index, "error_rms_m"], last["error_rms_m"])
+    assert (runs.loc[last.index, "n_cycles"] == cycles.groupby("run").size()).all()
+    assert cycles["run"].is_monotonic_increasing
+    # the same values as one batch of all the runs
+    batch = tacitarm.simulate_batch([build_run(s) for s in exp.specs()], record="cycles")
+    direct = batch.cycles()
+    pd.testing.assert_frame_equal(cycles, direct, check_exact=True)
+    info = status(reference)
+    assert info["runs_done"] == info["runs_total"] == 24
+    assert info["chunks_done"] == info["chunks_total"] == 5 and info["complete"]
+    assert sum(info["classes"].values()) == 24
+    assert "24 of 24" in st.format_status(info)
+
+
+def test_chunk_size_does_not_change_results(reference, tmp_path):
+    run_sweep(small_experiment(), tmp_path / "s", chunk_size=7, threads=1, progress=False)
+    assert_same_store(reference, tmp_path / "s")
+
+
+def test_rerun_of_complete_sweep_is_a_no_op(reference, tmp_path):
+    out = tmp_path / "s"
+    run_sweep(small_experiment(), out, chunk_size=8, progress=False)
+    before = (out / "runs.parquet").stat().st_mtime_ns
+    summary = run_sweep(small_experiment(), out, progress=False)
+    assert summary.runs_ran == 0 and summary.resumed and summary.complete
+    assert (out / "runs.parquet").stat().st_mtime_ns == before
+
+
+def test_resume_skips_complete_chunks_and_load_reads_partial(reference, tmp_path, monkeypatch):
+    out = tmp_path / "s"
+    exp = small_experiment()
+    from tacitarm.sweeps import runner
+
+    real = runner.compute_chunk
+    calls: list[int] = []
+
+    def flaky(index, *args, **kwargs):
+        if index == 3:
+            raise KeyboardInterrupt  # as a Ctrl-C in the middle of the sweep
+        calls.append(index)
+        return real(index, *args, **kwargs)
+
+    monkeypatch.setattr(runner, "compute_chunk", flaky)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(exp, out, chunk_size=5, progress=False)
+    info = status(out)
+    assert info["chunks_done"] == 3 and info["runs_done"] == 15 and not info["complete"]
+    assert info["pending_chunks"] == [3, 4]
+    runs, cycles = load(out)
+    assert list(runs.index) == list(range(15))
+    ref_runs, ref_cycles = load(reference)
+    pd.testing.assert_frame_equal(runs, ref_runs.loc[:14], check_exact=True)
+    monkeypatch.setattr(runner, "compute_chunk", real)
+    seen: list[int] = []
+    monkeypatch.setattr(
+        runner, "compute_chunk", lambda index, *a, **k: seen.append(index) or real(index, *a, **k)
+    )
+    summary = run_sweep(exp, out, progress=False)
+    assert seen == [3, 4] and summary.runs_ran == 9 and summary.resumed
+    assert_same_store(reference, out)
+
+
+def _interrupt(*args, **kwargs):
+    raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize("stop", ["before_runs_file", "before_manifest", "before_cleanup"])
+def test_killed_during_consolidation_finishes(reference, tmp_path, monkeypatch, stop):
+    """Each atomic step of the consolidation can be the last one before a kill."""
+    exp = small_experiment()
+    out = tmp_path / "s"
+    with monkeypatch.context() as m:
+        if stop == "before_runs_file":
+            real = st.atomic_path
+            m.setattr(
+                st,
+                "atomic_path",
+                lambda path: _interrupt() if Path(path) == out / "runs.parquet" else real(path),
+            )
+        elif stop == "before_manifest":
+            real_write = st.write_manifest
+            m.setattr(
+                st,
+                "write_manifest",
+                lambda root, doc: _interrupt() if doc.get("complete") else real_write(root, doc),
+            )
+        else:
+            m.setattr(st, "remove_chunks", _interrupt)
+        with pytest.raises(KeyboardInterrupt):
+            run_sweep(exp, out, chunk_size=5, progress=False)
+    assert (out / "chunks").is_dir()
+    assert_same_store(reference, out)  # load reads the interrupted state
+    assert status(out)["runs_done"] == 24
+    summary = run_sweep(exp, out, progress=False)
+    assert summary.runs_ran == 0 and summary.complete
+    assert not (out / "chunks").exists()
+    assert_same_store(reference, out)
+
+
+def test_changed_experiment_is_refused(reference, tmp_path):
+    out = tmp_path / "s"
+    run_sweep(small_experiment(), out, chunk_size=5, progress=False)
+    changed = small_experiment(ks=(10.0, 20.0, 40.0, 60.0))
+    with pytest.raises(StoreError, match=r"what changed: .*sweep\.gains\.k"):
+        run_sweep(changed, out, progress=False)
+    longer = small_experiment(duration_s=6.0)
+    with pytest.raises(StoreError, match=r"run\.duration_s: 4\.0 -> 6\.0"):
+        run_sweep(longer, out, progress=False)
+    with pytest.raises(StoreError, match="chunk_size = 5, got chunk_size = 6"):
+        run_sweep(small_experiment(), out, chunk_size=6, progress=False)
+
+
+def test_version_change_is_refused(tmp_path, monkeypatch):
+    out = tmp_path / "s"
+    exp = small_experiment(ks=(20.0,))
+    run_sweep(exp, out, progress=False)
+    monkeypatch.setattr(tacitarm, "__version__", "9.9.9")
+    with pytest.raises(StoreError, match=r"written by tacitarm 0\.1\.0, this is tacitarm 9\.9\.9"):
+        run_sweep(exp, out, progress=False)
+
+
+def test_foreign_folder_is_refused(tmp_path):
+    (tmp_path / "s").mkdir()
+    (tmp_path / "s" / "notes.txt").write_text("mine")
+    with pytest.raises(StoreError, match="not empty and is not a tacitarm sweep folder"):
+        run_sweep(small_experiment(ks=(20.0,)), tmp_path / "s", progress=False)
+    with pytest.raises(StoreError, match="no manifest.json"):
+        load(tmp_path / "s")
+    with pytest.raises(StoreError, match="not a folder"):
+        status(tmp_path / "nothing")
+
+
+def test_invalid_and_diverged_runs_are_stored(tmp_path):
+    """A run refused by validation is stored as invalid; the chunk's other runs go on."""
+    exp = FakeExperiment(
+        {"gains.k": [20.0, 1e9], "load_kg": [0.5]}, dict(BASE_RUN, duration_s=2.0)
+    )
+    run_sweep(exp, tmp_path / "s", progress=False)
+    runs, cycles = load(tmp_path / "s")
+    assert runs.loc[0, "status"] == "ok"
+    assert runs.loc[1, "status"] == "invalid" and runs.loc[1, "class"] == "invalid"
+    assert "dt" in runs.loc[1, "reason"]
+    assert set(cycles["run"]) == {0}
+    assert status(tmp_path / "s")["failures"] == 1
+
+
+def test_progress_lines_and_callback(tmp_path):
+    import io
+
+    seen: list[tuple[int, int]] = []
+    exp = small_experiment(ks=(20.0,))
+    run_sweep(exp, tmp_path / "a", chunk_size=2, progress=lambda d, t: seen.append((d, t)))
+    assert seen == [(2, 6), (4, 6), (6, 6)]
+    from tacitarm.sweeps.runner import _Progress
+
+    buf = io.StringIO()
+    p = _Progress(None, 10, 0, "sweep x", stream=buf, interval=0.0)
+    assert p.mode == "lines"
+    p.update(5)
+    p.close()
+    text = buf.getvalue()
+    assert "sweep x: 5/10 runs (50 %)" in text and "runs/s" in text and "left" in text
+    with pytest.raises(tacitarm.ParameterError, match="progress must be"):
+        _Progress("loud", 1, 0, "x")
+
+
+def test_bad_arguments_name_what_was_given(tmp_path):
+    exp = small_experiment(ks=(20.0,))
+    with pytest.raises(tacitarm.ParameterError, match="chunk_size must be >= 1, got 0"):
+        run_sweep(exp, tmp_path / "s", chunk_size=0)
+    with pytest.raises(tacitarm.ParameterError, match="not both"):
+        run_sweep(exp, tmp_path / "s", workers=2, scheduler="tcp://127.0.0.1:1")
+
+
+# --- SIGKILL ------------------------------------------------------------------------------------
+_SCRIPT = textwrap.dedent(
+    """
+    import sys, time
+    sys.path.insert(0, {tests!r})
+    from test_store import small_experiment
+    from tacitarm.sweeps import run_sweep
+
+    def slow(done, total):
+        time.sleep({pause!r})  # so that the kills land at different places in the sweep
+
+    run_sweep(small_experiment(), {out!r}, chunk_size=2, progress=slow)
+    """
+)
+
+
+def _start(out: Path, pause: float) -> subprocess.Popen:
+    code = _SCRIPT.format(tests=str(HERE), out=str(out), pause=pause)
+    return subprocess.Popen([sys.executable, "-c", code], cwd=str(ROOT))
+
+
+def _wait_for_chunks(out: Path, k: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < timeout and proc.poll() is None:
+        folder = out / "chunks"
+        if folder.is_dir() and len(list(folder.glob("runs-*.parquet"))) >= k:
+            return
+        time.sleep(0.005)
+
+
+def _kill_and_resume(out: Path, reference_dir: Path, chunks: int, extra_s: float, pause: float):
+    proc = _start(out, pause)
+    try:
+        _wait_for_chunks(out, chunks, proc)
+        time.sleep(extra_s)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    if (out / "manifest.json").exists():
+        info = status(out)  # readable in whatever state the kill left
+        assert info["runs_done"] <= 24
+    summary = run_sweep(small_experiment(), out, chunk_size=2, progress=False)
+    assert summary.complete and summary.runs_done == 24
+    assert_same_store(reference_dir, out)
+    runs, _ = load(out)
+    assert runs.index.is_unique and len(runs) == 24
+
+
+@pytest.mark.parametrize(
+    ("chunks", "extra_s", "pause"),
+    [(0, 0.0, 0.05), (1, 0.013, 0.0), (5, 0.02, 0.05), (9, 0.0, 0.0)],
+    ids=["at-start", "after-1-chunk", "after-5-chunks", "after-9-chunks"],
+)
+def test_sigkill_then_resume(reference, tmp_path, chunks, extra_s, pause):
+    _kill_and_resume(tmp_path / "s", reference, chunks, extra_s, pause)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay", [0.5, 1.5, 3.0, 3.5, 4.0])
+def test_sigkill_at_wall_times(reference, tmp_path, delay):
+    """Kills at fixed wall times from the start (import, compile, chunks, consolidation)."""
+    out = tmp_path / "s"
+    proc = _start(out, 0.1)
+    try:
+        time.sleep(delay)
+        os.kill(proc.pid, signal.SIGKILL)
+    finally:
+        proc.wait()
+    summary = run_sweep(small_experiment(), out, chunk_size=2, progress=False)
+    assert summary.runs_done == 24
+    assert_same_store(reference, out)
