@@ -54,7 +54,7 @@ def test_truncated_file_is_a_clear_error(saved, tmp_path):
 def test_not_an_npz_is_a_clear_error(tmp_path):
     bad = tmp_path / "notes.npz"
     bad.write_text("hello")
-    with pytest.raises(ParameterError, match="notes.npz"):
+    with pytest.raises(ParameterError, match=r"notes\.npz"):
         SimulationResult.load(bad)
 
 
@@ -82,7 +82,7 @@ def test_other_version_missing_field_and_bad_metadata(saved, tmp_path):
         SimulationResult.load(noarm)
     with zipfile.ZipFile(tmp_path / "nometa.npz", "w") as z:
         z.writestr("q.npy", b"")
-    with pytest.raises(ParameterError, match="nometa.npz"):
+    with pytest.raises(ParameterError, match=r"nometa\.npz"):
         SimulationResult.load(tmp_path / "nometa.npz")
     with pytest.raises(FileNotFoundError, match="no saved result"):
         SimulationResult.load(tmp_path / "absent.npz")
@@ -135,17 +135,19 @@ def test_step_check_says_what_it_checked_and_never_advises_rk4_to_rk4():
 
 def test_a_step_close_to_the_limit_warns_and_then_diverges_with_rk4():
     # RK4 at 0.04 s passes the linear check but diverges at 1.68 s: the check warns first
-    with pytest.warns(tacitarm.TacitarmWarning, match="within a factor"):
-        with pytest.raises(tacitarm.SimulationDiverged) as info:
-            simulate(
-                paper_arm(),
-                make_controller("high_gain_pd"),
-                paper_task(),
-                START_POSTURE,
-                duration=10.0,
-                dt=0.04,
-                integrator="rk4",
-            )
+    with (
+        pytest.warns(tacitarm.TacitarmWarning, match="within a factor"),
+        pytest.raises(tacitarm.SimulationDiverged) as info,
+    ):
+        simulate(
+            paper_arm(),
+            make_controller("high_gain_pd"),
+            paper_task(),
+            START_POSTURE,
+            duration=10.0,
+            dt=0.04,
+            integrator="rk4",
+        )
     assert "rk4 integrator" not in str(info.value)
 
 
