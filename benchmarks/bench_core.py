@@ -76,14 +76,14 @@ def mujoco_rows(repeats: int) -> list[tuple[str, float, str]]:
         from numba import njit
 
         from tacitarm.engines.mujoco import MujocoEngine
-        from tacitarm.simulation._mujoco_loop import mj_step
+        from tacitarm.engines.mujoco._kernels import _mj_step, _voidptr
     except ImportError:
         return [("MuJoCo: not installed", float("nan"), "-")]
 
     @njit
     def raw_steps(m, d, n):  # MuJoCo's own step, called from machine code
         for _ in range(n):
-            mj_step(m, d)
+            _mj_step(_voidptr(m), _voidptr(d))
 
     rows = []
     for integ in ("semi_implicit_euler", "rk4"):
@@ -111,7 +111,7 @@ def mujoco_rows(repeats: int) -> list[tuple[str, float, str]]:
 
         t_raw = median_time(raw, 9)
         rows += [
-            (f"MuJoCo 70 s run, {integ}, first call (includes compiling the loop)", first, "s"),
+            (f"MuJoCo 70 s run, {integ}, first call in this process (cache warm)", first, "s"),
             (f"MuJoCo 70 s run, {integ}, compiled loop (median)", t_mj * 1e3, "ms"),
             (f"  MuJoCo / native time ratio, {integ}", t_mj / t_nat, "x"),
             (f"  MuJoCo's own mj_step, {integ}", t_raw / 70_000 * 1e6, "us"),
@@ -129,12 +129,20 @@ def main() -> None:
     rows = []
     steps = 70_000
     first = "from tacitarm.experiments.presets import scenario; scenario('tacit-0.5kg').run()"
+    first_mj = (
+        "from tacitarm.experiments.presets import scenario; "
+        "scenario('tacit-0.5kg').run(engine='mujoco')"
+    )
     with tempfile.TemporaryDirectory() as cache:
-        env = {**os.environ, "NUMBA_CACHE_DIR": cache}
+        env = {**os.environ, "TACITARM_CACHE_DIR": cache, "NUMBA_CACHE_DIR": cache}
         cold = fresh_process(first, env)
         warm_same_cache = fresh_process(first, env)
+        cold_mj = fresh_process(first_mj, env)
+        warm_mj = fresh_process(first_mj, env)
     rows.append(("first call in a fresh process, empty compile cache", cold, "s"))
     rows.append(("first call in a fresh process, warm compile cache", warm_same_cache, "s"))
+    rows.append(("MuJoCo: first call in a fresh process, empty compile cache", cold_mj, "s"))
+    rows.append(("MuJoCo: first call in a fresh process, warm compile cache", warm_mj, "s"))
     run("semi_implicit_euler")
     run("rk4")  # compile both outside the timings
     for integ in ("semi_implicit_euler", "rk4"):
@@ -181,12 +189,24 @@ def main() -> None:
     except ImportError:
         rows.append(("tacitarm reproduce all: casadi or matplotlib missing", float("nan"), "-"))
     else:
-        everything = [sys.executable, "-m", "tacitarm.cli", "reproduce", "all", "--out",
-                      tempfile.mkdtemp()]  # fmt: skip
+        everything = [
+            sys.executable,
+            "-m",
+            "tacitarm.cli",
+            "reproduce",
+            "all",
+            "--out",
+            tempfile.mkdtemp(),
+        ]
         t0 = time.perf_counter()
         subprocess.run(everything, check=True, capture_output=True)
-        rows.append(("tacitarm reproduce all (tables, figures, report), from process start",
-                     time.perf_counter() - t0, "s"))  # fmt: skip
+        rows.append(
+            (
+                "tacitarm reproduce all (tables, figures, report), from process start",
+                time.perf_counter() - t0,
+                "s",
+            )
+        )
 
     width = max(len(r[0]) for r in rows)
     print(f"{'measure':<{width}}  {'value':>12}  unit")

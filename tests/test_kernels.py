@@ -334,3 +334,20 @@ def test_segment_bounds_match_the_kernels_segment_index():
             seg[j] = k.fn(j, j * dt, k.params, state, r, rd, rdd)
         for i, (a, b) in enumerate(task.segment_bounds(n_steps, dt)):
             assert np.all(seg[a:b] == i)
+
+
+def test_a_users_own_kernel_runs_compiled_and_matches_its_python_law():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "own_controller.py"
+    spec = importlib.util.spec_from_file_location("own_controller", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    arm, task = paper_arm(0.5), paper_task()
+    fast = simulate(arm, mod.DampedTracking(), task, START_POSTURE, duration=2.0, compiled=True)
+    slow = simulate(arm, mod.DampedTracking(), task, START_POSTURE, duration=2.0, compiled=False)
+    assert fast.settings["path"] == "compiled"
+    np.testing.assert_allclose(fast.q, slow.q, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(fast.tau_fb, slow.tau_fb, rtol=0, atol=1e-10)
+    assert fast.controller["k"] == 20.0
