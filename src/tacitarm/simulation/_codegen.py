@@ -46,7 +46,7 @@ from tacitarm import _validation as v
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "3"
+TEMPLATE_VERSION = "4"
 
 RECORD_MODES = ("full", "every", "cycles")
 
@@ -157,7 +157,7 @@ from numba import njit, prange
 
 @njit(cache=True, nogil=True, error_model="numpy", parallel={parallel})
 def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_joint, rec_task,
-        stride, acc, n_seg, status):
+        stride, acc, n_seg, status, delay_steps, noise_sigma, noise_counter):
     B = q0.shape[0]
     for b in {range}(B):
         n = {n}
@@ -192,7 +192,7 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
         rj = rec_joint[b]
         rt = rec_task[b]
         ac = acc[b]
-        st[0] = OK
+{sense_init}        st[0] = OK
         st[1] = n_steps
         st[2] = -1
 {cycles_init}        for j in range(n_steps):
@@ -206,16 +206,81 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
                 s[i] = sr[i]
                 c[i] = cr[i]
             endpoint_jacobian_kernel(n, L, s, c, p, jac)
-            for i in range(n):
-                qc[i] = q[i]
-                qdc[i] = qd[i]
-            ctrl_fn(n, t, dt, qc, qdc, p, jac, r, rd, rdd, cp, cs, fb, ff)
+{sense_code}            ctrl_fn(n, t, dt, qc, qdc, pc, jacc, rc, rdc, rddc, cp, cs, fb, ff)
             for i in range(n):
                 tau[i] = fb[i] + ff[i]
-{field_code}{record_code}            engine_fn(n, dt, q, qd, tau, s, c, ep, scratch)
+{noise_code}{field_code}{record_code}            engine_fn(n, dt, q, qd, tau, s, c, ep, scratch)
             if not state_ok(n, j, q, qd, max_speed, st):
                 break
 {cycles_final}"""
+
+_SENSE_PLAIN_INIT = """\
+        pc = p
+        jacc = jac
+        rc = r
+        rdc = rd
+        rddc = rdd
+"""
+
+_SENSE_PLAIN = """\
+            for i in range(n):
+                qc[i] = q[i]
+                qdc[i] = qd[i]
+"""
+
+_SENSE_DELAY_INIT = """\
+        D = delay_steps[b]
+        W = D + 1
+        hq = np.empty((W, n))
+        hqd = np.empty((W, n))
+        hp = np.empty((W, 2))
+        hjac = np.empty((W, 2, n))
+        hr = np.empty((W, 2))
+        hrd = np.empty((W, 2))
+        hrdd = np.empty((W, 2))
+        pc = np.empty(2)
+        jacc = np.empty((2, n))
+        rc = np.empty(2)
+        rdc = np.empty(2)
+        rddc = np.empty(2)
+"""
+
+# the controller sees what was sensed D steps ago (the first sample before that)
+_SENSE_DELAY = """\
+            w = j % W
+            for i in range(n):
+                hq[w, i] = q[i]
+                hqd[w, i] = qd[i]
+                hjac[w, 0, i] = jac[0, i]
+                hjac[w, 1, i] = jac[1, i]
+            for a in range(2):
+                hp[w, a] = p[a]
+                hr[w, a] = r[a]
+                hrd[w, a] = rd[a]
+                hrdd[w, a] = rdd[a]
+            o = (j - D) % W if j >= D else 0
+            for i in range(n):
+                qc[i] = hq[o, i]
+                qdc[i] = hqd[o, i]
+                jacc[0, i] = hjac[o, 0, i]
+                jacc[1, i] = hjac[o, 1, i]
+            for a in range(2):
+                pc[a] = hp[o, a]
+                rc[a] = hr[o, a]
+                rdc[a] = hrd[o, a]
+                rddc[a] = hrdd[o, a]
+"""
+
+# signal-dependent motor noise (Harris and Wolpert 1998): tau_i (1 + sigma eps_i)
+_NOISE_INIT = """\
+        sigma = noise_sigma[b]
+        counter = noise_counter[b]
+"""
+
+_NOISE = """\
+            for i in range(n):
+                tau[i] = tau[i] * (1.0 + sigma * next_normal(counter))
+"""
 
 _FIELD = """\
             field_fn(n, t, q, qd, p, jac, fp, fs, text)
@@ -299,8 +364,14 @@ def loop_entry(
     parallel: bool,
     counts: tuple[int, ...],
     scratch_rows: int,
+    delay: bool = False,
+    noise: bool = False,
 ):
     """The compiled loop for these parts (see the module docstring).
+
+    ``delay`` builds the loop with a buffer of the sensed signals (the
+    controller then sees them ``delay_steps`` steps late); ``noise`` with
+    signal-dependent motor noise.
 
     ``counts`` holds the lengths of the engine's params, the controller's
     params and state, the task's params and state, and the field's params and
@@ -337,6 +408,10 @@ def loop_entry(
         field_code="" if field_fn is None else _FIELD,
         record_code=cyc[1] if record == "cycles" else _RECORD[record],
         cycles_init=cyc[0] if record == "cycles" else "",
+        sense_init=(_SENSE_DELAY_INIT if delay else _SENSE_PLAIN_INIT)
+        + (_NOISE_INIT if noise else ""),
+        sense_code=_SENSE_DELAY if delay else _SENSE_PLAIN,
+        noise_code=_NOISE if noise else "",
         cycles_final=cyc[2] if record == "cycles" else "",
     )
     parts = {
@@ -350,6 +425,7 @@ def loop_entry(
         "state_ok": _loopparts.state_ok,
         "record_row": _loopparts.record_row,
         "accumulate": _loopparts.accumulate,
+        "next_normal": _loopparts.next_normal,
     }
     h = hashlib.sha256()
     h.update(source.encode())
@@ -373,5 +449,13 @@ def loop_entry(
     code = compile(path.read_text(), str(path), "exec")
     exec(code, namespace)
     sys.modules[modname] = module
-    log.debug("loop %s for n=%d, record=%s, parallel=%s", path.name, n, record, parallel)
+    log.debug(
+        "loop %s for n=%d, record=%s, parallel=%s, delay=%s, noise=%s",
+        path.name,
+        n,
+        record,
+        parallel,
+        delay,
+        noise,
+    )
     return namespace["run"]

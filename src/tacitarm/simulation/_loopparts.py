@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit
 
 OK = 0
@@ -112,3 +113,43 @@ def accumulate(n, seg, q, qd, fb, ff, p, r, acc):  # pragma: no cover - compiled
         a[k] += abs(pw)
         a[k + 1] += pw
         a[k + 2] += g * g
+
+
+# --- motor noise: a counter-based generator, the same bits on every path -------------------
+
+_GOLDEN = 0x9E3779B97F4A7C15
+_MIX1 = 0xBF58476D1CE4E5B9
+_MIX2 = 0x94D049BB133111EB
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def _splitmix(x):  # pragma: no cover - compiled
+    """SplitMix64 output for the 64-bit counter ``x``."""
+    z = x
+    z = (z ^ (z >> np.uint64(30))) * np.uint64(_MIX1)
+    z = (z ^ (z >> np.uint64(27))) * np.uint64(_MIX2)
+    return z ^ (z >> np.uint64(31))
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def next_normal(counter):  # pragma: no cover - compiled
+    """One standard normal draw; ``counter`` (uint64[1]) advances by two.
+
+    SplitMix64 (Steele, Lea and Flood 2014) gives two uniforms from the
+    counter, Box-Muller turns them into a normal. Each run's counter starts
+    from its seed, so the draws depend only on the seed and the step, never on
+    the thread or the batch.
+    """
+    c = counter[0] + np.uint64(_GOLDEN)
+    a = _splitmix(c)
+    c = c + np.uint64(_GOLDEN)
+    b = _splitmix(c)
+    counter[0] = c
+    u1 = (float(a >> np.uint64(11)) + 1.0) * (1.0 / 9007199254740992.0)  # (0, 1]
+    u2 = float(b >> np.uint64(11)) * (1.0 / 9007199254740992.0)  # [0, 1)
+    return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
+
+
+def seed_counter(seed: int) -> np.ndarray:
+    """The generator state for ``seed``: a uint64 counter, itself mixed from the seed."""
+    return np.array([(int(seed) * _GOLDEN + 0x632BE59BD9B4E019) % 2**64], dtype=np.uint64)

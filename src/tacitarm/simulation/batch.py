@@ -81,6 +81,18 @@ class Run:
         A joint faster than this [rad/s] stops the run as diverged.
     meta : mapping
         Labels stored with the run.
+    delay : float, optional
+        Sensory delay [s], a whole number of steps in [0, 1]: the controller
+        sees every signal (angles, velocities, endpoint, Jacobian, target) this
+        late; before the first delayed sample arrives it sees the initial one.
+        ``None`` (default) builds the loop without a delay buffer.
+    motor_noise : float, optional
+        Signal-dependent motor noise (Harris and Wolpert 1998): the plant gets
+        ``tau_i (1 + motor_noise * eps_i)`` with ``eps_i`` standard normal, drawn
+        from ``seed``; >= 0. The recorded torques are the controller's commands.
+        ``None`` (default) builds the loop without noise.
+    seed : int
+        Seed of the motor noise, >= 0; the same seed gives the same bits.
     """
 
     arm: ArmParams
@@ -95,6 +107,9 @@ class Run:
     field: ForceField | None = None
     max_speed: float = 1000.0
     meta: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+    delay: float | None = None
+    motor_noise: float | None = None
+    seed: int = 0
 
 
 @dataclass
@@ -114,6 +129,7 @@ class _Prepared:
     fk: Kernel | None
     path: str
     path_reason: str
+    delay_steps: int | None = None
     # filled by the loop
     q: np.ndarray | None = None
     qd: np.ndarray | None = None
@@ -166,6 +182,17 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
         q0 = v.array("q0 [rad]", run.q0, (n,)).copy()
         qd0 = np.zeros(n) if run.qd0 is None else v.array("qd0 [rad/s]", run.qd0, (n,)).copy()
         tk = run.task.kernel(dt)
+        delay_steps = None
+        if run.delay is not None:
+            delay = v.real("delay [s]", run.delay, nonnegative=True, maximum=1.0)
+            delay_steps = round(delay / dt)
+            if abs(delay_steps * dt - delay) > 1e-9 * max(delay, dt):
+                raise v.ParameterError(
+                    f"delay [s] = {delay!r} must be a whole number of steps of dt [s] = {dt!r}"
+                )
+        if run.motor_noise is not None:
+            v.real("motor_noise [-]", run.motor_noise, nonnegative=True)
+        v.integer("seed", run.seed, minimum=0)
         if compiled not in (None, True, False):
             raise v.ParameterError(f"compiled must be None, True or False, got {compiled!r}")
         if reset not in (True, False):
@@ -198,7 +225,9 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
     if compiled is True and path != "compiled":
         raise _err(index, f"compiled=True, but the run cannot be compiled: {reason}")
     fk = None if run.field is None else run.field.kernel()
-    return _Prepared(index or 0, run, n, n_steps, q0, qd0, engine, ek, ck, tk, fk, path, reason)
+    return _Prepared(
+        index or 0, run, n, n_steps, q0, qd0, engine, ek, ck, tk, fk, path, reason, delay_steps
+    )
 
 
 def _stack(values: list[Any], what: str) -> np.ndarray:
@@ -239,6 +268,8 @@ def _signature(k: Kernel | None) -> tuple:
 def _group_key(p: _Prepared) -> tuple:
     r = p.run
     return (
+        p.delay_steps is not None,
+        r.motor_noise is not None,
         r.engine,
         r.integrator,
         p.n,
@@ -289,6 +320,9 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         rec_task = block[B * 4 * rows * n :].reshape(B, 2, rows, 2)
         acc = np.empty((B, 0, _loopparts.n_slots(n)))
     status = np.zeros((B, 3), dtype=np.int64)
+    delay_steps = np.array([p.delay_steps or 0 for p in group], dtype=np.int64)
+    sigma = np.array([p.run.motor_noise or 0.0 for p in group], dtype=np.float64)
+    counter = np.stack([_loopparts.seed_counter(p.run.seed) for p in group])
     if first.run.engine != "native":
         for p in group:
             p.engine.reset(p.q0, p.qd0)
@@ -311,6 +345,8 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         bool(parallel and B > 1),
         counts,
         ek.scratch_rows,
+        first.delay_steps is not None,
+        first.run.motor_noise is not None,
     )
     entry(
         N,
@@ -332,6 +368,9 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         acc,
         n_seg,
         status,
+        delay_steps,
+        sigma,
+        counter,
     )
     for b, p in enumerate(group):
         p.q, p.qd = q[b].copy(), qd[b].copy()
@@ -355,7 +394,11 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
 
 
 def _python_run(p: _Prepared, stride: int) -> None:
-    """The plain-Python loop: one controller call and one engine step per step."""
+    """The plain-Python loop: one controller call and one engine step per step.
+
+    Sensory delay and motor noise as in the compiled loop: the same buffer
+    rule and the same generator (called from Python), so the same bits.
+    """
     run = p.run
     from tacitarm.arm import kinematics
 
@@ -367,13 +410,23 @@ def _python_run(p: _Prepared, stride: int) -> None:
     out = {k: np.empty((rows, n)) for k in ("q", "qd", "tau_fb", "tau_ff")}
     out |= {k: np.empty((rows, 2)) for k in ("endpoint", "target")}
     p.status = (_loopparts.OK, N, -1)
+    history: list[tuple] = []
+    D = p.delay_steps
+    counter = _loopparts.seed_counter(run.seed)
     for j in range(N):
         t = j * dt
         q, qd = eng.q, eng.qd
         pos = kinematics.endpoint(lengths, q)
         jac = kinematics.jacobian(lengths, q)
         r, rd, rdd = (np.asarray(x, dtype=float) for x in task.evaluate(t))
-        fb, ff = ctrl.compute(Observation(t, q.copy(), qd.copy(), pos, r, jac, dt, rd, rdd))
+        sensed = (q.copy(), qd.copy(), pos, jac, r, rd, rdd)
+        if D is not None:
+            history.append(sensed)
+            sensed = history[0] if j < D else history[-1 - D]
+            if len(history) > D + 1:
+                history.pop(0)
+        sq, sqd, spos, sjac, sr, srd, srdd = sensed
+        fb, ff = ctrl.compute(Observation(t, sq, sqd, spos, sr, sjac, dt, srd, srdd))
         fb = v.array("controller feedback torque [N m]", fb, (n,), finite=False)
         ff = v.array("controller feedforward torque [N m]", ff, (n,), finite=False)
         if j % stride == 0:
@@ -381,6 +434,13 @@ def _python_run(p: _Prepared, stride: int) -> None:
             out["q"][row], out["qd"][row], out["endpoint"][row], out["target"][row] = q, qd, pos, r
             out["tau_fb"][row], out["tau_ff"][row] = fb, ff
         tau = fb + ff
+        if run.motor_noise is not None:
+            tau = np.array(
+                [
+                    tau[i] * (1.0 + run.motor_noise * _loopparts.next_normal(counter))
+                    for i in range(n)
+                ]
+            )
         if fld is not None:
             tau = tau + fld.joint_torque(t, q, qd, pos, jac)
         eng.step(tau)

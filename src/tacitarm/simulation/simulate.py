@@ -109,21 +109,34 @@ class SimulationSettings:
         return v.from_mapping(cls, data)
 
 
-@functools.lru_cache(maxsize=64)
-def _postures_and_inverse_mass(arm: ArmParams, q0: tuple[float, ...]):
-    """The checked postures (start first) and their ``M(q)^-1`` (model side of the wall)."""
+def _model_at(arm: ArmParams, qs: np.ndarray):
+    """``M(q)^-1`` and ``J^T J`` at the postures ``qs`` (model side of the wall)."""
     from tacitarm.engines.native.dynamics import lumped
 
     n = arm.n_joints
-    rng = np.random.default_rng(0)
-    qs = np.vstack([np.array(q0)[None], rng.uniform(-math.pi, math.pi, (N_CHECK_POSTURES, n))])
     lp = lumped(arm)
     phi = np.cumsum(qs, axis=1)
     mabs = lp.H[None] * np.cos(phi[:, :, None] - phi[:, None, :]) + np.diag(lp.inertia)[None]
     T = np.tril(np.ones((n, n)))
     M = T.T[None] @ mabs @ T[None]
     J = np.stack([kinematics.jacobian(arm.lengths, q) for q in qs])
-    return qs, np.linalg.inv(M), np.swapaxes(J, 1, 2) @ J
+    return np.linalg.inv(M), np.swapaxes(J, 1, 2) @ J
+
+
+@functools.lru_cache(maxsize=64)
+def _sampled(arm: ArmParams):
+    """The sampled postures of the step check and their model (seed 0, cached per arm)."""
+    rng = np.random.default_rng(0)
+    qs = rng.uniform(-math.pi, math.pi, (N_CHECK_POSTURES, arm.n_joints))
+    return (qs, *_model_at(arm, qs))
+
+
+def _postures_and_inverse_mass(arm: ArmParams, q0: tuple[float, ...]):
+    """The checked postures (start first), their ``M(q)^-1`` and ``J^T J``."""
+    qs, Minv, JtJ = _sampled(arm)
+    start = np.array(q0)[None]
+    m0, j0 = _model_at(arm, start)
+    return np.vstack([start, qs]), np.concatenate([m0, Minv]), np.concatenate([j0, JtJ])
 
 
 def check_step_stability(
@@ -204,6 +217,9 @@ def make_result(p, stride: int = 1) -> SimulationResult:
         "path": p.path,
         "path_reason": p.path_reason,
         "record_stride": int(stride),
+        "delay": run.delay,
+        "motor_noise": run.motor_noise,
+        "seed": int(run.seed),
     }
     return SimulationResult(
         t=np.multiply(np.arange(rows, dtype=float), run.dt * stride, out=np.empty(rows)),
@@ -237,6 +253,9 @@ def simulate(
     field: ForceField | None = None,
     reset: bool = True,
     record: str = "full",
+    delay: float | None = None,
+    motor_noise: float | None = None,
+    seed: int = 0,
     meta: Mapping[str, Any] | None = None,
 ) -> SimulationResult:
     """Run ``controller`` on ``arm`` following ``task`` and return the recorded result.
@@ -264,6 +283,12 @@ def simulate(
         ``False`` the run continues from it (learn on one task, test on another).
     record : str
         ``"full"`` (default) or ``"every:K"`` (every K-th step).
+    delay : float, optional
+        Sensory delay [s] on everything the controller observes (see :class:`Run`).
+    motor_noise : float, optional
+        Signal-dependent motor noise, the relative standard deviation [-] (see :class:`Run`).
+    seed : int
+        Seed of the motor noise.
     meta : mapping, optional
         Labels stored with the result (for example the preset's name).
 
@@ -302,6 +327,9 @@ def simulate(
         field,
         settings.max_speed,
         dict(meta or {}),
+        delay,
+        motor_noise,
+        seed,
     )
     p = batch.prepare(None, run, compiled=compiled, reset=reset)
     if task.max_distance() > arm.reach:
