@@ -351,3 +351,16 @@ def test_a_users_own_kernel_runs_compiled_and_matches_its_python_law():
     np.testing.assert_allclose(fast.q, slow.q, rtol=0, atol=1e-10)
     np.testing.assert_allclose(fast.tau_fb, slow.tau_fb, rtol=0, atol=1e-10)
     assert fast.controller["k"] == 20.0
+
+
+def test_cycles_table_equals_each_runs_metrics():
+    arm, task = paper_arm(0.5), paper_task()
+    runs = [Run(arm, make_controller(n), task, START_POSTURE, 8.0) for n in ("pd", "tacit")]
+    out = simulate_batch(runs, record="cycles")
+    df = out.cycles()
+    for i in range(2):
+        m = out.segment_metrics(i)
+        rows = df[df.run == i]
+        np.testing.assert_array_equal(rows.energy_j.to_numpy(), m.energy)
+        np.testing.assert_array_equal(rows.var_energy_j.to_numpy(), m.variability["energy"])
+        np.testing.assert_array_equal(rows.energy_shoulder_j.to_numpy(), m.energy_joint[:, 0])

@@ -11,6 +11,7 @@ and integrator.
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -22,7 +23,13 @@ from numba import njit
 from tacitarm import _validation as v
 from tacitarm.kernel import Kernel
 
-__all__ = ["FIELD_KINDS", "ForceField", "VelocityField", "field_from_dict"]
+__all__ = [
+    "FIELD_KINDS",
+    "ForceField",
+    "ScheduledField",
+    "VelocityField",
+    "field_from_dict",
+]
 
 FIELD_KINDS: dict[str, type[ForceField]] = {}
 
@@ -125,3 +132,74 @@ class VelocityField(ForceField):
 
     def kernel(self) -> Kernel:
         return Kernel(velocity_field_torque, (np.array(self.B, dtype=float),))
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def scheduled_velocity_field_torque(n, t, q, qd, p, jac, params, state, tau_ext):
+    """``velocity_field_torque`` scaled by the schedule's gain for the current trial.
+
+    ``params = (B_f, gains, trial_duration)``; ``gains[k]`` multiplies the
+    field in trial ``k = floor(t / trial_duration + 1e-9)`` (0 switches it off,
+    as in a catch trial); after the last trial the field is off.
+    """  # pragma: no cover - compiled
+    Bf, gains, T = params
+    trial = math.floor(t / T + 1e-9)
+    g = gains[trial] if trial < gains.shape[0] else 0.0
+    vx = 0.0
+    vy = 0.0
+    for i in range(n):
+        vx += jac[0, i] * qd[i]
+        vy += jac[1, i] * qd[i]
+    fx = g * (Bf[0, 0] * vx + Bf[0, 1] * vy)
+    fy = g * (Bf[1, 0] * vx + Bf[1, 1] * vy)
+    for i in range(n):
+        tau_ext[i] = jac[0, i] * fx + jac[1, i] * fy
+
+
+@dataclass(frozen=True)
+class ScheduledField(ForceField):
+    """A velocity field switched per trial: the protocol of a force-field experiment.
+
+    Parameters
+    ----------
+    B : 2x2 nested sequence of float
+        The field matrix [N s/m] when on (see :class:`VelocityField`).
+    gains : sequence of float
+        The field's gain in each trial (1 on, 0 off, e.g. a catch trial); after
+        the last entry the field is off.
+    trial_duration : float
+        Duration of a trial [s] (the task's; a whole number of steps).
+    """
+
+    B: tuple[tuple[float, float], tuple[float, float]] = ((0.0, 0.0), (0.0, 0.0))
+    gains: tuple[float, ...] = ()
+    trial_duration: float = 2.0
+
+    kind: ClassVar[str] = "scheduled_velocity"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "B", VelocityField(self.B).B)
+        gains = v.vector("gains [-]", self.gains) if len(self.gains) else ()
+        object.__setattr__(self, "gains", gains)
+        object.__setattr__(
+            self,
+            "trial_duration",
+            v.real("trial_duration [s]", self.trial_duration, positive=True),
+        )
+
+    def gain_at(self, t: float) -> float:
+        """The schedule's gain at time ``t`` [s] (the kernel's formula)."""
+        k = math.floor(t / self.trial_duration + 1e-9)
+        return self.gains[k] if 0 <= k < len(self.gains) else 0.0
+
+    def joint_torque(self, t, q, qd, endpoint, jacobian) -> np.ndarray:
+        jac = np.asarray(jacobian)
+        return self.gain_at(t) * (jac.T @ (np.array(self.B) @ (jac @ np.asarray(qd))))
+
+    def kernel(self) -> Kernel:
+        """``params = (B_f, gains, trial_duration)``."""
+        gains = np.array(self.gains if self.gains else (0.0,), dtype=float)
+        return Kernel(
+            scheduled_velocity_field_torque,
+            (np.array(self.B, dtype=float), gains, float(self.trial_duration)),
+        )

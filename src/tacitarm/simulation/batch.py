@@ -577,16 +577,51 @@ class BatchResult:
         """
         import pandas as pd
 
-        from tacitarm.metrics.cycles import ENERGY_READINGS
+        from tacitarm.metrics.cycles import (
+            ENERGY_READINGS,
+            accumulators,
+            metrics_from_accumulators,
+            segment_rows,
+        )
 
-        frames = []
+        # one vectorised pass per group of runs with the same joints and step
+        groups: dict[tuple, list[int]] = {}
         for i, run in enumerate(self.runs):
-            base = self.segment_metrics(i)
-            K = len(base)
+            groups.setdefault((run.arm.joint_names, float(run.dt)), []).append(i)
+        frames = []
+        for (names, _), members in groups.items():
+            parts, t_end, run_idx, cycle_idx = [], [], [], []
+            for i in members:
+                if self.results is not None:
+                    res = self.results[i]
+                    acc = accumulators(res)
+                    te = segment_rows(res)[:, 1] * res.sample_dt
+                    dt = res.sample_dt
+                else:
+                    acc, te, dt = self._segments[i]
+                parts.append(acc)
+                t_end.append(te)
+                run_idx.append(np.full(acc.shape[0], i, dtype=np.int64))
+                cycle_idx.append(np.arange(1, acc.shape[0] + 1, dtype=np.int64))
+            acc = np.concatenate(parts) if parts else np.empty((0, 0))
+            if acc.shape[0] == 0:
+                continue
+            t_end_all = np.concatenate(t_end)
+            cycle = np.concatenate(cycle_idx)
+            first = cycle == 1
+            base = metrics_from_accumulators(acc, t_end_all, dt)
+
+            def var(x: np.ndarray, first: np.ndarray = first) -> np.ndarray:
+                out = np.empty_like(x)
+                out[0] = np.nan
+                out[1:] = np.abs(np.diff(x))
+                out[first] = np.nan
+                return out
+
             cols: dict[str, Any] = {
-                "run": np.full(K, i, dtype=np.int64),
-                "cycle": np.arange(1, K + 1, dtype=np.int64),
-                "t_end_s": base.t_end,
+                "run": np.concatenate(run_idx),
+                "cycle": cycle,
+                "t_end_s": t_end_all,
                 "error_rms_m": base.error_rms,
                 "energy_j": base.energy,
                 "energy_ff_j": base.energy_ff,
@@ -594,22 +629,27 @@ class BatchResult:
                 "share_ff": base.share_ff,
                 "share_fb": base.share_fb,
             }
-            for j, name in enumerate(run.arm.joint_names):
+            for j, name in enumerate(names):
                 cols[f"energy_{name}_j"] = base.energy_joint[:, j]
             cols["correlation"] = base.correlation
-            cols["var_error_rms_m"] = base.variability["error_rms"]
-            cols["var_energy_j"] = base.variability["energy"]
-            cols["var_energy_ff_j"] = base.variability["energy_ff"]
-            cols["var_energy_fb_j"] = base.variability["energy_fb"]
+            cols["var_error_rms_m"] = var(base.error_rms)
+            cols["var_energy_j"] = var(base.energy)
+            cols["var_energy_ff_j"] = var(base.energy_ff)
+            cols["var_energy_fb_j"] = var(base.energy_fb)
             for reading in ENERGY_READINGS:
-                m = base if reading == "abs_work" else self.segment_metrics(i, reading)
+                m = (
+                    base
+                    if reading == "abs_work"
+                    else metrics_from_accumulators(acc, t_end_all, dt, reading)
+                )
                 cols[reading] = m.energy
                 cols[f"{reading}_ff"] = m.energy_ff
                 cols[f"{reading}_fb"] = m.energy_fb
             frames.append(pd.DataFrame(cols))
         if not frames:
             return pd.DataFrame()
-        return pd.concat(frames, ignore_index=True)
+        out = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
+        return out.sort_values(["run", "cycle"], kind="stable", ignore_index=True)
 
     def runs_table(self):
         """Per-run status as a pandas DataFrame (one row per run)."""
