@@ -95,7 +95,7 @@ def test_max_speed_run_diverged(known):
 
 
 def test_target_beyond_reach_is_out_of_reach(known):
-    cyc, status, _, geo = known["paper_0.5kg"]
+    cyc, status, _, _geo = known["paper_0.5kg"]
     cls, reason = classify_run(cyc, status, reach_m=0.5, target_max_m=0.6)
     assert cls == "out_of_reach" and "reach" in reason
 

@@ -1,4 +1,4 @@
-"""Floquet multipliers: the finite-difference machinery against known answers, and the paper's orbit."""
+"""Floquet multipliers: the machinery against known answers, and the paper's orbit."""
 
 import dataclasses
 
@@ -40,7 +40,7 @@ def test_monodromy_of_a_damped_linear_system_is_its_flow_map():
     def fmap(which, states):
         return states @ Phi.T
 
-    px, (jac,) = monodromy(fmap, x_star[None], 1e-6)
+    _px, (jac,) = monodromy(fmap, x_star[None], 1e-6)
     np.testing.assert_allclose(jac[0], Phi, atol=1e-9)
     mu = multipliers_of(jac[0])
     lam = np.linalg.eigvals(A)
@@ -52,7 +52,7 @@ def test_monodromy_of_a_damped_linear_system_is_its_flow_map():
 
 
 def _still_target_system(learning):
-    """Gravity-free paper arm whose target sits (to 1e-9 m) at the endpoint of the neutral posture."""
+    """Gravity-free paper arm, its target (to 1e-9 m) at the neutral posture's endpoint."""
     arm = dataclasses.replace(paper_arm(0.5), gravity=0.0)
     p = kinematics.endpoint(arm.lengths, np.array(START_POSTURE))
     eps = np.array([1e-9, 0.0])

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-import hashlib
-import itertools
 import json
 import os
 import signal
@@ -19,87 +16,31 @@ import pandas as pd
 import pytest
 
 import tacitarm
-from tacitarm.experiments.presets import (
-    START_POSTURE,
-    controller_gains,
-    make_controller,
-    paper_arm,
-    paper_task,
-)
 from tacitarm.sweeps import load, run_sweep, status
 from tacitarm.sweeps import store as st
+from tacitarm.sweeps.experiment import Experiment, build_run, load_experiment
 from tacitarm.sweeps.store import StoreError
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
-def build_run(spec: dict) -> tacitarm.Run:
-    """A run of the paper's arm and line from a small spec (the fake experiment's)."""
-    gains = dataclasses.replace(
-        controller_gains(spec["controller"]), k=spec["gains"]["k"], C=spec["gains"]["C"]
-    )
-    q0 = tuple(q + spec.get("q0_offset", 0.0) for q in START_POSTURE)
-    return tacitarm.Run(
-        paper_arm(spec["load_kg"]),
-        make_controller(spec["controller"], gains),
-        paper_task(),
-        q0,
-        spec["duration_s"],
-        dt=spec.get("dt", 1e-3),
-    )
-
-
-class FakeExperiment:
-    """The interface of ``tacitarm.sweeps.experiment.Experiment`` that the runner uses."""
-
-    def __init__(self, grid: dict[str, list], run: dict, name: str = "fake") -> None:
-        self.name = name
-        self.run = run
-        self.grid = grid
-        self.sweep = {k: list(v) for k, v in grid.items()}
-        self.build_run = build_run  # a plain function: picklable by reference
-
-    def swept_columns(self) -> list[str]:
-        return list(self.grid)
-
-    def _combos(self) -> list[tuple]:
-        return list(itertools.product(*self.grid.values()))
-
-    def swept_values(self, i: int) -> dict:
-        return dict(zip(self.grid, self._combos()[i], strict=True))
-
-    def specs(self) -> list[dict]:
-        out = []
-        for combo in self._combos():
-            spec = json.loads(json.dumps(self.run))
-            for key, value in zip(self.grid, combo, strict=True):
-                node = spec
-                *head, last = key.split(".")
-                for part in head:
-                    node = node[part]
-                node[last] = value
-            out.append(spec)
-        return out
-
-    def digest(self) -> str:
-        doc = json.dumps({"run": self.run, "sweep": self.sweep}, sort_keys=True)
-        return hashlib.sha256(doc.encode()).hexdigest()
-
-
-BASE_RUN = {
-    "controller": "tacit",
-    "load_kg": 0.5,
-    "duration_s": 4.0,
-    "gains": {"k": 20.0, "C": 0.15},
-}
-
-
-def small_experiment(duration_s: float = 4.0, ks=(10.0, 20.0, 40.0, 80.0), **kw) -> FakeExperiment:
-    run = dict(BASE_RUN, duration_s=duration_s)
-    grid = {"gains.k": list(ks), "gains.C": [0.05, 0.15, 0.3], "load_kg": [0.0, 1.0]}
-    grid.update(kw)
-    return FakeExperiment(grid, run)
+def small_experiment(
+    duration_s: float = 4.0, ks=(10.0, 20.0, 40.0, 80.0), name: str = "small"
+) -> Experiment:
+    """24 short tacit runs: k by C by load (the last key varies fastest)."""
+    text = f"""
+    name = "{name}"
+    [run]
+    controller = "tacit"
+    load_kg = 0.5
+    duration_s = {duration_s!r}
+    [sweep]
+    "gains.k" = {list(ks)!r}
+    "gains.C" = [0.05, 0.15, 0.3]
+    load_kg = [0.0, 1.0]
+    """
+    return load_experiment(textwrap.dedent(text))
 
 
 def assert_same_store(a: Path, b: Path) -> None:
@@ -133,6 +74,7 @@ def test_layout_and_tables(reference):
     assert manifest["complete"] is True
     assert manifest["runs"] == 24 and manifest["chunk_size"] == 5 and manifest["chunks"] == 5
     assert manifest["experiment"]["run"] == exp.run
+    assert manifest["experiment"]["sweep"]["grid"] == exp.sweep["grid"]
     assert (reference / "runs.parquet").is_file() and (reference / "cycles.parquet").is_file()
     assert not (reference / "chunks").exists()
     assert not [p for p in reference.iterdir() if ".tmp-" in p.name]
@@ -196,9 +138,9 @@ def test_resume_skips_complete_chunks_and_load_reads_partial(reference, tmp_path
     info = status(out)
     assert info["chunks_done"] == 3 and info["runs_done"] == 15 and not info["complete"]
     assert info["pending_chunks"] == [3, 4]
-    runs, cycles = load(out)
+    runs, _ = load(out)
     assert list(runs.index) == list(range(15))
-    ref_runs, ref_cycles = load(reference)
+    ref_runs, _ = load(reference)
     pd.testing.assert_frame_equal(runs, ref_runs.loc[:14], check_exact=True)
     monkeypatch.setattr(runner, "compute_chunk", real)
     seen: list[int] = []
@@ -247,11 +189,41 @@ def test_killed_during_consolidation_finishes(reference, tmp_path, monkeypatch, 
     assert_same_store(reference, out)
 
 
+def test_half_written_chunk_and_stray_temporaries(reference, tmp_path, monkeypatch):
+    """A chunk whose cycles file exists but not its runs file is computed again."""
+    exp = small_experiment()
+    out = tmp_path / "s"
+    real = st.write_chunk
+
+    def half(root, index, runs_table, cycles_table):
+        if index == 2:
+            import pyarrow.parquet as pq
+
+            with st.atomic_path(st.chunk_path(root, "cycles", index)) as tmp:
+                pq.write_table(cycles_table, tmp)
+            (root / "chunks" / ".runs-00002.tmp-abcd.parquet").write_bytes(b"PAR1 torn")
+            raise KeyboardInterrupt
+        real(root, index, runs_table, cycles_table)
+
+    monkeypatch.setattr(st, "write_chunk", half)
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(exp, out, chunk_size=5, progress=False)
+    monkeypatch.undo()
+    assert (out / "chunks" / "cycles-00002.parquet").is_file()
+    info = status(out)
+    assert info["chunks_done"] == 2 and info["runs_done"] == 10
+    runs, cycles = load(out)
+    assert set(cycles["run"]) == set(range(10)) and list(runs.index) == list(range(10))
+    run_sweep(exp, out, progress=False)
+    assert not [p for p in out.rglob("*") if ".tmp-" in p.name]
+    assert_same_store(reference, out)
+
+
 def test_changed_experiment_is_refused(reference, tmp_path):
     out = tmp_path / "s"
     run_sweep(small_experiment(), out, chunk_size=5, progress=False)
     changed = small_experiment(ks=(10.0, 20.0, 40.0, 60.0))
-    with pytest.raises(StoreError, match=r"what changed: .*sweep\.gains\.k"):
+    with pytest.raises(StoreError, match=r'what changed: sweep\."gains\.k": \[.*80\.0\] -> \['):
         run_sweep(changed, out, progress=False)
     longer = small_experiment(duration_s=6.0)
     with pytest.raises(StoreError, match=r"run\.duration_s: 4\.0 -> 6\.0"):
@@ -274,7 +246,7 @@ def test_foreign_folder_is_refused(tmp_path):
     (tmp_path / "s" / "notes.txt").write_text("mine")
     with pytest.raises(StoreError, match="not empty and is not a tacitarm sweep folder"):
         run_sweep(small_experiment(ks=(20.0,)), tmp_path / "s", progress=False)
-    with pytest.raises(StoreError, match="no manifest.json"):
+    with pytest.raises(StoreError, match=r"no manifest\.json"):
         load(tmp_path / "s")
     with pytest.raises(StoreError, match="not a folder"):
         status(tmp_path / "nothing")
@@ -282,9 +254,7 @@ def test_foreign_folder_is_refused(tmp_path):
 
 def test_invalid_and_diverged_runs_are_stored(tmp_path):
     """A run refused by validation is stored as invalid; the chunk's other runs go on."""
-    exp = FakeExperiment(
-        {"gains.k": [20.0, 1e9], "load_kg": [0.5]}, dict(BASE_RUN, duration_s=2.0)
-    )
+    exp = load_experiment('[run]\nduration_s = 2.0\n[sweep]\n"gains.k" = [20.0, 1e9]\n')
     run_sweep(exp, tmp_path / "s", progress=False)
     runs, cycles = load(tmp_path / "s")
     assert runs.loc[0, "status"] == "ok"
@@ -360,9 +330,11 @@ def _kill_and_resume(out: Path, reference_dir: Path, chunks: int, extra_s: float
         os.kill(proc.pid, signal.SIGKILL)
     finally:
         proc.wait()
-    if (out / "manifest.json").exists():
+    if chunks:
         info = status(out)  # readable in whatever state the kill left
-        assert info["runs_done"] <= 24
+        assert not info["complete"], "the kill came too late to test anything"
+        assert 2 * chunks <= info["runs_done"] < 24
+        print(f"killed with {info['chunks_done']} chunks stored")
     summary = run_sweep(small_experiment(), out, chunk_size=2, progress=False)
     assert summary.complete and summary.runs_done == 24
     assert_same_store(reference_dir, out)

@@ -1,4 +1,4 @@
-"""Analyses of the closed loop beside the simulations: Floquet multipliers of its periodic orbit."""
+"""Analyses of the closed loop beside the simulations: Floquet multipliers of its orbit."""
 
 from tacitarm.analysis.floquet import FloquetResult, LoopSystem, arm_floquet, floquet_batch
 

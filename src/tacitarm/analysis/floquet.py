@@ -60,9 +60,9 @@ from tacitarm.controllers.feedback import (
 from tacitarm.tasks.base import Task
 
 __all__ = [
+    "CLOSURE_TOL",
     "DEFAULT_H",
     "DEFAULT_H_CHECK",
-    "CLOSURE_TOL",
     "FloquetResult",
     "LoopSystem",
     "arm_floquet",
@@ -189,7 +189,8 @@ def return_map(
     ndarray, shape (m, n_state)
         The states after ``periods`` periods; NaN rows for runs that diverged.
     """
-    from tacitarm.simulation.batch import Run, simulate_batch
+    from tacitarm.simulation import batch
+    from tacitarm.simulation.simulate import check_step_stability
 
     which = np.asarray(which, dtype=np.int64)
     states = np.asarray(states, dtype=float)
@@ -199,8 +200,9 @@ def return_map(
             f"got {states.shape}"
         )
     periods = v.integer("periods", periods, minimum=1)
-    runs = []
-    for i, x in zip(which, states, strict=True):
+    prepared = []
+    checked: set[int] = set()
+    for r, (i, x) in enumerate(zip(which, states, strict=True)):
         sysm = systems[int(i)]
         n = sysm.n
         if x.shape[0] != sysm.n_state:
@@ -210,32 +212,36 @@ def return_map(
         ctrl = sysm.controller()
         if sysm.learning:
             ctrl.set_state({"integral_": x[2 * n : 3 * n]})
-        runs.append(
-            Run(
-                sysm.arm,
-                ctrl,
-                sysm.task,
-                x[:n],
-                periods * sysm.period,
-                qd0=x[n : 2 * n],
-                dt=sysm.dt,
-                integrator=sysm.integrator,
-                max_speed=sysm.max_speed,
-            )
+        run = batch.Run(
+            sysm.arm,
+            ctrl,
+            sysm.task,
+            x[:n],
+            periods * sysm.period,
+            qd0=x[n : 2 * n],
+            dt=sysm.dt,
+            integrator=sysm.integrator,
+            max_speed=sysm.max_speed,
         )
+        if int(i) not in checked:
+            # the step check once per loop (it samples postures; a 1e-6 perturbation of the
+            # start does not change its verdict, and it is costly per run)
+            check_step_stability(sysm.arm, ctrl, x[:n], sysm.dt, sysm.integrator)
+            checked.add(int(i))
+        prepared.append(batch.prepare(r, run, compiled=None, reset=False))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        out = simulate_batch(runs, record="cycles", threads=threads, reset=False)
+        batch.execute(prepared, "cycles", threads)
     res = np.full_like(states, np.nan)
-    for r, (i, st) in enumerate(zip(which, out.status, strict=True)):
-        if st["status"] != "ok":
+    for r, (i, p) in enumerate(zip(which, prepared, strict=True)):
+        if p.status[0] != 0 or p.q is None:
             continue
         sysm = systems[int(i)]
         n = sysm.n
-        res[r, :n] = out.final_q[r]
-        res[r, n : 2 * n] = out.final_qd[r]
+        res[r, :n] = p.q
+        res[r, n : 2 * n] = p.qd
         if sysm.learning:
-            res[r, 2 * n : 3 * n] = out.learned_state[r]["integral_"]
+            res[r, 2 * n : 3 * n] = p.state["integral_"]
     return res
 
 
@@ -477,9 +483,7 @@ def floquet_batch(
         rho_c = float(np.abs(mu_c[0])) if np.isfinite(mu_c[0]) else math.nan
         with np.errstate(invalid="ignore"):
             denom = float(np.nanmax(np.abs(jac[s_]))) if np.any(np.isfinite(jac[s_])) else 0.0
-            agree = (
-                float(np.max(np.abs(jac[s_] - jac_c[s_]))) / denom if denom > 0 else math.nan
-            )
+            agree = float(np.max(np.abs(jac[s_] - jac_c[s_]))) / denom if denom > 0 else math.nan
         out.append(
             FloquetResult(
                 multipliers=mu,
@@ -568,8 +572,8 @@ def arm_floquet(
 
     sysm = LoopSystem(arm, gains, task, learning, dt, integrator)
     x0 = warmup_states([sysm], START_POSTURE if q0 is None else q0, warmup, threads=threads)
-    res = floquet_batch(
-        [sysm], x0, h=h, h_check=h_check, newton=newton, tol=tol, threads=threads
-    )[0]
+    res = floquet_batch([sysm], x0, h=h, h_check=h_check, newton=newton, tol=tol, threads=threads)[
+        0
+    ]
     log.info("Floquet analysis: %s", res.summary())
     return res

@@ -27,6 +27,9 @@ __all__ = ["WarmUp", "check_versions", "run_chunks"]
 
 log = logging.getLogger(__name__)
 
+#: How long the client tries to reach the scheduler [s].
+CONNECT_TIMEOUT_S = 30.0
+
 
 def _distributed():
     try:
@@ -102,13 +105,18 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
         self.spec = spec
         self.build_run = build_run
         self.threads = threads
+        self.seconds: float | None = None  # how long the warm-up took on this worker [s]
 
     def setup(self, worker: Any = None) -> None:
         """Compile (or load from the disk cache) the loop of the sweep's first run."""
+        import time
+
         from tacitarm.sweeps.runner import _simulate
 
+        t0 = time.perf_counter()
         try:
             _simulate([self.build_run(self.spec)], self.threads)
+            self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)
 
@@ -128,7 +136,7 @@ def run_chunks(
     threads: int | None = None,
     retries: int = 2,
     key_prefix: str = "tacitarm-chunk",
-) -> str:
+) -> tuple[str, float, float]:
     """Compute chunks on Dask workers and ``store`` each result in the client as it arrives.
 
     Parameters
@@ -156,9 +164,18 @@ def run_chunks(
 
     Returns
     -------
-    str
+    where : str
         Where it ran: ``"LocalCluster(N)"`` or the scheduler's address.
+    setup_s : float
+        Seconds from the call to the first chunk sent (cluster start,
+        version check, warm-up).
+    teardown_s : float
+        Seconds from the last chunk stored to the return (closing the client
+        and the ``LocalCluster``).
     """
+    import time
+
+    t0 = time.perf_counter()
     distributed = _distributed()
     from tacitarm.sweeps.runner import compute_chunk
 
@@ -168,6 +185,7 @@ def run_chunks(
             f"scheduler={scheduler!r}"
         )
     cluster = None
+    t_last = None
     if workers is not None:
         if threads is None:
             threads = _threads_per_process(workers)
@@ -175,7 +193,7 @@ def run_chunks(
             n_workers=workers,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=None,
+            dashboard_address=":0",
             silence_logs=logging.WARNING,
         )
         where = f"LocalCluster({workers})"
@@ -184,14 +202,15 @@ def run_chunks(
         where = address = str(scheduler)
     try:
         try:
-            client = distributed.Client(address, timeout="30s", set_as_default=False)
+            client = distributed.Client(
+                address, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False
+            )
         except (OSError, TimeoutError) as exc:
-            raise RuntimeError(
-                f"cannot reach the Dask scheduler at {address!r}: {exc}"
-            ) from None
+            raise RuntimeError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
         with client:
             check_versions(client)
             client.register_plugin(WarmUp(warm_spec, build_run, threads), name=WarmUp.name)
+            setup_s = time.perf_counter() - t0
             futures = [
                 client.submit(
                     compute_chunk,
@@ -207,13 +226,15 @@ def run_chunks(
                 for index, ids, specs in tasks
             ]
             try:
-                for future in distributed.as_completed(futures):
+                for future in distributed.as_completed(futures, loop=client.loop):
                     result = future.result()
                     future.release()
                     store(result)
+                t_last = time.perf_counter()
             finally:
                 client.cancel([f for f in futures if not f.done()])
     finally:
         if cluster is not None:
             cluster.close()
-    return where
+    end = time.perf_counter()
+    return where, setup_s, end - (end if t_last is None else t_last)

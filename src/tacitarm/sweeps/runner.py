@@ -91,7 +91,7 @@ def _classifier() -> tuple[Callable[..., tuple[str, str]] | None, Callable[..., 
 
 
 def classifier_name() -> str:
-    """``"tacitarm.sweeps.classify"`` when the classifier is importable, else ``"unclassified"``."""
+    """``"tacitarm.sweeps.classify"`` if the classifier is importable, else ``"unclassified"``."""
     fn, _ = _classifier()
     return "tacitarm.sweeps.classify" if fn is not None else "unclassified"
 
@@ -115,7 +115,7 @@ def compute_chunk(
     Parameters
     ----------
     index : int
-        The chunk's index (stored as the ``chunk`` column).
+        The chunk's index.
     run_ids : sequence of int
         The global index of each run of the chunk.
     specs : sequence of mapping
@@ -155,9 +155,7 @@ def compute_chunk(
     def take(batch, ks: list[int]) -> None:
         df = batch.cycles()
         if len(df.columns):
-            df["run"] = np.asarray([run_ids[k] for k in ks], dtype=np.int64)[
-                df["run"].to_numpy()
-            ]
+            df["run"] = np.asarray([run_ids[k] for k in ks], dtype=np.int64)[df["run"].to_numpy()]
             frames.append(df)
         for j, k in enumerate(ks):
             statuses[k] = dict(batch.status[j])
@@ -186,53 +184,49 @@ def compute_chunk(
     if len(cycles.columns):
         cycles = cycles.sort_values(["run", "cycle"], kind="stable").reset_index(drop=True)
     classify, inputs = _classifier()
-    by_run = dict(iter(cycles.groupby("run", sort=False))) if len(cycles) else {}
     metric_cols = [c for c in cycles.columns if c not in ("run", "cycle")]
-    rows: list[dict[str, Any]] = []
+    spans: dict[int, tuple[int, int]] = {}
+    if len(cycles):
+        rc = cycles["run"].to_numpy()
+        starts = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
+        ends = np.r_[starts[1:], rc.shape[0]]
+        spans = {int(rc[i]): (int(i), int(j)) for i, j in zip(starts, ends, strict=True)}
+    n = len(run_ids)
+    fixed: dict[str, list[Any]] = {name: [] for name, _ in _FIXED}
+    last = np.full(n, -1, dtype=np.int64)
+    joints: dict[str, np.ndarray] = {}
     for k, rid in enumerate(run_ids):
-        row: dict[str, Any] = {"run": int(rid), "chunk": int(index)}
         if k in errors:
-            row.update(
-                status="invalid",
-                **{"class": "invalid"},
-                reason=errors[k],
-                status_reason=errors[k],
-                joint=None,
-                t_stop_s=0.0,
-                n_cycles=0,
-                path=None,
-            )
-            rows.append(row)
-            continue
-        s = statuses[k]
-        mine = by_run.get(rid)
-        n_cycles = 0 if mine is None else len(mine)
-        if classify is None:
-            cls, why = "unclassified", "tacitarm.sweeps.classify is not available"
+            values = (int(rid), "invalid", "invalid", errors[k], errors[k], None, 0.0, 0, None)
         else:
-            one = mine if mine is not None else cycles.iloc[0:0]
-            extra = inputs(built[k]) if inputs is not None else {}
-            plain = {key: val for key, val in s.items() if key != "final_q"}
-            cls, why = classify(one, plain, **extra)
-        row.update(
-            status=s["status"],
-            **{"class": cls},
-            reason=why,
-            status_reason=s.get("reason") or "",
-            joint=s.get("joint"),
-            t_stop_s=float(s["t_stop_s"]),
-            n_cycles=n_cycles,
-            path=s.get("path"),
-        )
-        if mine is not None:
-            last = mine.iloc[-1]
-            for c in metric_cols:
-                row[c] = last[c]
-        q = s["final_q"]
-        for j, name in enumerate(built[k].arm.joint_names):
-            row[f"final_q_{name}_rad"] = float(q[j]) if j < q.shape[0] else math.nan
-        rows.append(row)
-    runs_table = _runs_arrow(rows, metric_cols)
+            s = statuses[k]
+            lo, hi = spans.get(int(rid), (0, 0))
+            if hi > lo:
+                last[k] = hi - 1
+            if classify is None:
+                cls, why = "unclassified", "tacitarm.sweeps.classify is not available"
+            else:
+                extra = inputs(built[k]) if inputs is not None else {}
+                plain = {key: val for key, val in s.items() if key != "final_q"}
+                cls, why = classify(cycles.iloc[lo:hi], plain, **extra)
+            values = (
+                int(rid),
+                s["status"],
+                cls,
+                why,
+                s.get("reason") or "",
+                s.get("joint"),
+                float(s["t_stop_s"]),
+                hi - lo,
+                s.get("path"),
+            )
+            q = s["final_q"]
+            for j, name in enumerate(built[k].arm.joint_names):
+                col = joints.setdefault(f"final_q_{name}_rad", np.full(n, np.nan))
+                col[k] = q[j]
+        for (name, _), value in zip(_FIXED, values, strict=True):
+            fixed[name].append(value)
+    runs_table = _runs_arrow(fixed, cycles, metric_cols, last, joints)
     if len(cycles.columns):
         cycles_table = pa.Table.from_pandas(cycles, preserve_index=False)
     else:
@@ -251,7 +245,6 @@ def compute_chunk(
 
 _FIXED = (
     ("run", "int64"),
-    ("chunk", "int64"),
     ("status", "string"),
     ("class", "string"),
     ("reason", "string"),
@@ -260,31 +253,23 @@ _FIXED = (
     ("t_stop_s", "float64"),
     ("n_cycles", "int64"),
     ("path", "string"),
-)
+)  # then the last cycle's metrics and the final posture, float64
 
 
-def _runs_arrow(rows: list[dict[str, Any]], metric_cols: list[str]):
-    """The runs rows as a pyarrow table with fixed types (so every chunk has the same schema)."""
+def _runs_arrow(fixed, cycles, metric_cols, last, joints):
+    """The runs table with fixed types (so every chunk has the same schema)."""
+    import numpy as np
     import pyarrow as pa
 
-    names = [n for n, _ in _FIXED]
-    extra: list[str] = []
+    cols = {name: pa.array(fixed[name], type=getattr(pa, typ)()) for name, typ in _FIXED}
+    has = last >= 0
     for c in metric_cols:
-        if c not in names:
-            extra.append(c)
-    for r in rows:
-        for c in r:
-            if c not in names and c not in extra:
-                extra.append(c)
-    cols = {}
-    for name, typ in _FIXED:
-        cols[name] = pa.array([r.get(name) for r in rows], type=getattr(pa, typ)())
-    for name in extra:
-        values = [r.get(name) for r in rows]
-        typ = pa.int64() if name == "n_cycles" else pa.float64()
-        cols[name] = pa.array(
-            [math.nan if v is None else float(v) for v in values], type=typ
-        )
+        src = cycles[c].to_numpy(dtype=float)
+        out = np.full(last.shape[0], np.nan)
+        out[has] = src[last[has]]
+        cols[c] = pa.array(out, type=pa.float64())
+    for name, values in joints.items():
+        cols[name] = pa.array(values, type=pa.float64())
     return pa.table(cols)
 
 
@@ -461,6 +446,16 @@ class SweepSummary:
         Wall time of this call [s].
     sim_s : float
         Time spent in :func:`tacitarm.simulate_batch`, summed over chunks [s].
+    compute_s : float
+        Time spent computing chunks (building runs, simulating, tables and
+        classes), summed over chunks [s].
+    write_s : float
+        Time the writing process spent storing chunks and consolidating [s].
+    setup_s : float
+        With Dask: time to start or reach the cluster, check versions and
+        warm the workers, before the first chunk was sent [s].
+    teardown_s : float
+        With Dask: time to close the client (and the ``LocalCluster``) [s].
     where : str
         ``"local"``, ``"LocalCluster(N)"`` or the scheduler's address.
     statuses, classes : dict
@@ -479,6 +474,10 @@ class SweepSummary:
     complete: bool
     wall_s: float
     sim_s: float
+    compute_s: float
+    write_s: float
+    setup_s: float
+    teardown_s: float
     where: str
     statuses: dict[str, int]
     classes: dict[str, int]
@@ -487,8 +486,8 @@ class SweepSummary:
         parts = [
             f"sweep {self.name!r}: {self.runs_done} of {self.runs_total} runs stored in "
             f"{self.out_dir}",
-            f"({self.runs_ran} run now in {self.wall_s:.1f} s on {self.where}"
-            + (", resumed)" if self.resumed else ")"),
+            f"({self.runs_ran} run{'s' * (self.runs_ran != 1)} now in {self.wall_s:.1f} s "
+            f"on {self.where}" + (", resumed)" if self.resumed else ")"),
         ]
         if self.classes:
             parts.append("classes: " + ", ".join(f"{k} {v}" for k, v in self.classes.items()))
@@ -496,18 +495,17 @@ class SweepSummary:
 
 
 def _experiment_document(experiment: Any) -> dict[str, Any]:
-    for attr in ("to_dict", "as_dict", "document"):
-        fn = getattr(experiment, attr, None)
-        if callable(fn):
-            return dict(fn())
+    """The resolved experiment as the manifest stores it: name, description, run, sweep."""
     doc: dict[str, Any] = {"name": getattr(experiment, "name", None), "run": experiment.run}
-    sweep = getattr(experiment, "sweep", None)
-    if sweep is not None:
-        doc["sweep"] = sweep
+    for attr in ("description", "sweep"):
+        value = getattr(experiment, attr, None)
+        if value is not None:
+            doc[attr] = value
     return doc
 
 
 def _builder(experiment: Any) -> Callable[[Mapping[str, Any]], Any]:
+    """``spec -> Run``: the experiment's own ``build_run`` if it has one, else the loader's."""
     fn = getattr(experiment, "build_run", None)
     if callable(fn):
         return fn
@@ -516,22 +514,42 @@ def _builder(experiment: Any) -> Callable[[Mapping[str, Any]], Any]:
     return build_run
 
 
+def _rebuild(document: Mapping[str, Any]) -> Any:
+    """The :class:`~tacitarm.sweeps.experiment.Experiment` a manifest's document describes."""
+    from tacitarm.sweeps.experiment import load_experiment
+
+    sweep = document.get("sweep") or {}
+    table: dict[str, Any] = {k: {"values": list(v)} for k, v in sweep.get("grid", {}).items()}
+    if sweep.get("sample") is not None:
+        table["sample"] = dict(sweep["sample"])
+    data: dict[str, Any] = {"name": document.get("name") or "experiment", "run": document["run"]}
+    if document.get("description"):
+        data["description"] = document["description"]
+    if table:
+        data["sweep"] = table
+    return load_experiment(data)
+
+
 def _changes(experiment: Any, manifest: Mapping[str, Any], document: Mapping[str, Any]):
+    """What changed from the folder's experiment to ``experiment``, one line per change."""
     old_doc = manifest.get("experiment", {})
     lines: list[str] = []
     describe = getattr(experiment, "describe_changes", None)
-    rebuild = getattr(type(experiment), "from_dict", None)
-    if callable(describe) and callable(rebuild):
+    if callable(describe):
         try:
-            old = rebuild(old_doc)
-            # describe_changes(other): what changed from ``other`` to this experiment
-            lines = list(describe(old))
-        except Exception:  # a document of another version: fall back to the plain diff
+            lines = [str(x) for x in describe(_rebuild(old_doc))]
+        except Exception:  # an older document, or not a loader Experiment: the plain diff
             log.debug("describe_changes failed; using the document diff", exc_info=True)
             lines = []
     if not lines:
-        lines = st.describe_document_changes(old_doc, document)
+        lines = st.describe_document_changes(old_doc, _json_round_trip(document))
     return lines
+
+
+def _json_round_trip(doc: Mapping[str, Any]) -> Any:
+    import json
+
+    return json.loads(json.dumps(st._jsonable(doc)))
 
 
 def _open(
@@ -640,7 +658,6 @@ def run_sweep(
     SweepSummary
     """
     import tacitarm
-
     from tacitarm import _validation as v
 
     if workers is not None:
@@ -681,7 +698,7 @@ def run_sweep(
         runs_before = sum(len(st.chunk_runs(manifest, c)) for c in done)
         swept = _SweptColumns(experiment, total) if pending else None
         where = "local"
-        sim_s = 0.0
+        sim_s = compute_s = write_s = setup_s = teardown_s = 0.0
         ran = 0
         bar = _Progress(progress, total, runs_before, f"sweep {experiment.name}")
         try:
@@ -692,7 +709,8 @@ def run_sweep(
                     yield c, ids, [specs[i] for i in ids]
 
             def store(result: ChunkResult) -> None:
-                nonlocal sim_s, ran
+                nonlocal sim_s, compute_s, write_s, ran
+                tw = time.perf_counter()
                 if result.version != version:
                     raise RuntimeError(
                         f"chunk {result.index} was computed by tacitarm {result.version}, "
@@ -702,7 +720,9 @@ def run_sweep(
                 assert swept is not None
                 st.write_chunk(root, result.index, swept.add_to(result.runs, ids), result.cycles)
                 sim_s += result.sim_s
+                compute_s += result.total_s
                 ran += len(ids)
+                write_s += time.perf_counter() - tw
                 bar.update(len(ids))
 
             if pending:
@@ -712,7 +732,7 @@ def run_sweep(
                 else:
                     from tacitarm.sweeps import distributed
 
-                    where = distributed.run_chunks(
+                    where, setup_s, teardown_s = distributed.run_chunks(
                         tasks(),
                         store,
                         build_run=build,
@@ -728,7 +748,9 @@ def run_sweep(
         if not manifest.get("complete"):
             if st.complete_chunks(root, manifest) != set(range(n_chunks)):
                 raise RuntimeError(f"not every chunk of {str(root)!r} was stored")  # a bug
+            tw = time.perf_counter()
             st.consolidate(root, manifest)
+            write_s += time.perf_counter() - tw
         elif (root / st.CHUNKS).exists():
             st.remove_chunks(root)  # killed after consolidating, before cleaning up
     info = st.status(root)
@@ -745,6 +767,10 @@ def run_sweep(
         complete=info["complete"],
         wall_s=time.perf_counter() - t0,
         sim_s=sim_s,
+        compute_s=compute_s,
+        write_s=write_s,
+        setup_s=setup_s,
+        teardown_s=teardown_s,
         where=where,
         statuses=info["statuses"],
         classes=info["classes"],

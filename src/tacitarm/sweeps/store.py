@@ -101,9 +101,7 @@ def _pq():
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError as exc:  # pragma: no cover - pyarrow is in the sweeps extra
-        raise ImportError(
-            "the sweep store needs pyarrow: pip install 'tacitarm[sweeps]'"
-        ) from exc
+        raise ImportError("the sweep store needs pyarrow: pip install 'tacitarm[sweeps]'") from exc
     return pa, pq
 
 
@@ -154,7 +152,7 @@ def read_manifest(root: str | os.PathLike[str]) -> dict[str, Any]:
 
 def write_manifest(root: Path, doc: Mapping[str, Any]) -> None:
     """Write ``root/manifest.json`` atomically."""
-    write_text(root / MANIFEST, json.dumps(_jsonable(doc), indent=2, sort_keys=True) + "\n")
+    write_text(root / MANIFEST, json.dumps(_jsonable(doc), indent=2) + "\n")
 
 
 def new_manifest(
@@ -484,8 +482,6 @@ def format_status(info: Mapping[str, Any]) -> str:
         lines.append("  classes " + ", ".join(f"{k} {v}" for k, v in info["classes"].items()))
     if info["pending_chunks"] and not info["complete"]:
         more = " ..." if info["chunks_total"] - info["chunks_done"] > 20 else ""
-        lines.append(
-            "  pending chunks " + " ".join(str(i) for i in info["pending_chunks"]) + more
-        )
+        lines.append("  pending chunks " + " ".join(str(i) for i in info["pending_chunks"]) + more)
     lines.append(f"  tacitarm {info['tacitarm_version']}, digest {str(info['digest'])[:16]}")
     return "\n".join(lines)

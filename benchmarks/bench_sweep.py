@@ -1,0 +1,127 @@
+"""Benchmark of sweeps: the store's and the scheduler's overhead against the simulation.
+
+    python benchmarks/bench_sweep.py [--k 16] [--c 16] [--duration 70] [--chunk 32]
+
+A gain sweep (k from 5 to 80 N/m by C from 0.02 to 0.6 1/s, the paper's
+tacit controller at 0.5 kg, ``--duration`` s runs at 1 ms) is run:
+
+- as one :func:`tacitarm.simulate_batch` (the simulation alone, 2 threads);
+- with :func:`tacitarm.sweeps.run_sweep` locally, 2 threads and 1 thread;
+- on a Dask ``LocalCluster`` of 1 worker process (2 threads, then 1) and of
+  2 worker processes (1 thread each).
+
+Prints per run: the simulation time (inside ``simulate_batch``), the
+store's overhead (building the runs, the cycle tables, the classes and the
+Parquet writes) and, on Dask, the scheduler's (the wall time beyond the
+setup, the workers' chunk time and the client's writes), each also as a
+fraction of the simulation time; and the setup (cluster start, version
+check, warm-up), which is paid once per sweep.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import tempfile
+import time
+from pathlib import Path
+
+from tacitarm import simulate_batch
+from tacitarm.sweeps import load, run_sweep
+from tacitarm.sweeps.experiment import build_run, load_experiment
+
+
+def experiment(nk: int, nc: int, duration: float):
+    text = f"""
+    name = "bench-gains"
+    [run]
+    controller = "tacit"
+    load_kg = 0.5
+    duration_s = {duration!r}
+    [sweep]
+    "gains.k" = {{ linspace = [5.0, 80.0, {nk}] }}
+    "gains.C" = {{ linspace = [0.02, 0.6, {nc}] }}
+    """
+    return load_experiment("\n".join(line.strip() for line in text.splitlines()))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--k", type=int, default=16, help="k values (default 16)")
+    ap.add_argument("--c", type=int, default=16, help="C values (default 16)")
+    ap.add_argument("--duration", type=float, default=70.0, help="run length [s] (default 70)")
+    ap.add_argument("--chunk", type=int, default=32, help="runs per chunk (default 32)")
+    args = ap.parse_args()
+    exp = experiment(args.k, args.c, args.duration)
+    tiny = experiment(1, 1, 2.0)
+    n = len(exp)
+    work = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
+    try:
+        simulate_batch([build_run(s) for s in tiny.specs()], record="cycles")  # compile
+        runs = [build_run(s) for s in exp.specs()]
+        t0 = time.perf_counter()
+        simulate_batch(runs, record="cycles", threads=2)
+        sim = time.perf_counter() - t0
+        rows = []
+
+        def sweep(label, parallel=1, **kw):
+            out = work / label.replace(" ", "_").replace(",", "")
+            s = run_sweep(exp, out, chunk_size=args.chunk, progress=False, **kw)
+            assert s.runs_done == n and s.complete
+            rows.append((label, parallel, s, out))
+
+        sweep("local, 2 threads", threads=2)
+        sweep("local, 1 thread", threads=1)
+        sweep("LocalCluster 1 worker x 2 threads", workers=1, threads=2)
+        sweep("LocalCluster 1 worker x 1 thread", workers=1, threads=1)
+        sweep("LocalCluster 2 workers x 1 thread", parallel=2, workers=2, threads=1)
+
+        ref = load(rows[0][3])
+        same = all(
+            load(r[3]).runs.equals(ref.runs) and load(r[3]).cycles.equals(ref.cycles)
+            for r in rows[1:]
+        )
+        print(
+            f"sweep of {n} runs of {args.duration:g} s at 1 ms (tacit, 0.5 kg, k x C grid), "
+            f"chunks of {args.chunk}, {os.cpu_count()} CPUs"
+        )
+        print(f"simulate_batch alone, 2 threads: {sim:.2f} s, {1e3 * sim / n:.2f} ms per run")
+        head = (
+            "how",
+            "wall s",
+            "fixed s",
+            "sim ms/run",
+            "store ms/run",
+            "sched ms/run",
+            "store/sim",
+            "sched/sim",
+        )
+        print("{:34s} {:>7s} {:>7s} {:>10s} {:>12s} {:>12s} {:>9s} {:>9s}".format(*head))
+        for label, parallel, s, _ in rows:
+            sim_run = s.sim_s / n  # per run, on one worker
+            store = (s.compute_s - s.sim_s + s.write_s) / n  # tables, classes, Parquet
+            if s.where == "local":
+                sched = 0.0
+            else:  # what the wall time holds beyond setup and the workers' own chunk time
+                fixed = s.setup_s + s.teardown_s
+                sched = max(s.wall_s - fixed - s.compute_s / parallel - s.write_s, 0.0) / n
+            print(
+                f"{label:34s} {s.wall_s:7.2f} {s.setup_s + s.teardown_s:7.2f} "
+                f"{1e3 * sim_run:10.2f} "
+                f"{1e3 * store:12.3f} {1e3 * sched:12.3f} {store / sim_run:9.3f} "
+                f"{sched / sim_run:9.3f}"
+            )
+        print("stored tables the same bits in every row:", "yes" if same else "NO")
+        print(
+            "sim: time inside simulate_batch; store: building runs, cycle tables, classes and "
+            "Parquet writes; sched: wall time beyond setup, the workers' chunk time (divided "
+            "by the workers) and the client's writes; fixed: cluster start, version check, "
+            "warm-up and teardown, once per sweep"
+        )
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,104 @@
+"""The stability atlas: a quick grid end to end, the experiment object, the plot functions."""
+
+import math
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+from tacitarm import ParameterError
+from tacitarm.experiments.atlas import (
+    GAIN_C,
+    GAIN_K,
+    GAIN_LOADS,
+    AtlasExperiment,
+    confusion,
+    direction_experiment,
+    gain_experiment,
+    run_atlas,
+)
+from tacitarm.plots.atlas import class_map, metric_map, radius_map
+
+matplotlib.use("Agg")
+
+
+def test_full_gain_grid_has_at_least_2000_runs_and_the_paper_k():
+    assert len(GAIN_K) * len(GAIN_C) * len(GAIN_LOADS) >= 2000
+    assert min(GAIN_K) == 5.0 and max(GAIN_K) == 80.0 and 20.0 in GAIN_K
+    assert math.isclose(min(GAIN_C), 0.02) and math.isclose(max(GAIN_C), 0.6)
+    exp = gain_experiment()
+    assert len(exp.specs()) == 2 * len(GAIN_K) * len(GAIN_C) * len(GAIN_LOADS)  # with twins
+    d = direction_experiment()
+    tilts = sorted({s["task.tilt_deg"] for s in d.specs()})
+    assert tilts[-1] - tilts[0] == 180.0
+    assert max(s["load_kg"] for s in d.specs()) == 1.5
+
+
+def test_experiment_object_is_consistent():
+    exp = gain_experiment(quick=True)
+    specs = exp.specs()
+    for i in (0, 5, len(specs) - 1):
+        sv = exp.swept_values(i)
+        assert all(specs[i][k] == val for k, val in sv.items())
+    assert AtlasExperiment.from_dict(exp.to_dict()).digest() == exp.digest()
+    twin = exp.build_run({**specs[1]})
+    base = exp.build_run({**specs[0]})
+    assert specs[1]["twin"] == 1 and twin.q0[0] - base.q0[0] == pytest.approx(1e-9)
+    with pytest.raises(ParameterError, match="atlas keys"):
+        AtlasExperiment("x", {"gains.K": (1.0,)}, {})
+
+
+@pytest.fixture(scope="module")
+def quick_atlas(tmp_path_factory):
+    out = tmp_path_factory.mktemp("atlas")
+    return run_atlas(out, quick=True, progress=False, threads=2)
+
+
+def test_quick_atlas_writes_stores_tables_figures_and_report(quick_atlas):
+    s = quick_atlas
+    assert s.report.is_file() and "stability atlas" in s.report.read_text()
+    text = s.report.read_text()
+    assert "Floquet" in text and "<table" in text
+    for name in ("gain", "direction"):
+        assert (s.out_dir / name / "runs.parquet").is_file()
+        t = pd.read_parquet(s.tables[name])
+        assert {"class", "reason", "rho", "orbit", "error_rms_m"} <= set(t.columns)
+        assert (
+            t["class"].isin(["converged", "slow", "unsettled", "out_of_reach", "diverged"]).all()
+        )
+        assert t["floquet"].all()  # quick: Floquet on every cell
+    assert all(p.is_file() for p in s.figures)
+    assert not list(s.out_dir.glob(".*tmp-*"))
+    # the confusion table counts every Floquet cell once
+    t = pd.read_parquet(s.tables["gain"])
+    assert sum(sum(r.values()) for r in confusion(t).values()) == len(t)
+
+
+def test_quick_atlas_resumes_without_rerunning(quick_atlas, tmp_path):
+    s2 = run_atlas(quick_atlas.out_dir, quick=True, progress=False, floquet=False)
+    assert s2.timings["gain sweep"] < 5.0
+    t1 = pd.read_parquet(quick_atlas.tables["gain"])
+    t2 = pd.read_parquet(s2.tables["gain"])
+    assert (t1["class"] == t2["class"]).all()
+
+
+def test_plot_functions_take_ax_and_return_what_they_drew():
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 3)
+    x, y = [10.0, 20.0, 40.0], [0.05, 0.15, 0.4]
+    z = np.arange(9.0).reshape(3, 3)
+    out = metric_map(x, y, z, ax=axes[0], log_values=True)
+    assert out["mesh"] is not None and out["mark"] is not None
+    cls = np.array([["converged", "slow", "unsettled"]] * 3)
+    out = class_map(x, y, cls, ax=axes[1])
+    assert out["legend"] is not None
+    rho = np.array([[0.5, 0.9, 1.5]] * 3)
+    out = radius_map(x, y, rho, ax=axes[2], closed=np.ones((3, 3), bool))
+    assert out["contour"] is not None
+    with pytest.raises(ParameterError, match="shape"):
+        metric_map(x, y, np.zeros((2, 3)), ax=axes[0])
+    with pytest.raises(ParameterError, match="classes must be among"):
+        class_map(x, y, np.array([["nope"] * 3] * 3), ax=axes[1])
+    plt.close(fig)
