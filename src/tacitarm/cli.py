@@ -182,8 +182,15 @@ def _parser() -> argparse.ArgumentParser:
     _add_table2_options(allp)
     _add_sim_options(allp)
 
-    run = sub.add_parser("run", help="simulate a named scenario, print its cycles, save it")
-    run.add_argument("scenario", help="scenario name (see 'tacitarm scenarios')")
+    run = sub.add_parser(
+        "run", help="simulate a named scenario or an experiment file, print its cycles, save it"
+    )
+    run.add_argument(
+        "scenario",
+        metavar="SCENARIO|FILE.toml",
+        help="scenario name (see 'tacitarm scenarios') or an experiment file without a sweep "
+        "(the changes below are for scenarios only)",
+    )
     g = run.add_argument_group("changes to the scenario")
     g.add_argument(
         "--controller",
@@ -238,6 +245,71 @@ def _parser() -> argparse.ArgumentParser:
     _add_sim_options(run)
 
     sub.add_parser("scenarios", help="list the named scenarios and what each runs")
+
+    sw = sub.add_parser(
+        "sweep",
+        help="run an experiment file's sweep into a resumable store (or --dry-run, --status)",
+    )
+    sw.add_argument("file", nargs="?", default=None, metavar="FILE.toml", help="experiment file")
+    sw.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="the sweep's folder (runs.parquet, cycles.parquet); the same --out resumes",
+    )
+    sw.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the number of runs, the swept keys and a time estimate; run nothing",
+    )
+    sw.add_argument(
+        "--status", default=None, metavar="DIR", help="print how far the sweep in DIR got"
+    )
+    g = sw.add_argument_group("where it runs")
+    g.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="start a Dask LocalCluster of N worker processes (default: threads here)",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="send the runs to this running Dask scheduler (same tacitarm on every worker)",
+    )
+    g.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        metavar="N",
+        help="numba threads per chunk of runs (default: all cores)",
+    )
+    g.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="runs per stored chunk (default: the store's choice)",
+    )
+
+    atlas = sub.add_parser(
+        "atlas",
+        help="the stability atlas of tacit learning: gain and load-by-direction sweeps, "
+        "heat maps, report",
+    )
+    _add_out(atlas, "the atlas's sweeps, heat maps and report")
+    atlas.add_argument(
+        "--quick", action="store_true", help="a coarse, short atlas (minutes, for a first look)"
+    )
+    atlas.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        metavar="N",
+        help="numba threads (default: all cores)",
+    )
 
     anim = sub.add_parser("animate", help="animate the arm (GIF, or MP4 where ffmpeg exists)")
     src = anim.add_mutually_exclusive_group(required=True)
@@ -723,9 +795,117 @@ def _cycle_table(m, fmt: str) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _is_experiment_file(name: str) -> bool:
+    """A name ending in .toml, or an existing file that is not a scenario's name."""
+    if name.endswith(".toml"):
+        return True
+    from tacitarm.experiments.presets import scenario_names
+
+    return name not in scenario_names() and Path(name).is_file()
+
+
+#: Options of ``run`` for named scenarios: (attribute, option, default, key in an experiment file).
+_SCENARIO_OPTIONS = (
+    ("controller", "--controller", None, "run.controller"),
+    ("load", "--load", None, "run.load_kg"),
+    ("k", "--k", None, "run.gains.k"),
+    ("C", "--C", None, "run.gains.C"),
+    ("tilt", "--tilt", None, "run.task.tilt_deg"),
+    ("duration", "--duration", None, "run.duration_s"),
+    ("engine", "--engine", "native", "run.engine"),
+    ("integrator", "--integrator", "semi_implicit_euler", "run.integrator"),
+    ("dt", "--dt", 1e-3, "run.dt_s"),
+    ("com", "--com", "de_leva", "run.com"),
+)
+
+
+def _describe_spec(spec: dict[str, Any]) -> str:
+    """One line: controller and gains, load, task, field and duration of a run table."""
+    g = spec["gains"]
+    gain = f"k {g['k']:g} N/m"
+    if spec["controller"] == "tacit":
+        c = g["C"]
+        gain += f", C {c:g} 1/s" if isinstance(c, float) else f", C {c} 1/s"
+    task = spec["task"]
+    if task["kind"] == "line":
+        what = f"line tilted {task['tilt_deg']:g} deg at {task['frequency_hz']:g} Hz"
+    else:
+        what = (
+            f"centre-out, {task['n_targets']} targets at {task['radius_m']:g} m, "
+            f"{task['n_trials']} trials"
+        )
+    fld = spec["field"]
+    if fld["kind"] == "curl":
+        what += f", curl field b {fld['b']:g} N s/m"
+    elif fld["kind"] == "matrix":
+        what += f", velocity field B {fld['B']} N s/m"
+    return (
+        f"{spec['controller']} ({gain}); {spec['arm']} arm, load {spec['load_kg']:g} kg "
+        f"(times {spec['mass_scale']:g}); {what}; {spec['duration_s']:g} s"
+    )
+
+
+def _load_experiment_file(name: str):
+    from tacitarm.sweeps.experiment import load_experiment
+
+    path = Path(name)
+    if not path.is_file():
+        raise ParameterError(f"experiment file {name!r} does not exist")
+    return load_experiment(path)
+
+
+def _run_file(args) -> int:
+    from tacitarm.simulation.batch import simulate_batch
+    from tacitarm.sweeps.experiment import build_run
+
+    for attr, option, default, key in _SCENARIO_OPTIONS:
+        if getattr(args, attr) != default:
+            raise ParameterError(
+                f"{option} changes a named scenario; an experiment file sets its own runs "
+                f"(set {key} in {args.scenario!r})"
+            )
+    save = None
+    if args.save:
+        save = _check_out_file(args.save, "--save")
+    exp = _load_experiment_file(args.scenario)
+    if exp.swept_columns():
+        raise ParameterError(
+            f"{args.scenario!r} holds a sweep of {exp.n_runs} runs (over "
+            f"{', '.join(exp.swept_columns())}); run it with 'tacitarm sweep "
+            f"{args.scenario} --out DIR' ('--dry-run' to see it first)"
+        )
+    spec = exp.spec(0)
+    record = "full" if save is not None and spec["record"] == "cycles" else spec["record"]
+    with _Progress(1) as progress:
+        progress(f"simulating {exp.name}, {spec['duration_s']:g} s")
+        batch = simulate_batch([build_run(spec)], record=record)
+    st = batch.status[0]
+    if st["status"] != "ok":
+        raise RuntimeError(
+            f"{exp.name}: the run diverged at t = {st['t_stop_s']:g} s ({st['joint']}: "
+            f"{st['reason']})"
+        )
+    m = batch.segment_metrics(0, energy=args.energy)
+    if args.format == "csv":
+        print(_cycle_table(m, "csv"), end="")
+    else:
+        unit = "cycles" if spec["task"]["kind"] == "line" else "trials"
+        print(f"{exp.name}: {_describe_spec(spec)}")
+        print(f"{len(m)} {unit}, energy reading {args.energy}; shares are each over the total")
+        print(_cycle_table(m, "text"), end="")
+    if save is not None:
+        if str(save.parent):
+            save.parent.mkdir(parents=True, exist_ok=True)
+        path = batch.results[0].save(save)
+        print(f"result saved to {path}", file=sys.stderr if args.format == "csv" else sys.stdout)
+    return 0
+
+
 def _run(args) -> int:
     from tacitarm.metrics.cycles import cycle_metrics
 
+    if _is_experiment_file(args.scenario):
+        return _run_file(args)
     _check_dt(args.dt)
     save = None
     if args.save:
@@ -747,6 +927,189 @@ def _run(args) -> int:
             save.parent.mkdir(parents=True, exist_ok=True)
         path = res.save(save)
         print(f"result saved to {path}", file=sys.stderr if args.format == "csv" else sys.stdout)
+    return 0
+
+
+def _positive_option(option: str, value: int | None) -> None:
+    if value is not None and value < 1:
+        raise ParameterError(f"{option} must be >= 1, got {value}")
+
+
+def _import_sweeps(what: str):
+    try:
+        from tacitarm.sweeps import runner, store
+    except ImportError as exc:
+        raise ParameterError(
+            f"{what} needs the sweeps extra ({exc}); install it with pip install "
+            "'tacitarm[sweeps]'"
+        ) from None
+    return runner, store
+
+
+def _values_text(values: list[Any]) -> str:
+    if len(values) <= 6:
+        return ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in values)
+    a, b = values[0], values[-1]
+    ends = [f"{x:g}" if isinstance(x, float) else str(x) for x in (a, b)]
+    return f"{ends[0]} ... {ends[1]}"
+
+
+def _dry_run(exp, args) -> int:
+    specs = exp.specs()
+    durations = sorted({s["duration_s"] for s in specs})
+    steps = exp.total_steps()
+    threads = args.threads
+    if threads is None:
+        import os
+
+        threads = os.cpu_count() or 1
+    where = f" ({exp.source})" if exp.source else ""
+    print(f"experiment {exp.name!r}{where}: {exp.n_runs} runs, digest {exp.digest()[:12]}")
+    cols = exp.swept_columns()
+    if cols:
+        parts = []
+        for key in cols:
+            if key in exp.sweep["grid"]:
+                vals = exp.sweep["grid"][key]
+                parts.append(f"{key} ({len(vals)} values: {_values_text(vals)})")
+            else:
+                smp = exp.sweep["sample"]
+                lo, hi = smp["ranges"][key]
+                scale = ", log" if key in smp["log"] else ""
+                parts.append(f"{key} ({smp['method']} sample of {smp['n']} in [{lo:g}, {hi:g}]"
+                             f"{scale})")  # fmt: skip
+        print("swept: " + "; ".join(parts))
+    else:
+        print("swept: nothing (a single run; 'tacitarm run' prints its cycles)")
+    span = f"{durations[0]:g} s" if len(durations) == 1 else (
+        f"{durations[0]:g} to {durations[-1]:g} s"
+    )  # fmt: skip
+    print(f"runs of {span}; {steps:.3g} arm steps in all")
+    from tacitarm.sweeps.experiment import FIXED_OVERHEAD_S, RUN_OVERHEAD_S, STEP_COST_S
+
+    secs = exp.estimated_seconds(threads)
+    print(
+        f"estimated time: {secs:.3g} s on {threads} thread{'s' * (threads != 1)} here "
+        f"({STEP_COST_S * 1e9:.0f} ns per arm step and thread, {RUN_OVERHEAD_S * 1e3:.0f} ms "
+        f"per run and {FIXED_OVERHEAD_S:g} s per sweep, as measured on a 2-core machine; a "
+        "first compile is not included)"
+    )
+    if args.out is not None and Path(args.out).is_dir():
+        _, store = _import_sweeps("sweep --dry-run --out")
+        try:
+            info = store.status(args.out)
+        except (ParameterError, OSError, KeyError):
+            info = None
+        if info is None:
+            print(f"{args.out} holds no sweep yet")
+        elif info.get("digest") == exp.digest():
+            print(
+                f"{args.out} holds {info['runs_done']} of {info['runs_total']} runs of this "
+                "sweep; running it would resume"
+            )
+        else:
+            print(
+                f"{args.out} holds another experiment ({info.get('name')!r}); running this one "
+                "there would be refused"
+            )
+    return 0
+
+
+def _sweep(args) -> int:
+    if args.status is not None:
+        given = [o for o, x in (("FILE.toml", args.file), ("--out", args.out),
+                                ("--dry-run", args.dry_run or None), ("--workers", args.workers),
+                                ("--scheduler", args.scheduler), ("--threads", args.threads),
+                                ("--chunk-size", args.chunk_size)) if x is not None]  # fmt: skip
+        if given:
+            raise ParameterError(
+                f"--status DIR reads a sweep folder and takes nothing else, got {', '.join(given)}"
+            )
+        _, store = _import_sweeps("sweep --status")
+        folder = Path(args.status)
+        if not folder.is_dir():
+            raise ParameterError(f"--status {args.status!r}: no such folder")
+        print(store.format_status(store.status(folder)))
+        return 0
+    if args.file is None:
+        raise ParameterError(
+            "sweep needs an experiment FILE.toml (or --status DIR); see 'tacitarm sweep --help'"
+        )
+    for option, value in (("--workers", args.workers), ("--threads", args.threads),
+                          ("--chunk-size", args.chunk_size)):  # fmt: skip
+        _positive_option(option, value)
+    if args.workers is not None and args.scheduler is not None:
+        raise ParameterError(
+            "give --workers N (a LocalCluster here) or --scheduler ADDRESS (a running "
+            "cluster), not both"
+        )
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise ParameterError(
+            f"--scheduler {args.scheduler!r}: must be a Dask scheduler address such as "
+            "tcp://HOST:PORT"
+        )
+    exp = _load_experiment_file(args.file)
+    if args.dry_run:
+        return _dry_run(exp, args)
+    if args.out is None:
+        raise ParameterError(
+            "sweep needs --out DIR, the folder of its store (the same --out resumes it)"
+        )
+    out = _check_out_folder(args.out)
+    runner, _ = _import_sweeps("sweep")
+    try:
+        summary = runner.run_sweep(
+            exp,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            threads=args.threads,
+            chunk_size=args.chunk_size,
+        )
+    except KeyboardInterrupt as exc:
+        exc.add_note(f"the stored runs are kept; rerun the same command to resume into {out}")
+        raise
+    print(summary)
+    print(
+        f"tables: {out / 'runs.parquet'}, {out / 'cycles.parquet'} "
+        f"(tacitarm.sweeps.load({str(out)!r}))"
+    )
+    return 0
+
+
+def _print_result(result: Any) -> None:
+    """Print what a library command returned: text, a summary, a mapping or paths."""
+    if result is None:
+        return
+    text = getattr(result, "to_text", None)
+    if callable(text):
+        print(text())
+    elif hasattr(result, "report") and hasattr(result, "findings"):  # the atlas's summary
+        for line in result.findings:
+            print(line)
+        print(f"report written to {result.report}")
+    elif isinstance(result, dict):
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    elif isinstance(result, (list, tuple)):
+        for item in result:
+            print(item)
+    else:
+        print(result)
+
+
+def _atlas(args) -> int:
+    out = _check_out_folder(args.out)
+    try:
+        from tacitarm.experiments.atlas import run_atlas
+    except ImportError as exc:
+        raise ParameterError(
+            f"the atlas is not available ({exc}); it needs pip install 'tacitarm[sweeps,plots]'"
+        ) from None
+    _positive_option("--threads", args.threads)
+    # progress as the sweeps show it: a tqdm bar on a terminal, else plain periodic lines
+    result = run_atlas(out, quick=args.quick, threads=args.threads, progress=None)
+    _print_result(result)
     return 0
 
 
@@ -826,7 +1189,13 @@ def _dispatch(args) -> int:
         return {"table1": _table1, "table2": _table2, "figures": _figures, "all": _all}[args.what](
             args
         )
-    return {"run": _run, "scenarios": _scenarios, "animate": _animate}[args.command](args)
+    return {
+        "run": _run,
+        "scenarios": _scenarios,
+        "animate": _animate,
+        "sweep": _sweep,
+        "atlas": _atlas,
+    }[args.command](args)
 
 
 def _usage_hint(message: str, argv: Sequence[str]) -> str:
