@@ -172,6 +172,17 @@ class ArmParams:
         Gravitational acceleration along ``-y`` [m/s^2], >= 0.
     joint_names : sequence of str, optional
         One name per joint; defaults to ``joint1`` ... ``jointN``.
+    damping : float or sequence of float
+        Viscous friction of each joint [N m s/rad], >= 0 (a scalar: the same on
+        every joint): the plant feels ``-damping_i * thetadot_i``. Default 0
+        (the paper states none).
+    armature : float or sequence of float
+        Rotor inertia of each joint [kg m^2], >= 0: adds ``armature_i`` to the
+        joint-space mass matrix's diagonal. Default 0.
+    load_inertia : float
+        Moment of inertia of the hand load about its own centre at the
+        endpoint [kg m^2], >= 0: 0 is a point load; a solid sphere of mass m
+        and radius r has ``0.4 m r^2``. Default 0.
 
     Raises
     ------
@@ -207,6 +218,9 @@ class ArmParams:
     load_mass: float = 0.0
     gravity: float = 9.81
     joint_names: tuple[str, ...] = ()
+    damping: Any = 0.0
+    armature: Any = 0.0
+    load_inertia: float = 0.0
 
     def __post_init__(self) -> None:
         segs = self.segments
@@ -231,6 +245,14 @@ class ArmParams:
                 f"joint_names must hold {len(segs)} strings, got {self.joint_names!r}"
             )
         object.__setattr__(self, "joint_names", names)
+        n = len(segs)
+        object.__setattr__(self, "damping", v.diagonal("damping [N m s/rad]", self.damping, n))
+        object.__setattr__(self, "armature", v.diagonal("armature [kg m^2]", self.armature, n))
+        object.__setattr__(
+            self,
+            "load_inertia",
+            v.real("load_inertia [kg m^2]", self.load_inertia, nonnegative=True),
+        )
         _check_mass_matrix(self)
 
     # --- derived, read-only views -------------------------------------------------
@@ -276,8 +298,9 @@ class ArmParams:
         Parameters
         ----------
         factor : float
-            Multiplier on every segment mass [kg] and inertia [kg m^2], > 0.
-            The paper uses 0.3.
+            Multiplier on every segment mass [kg] and inertia [kg m^2], > 0, and
+            on the joints' armature [kg m^2] (damping is not scaled). The paper
+            uses 0.3.
         include_load : bool
             Scale the endpoint load too (the paper does).
 
@@ -295,7 +318,14 @@ class ArmParams:
             dataclasses.replace(s, mass=s.mass * f, inertia=s.inertia * f) for s in self.segments
         )
         load = self.load_mass * f if include_load else self.load_mass
-        return dataclasses.replace(self, segments=segs, load_mass=load)
+        load_inertia = self.load_inertia * f if include_load else self.load_inertia
+        return dataclasses.replace(
+            self,
+            segments=segs,
+            load_mass=load,
+            load_inertia=load_inertia,
+            armature=tuple(a * f for a in self.armature),
+        )
 
     def with_load(self, load_mass: float) -> ArmParams:
         """Return a copy with the endpoint load set to ``load_mass`` [kg]."""
@@ -315,5 +345,7 @@ class ArmParams:
             nested={
                 "segments": lambda segs: tuple(Segment.from_dict(s) for s in segs),
                 "joint_names": tuple,
+                "damping": tuple,
+                "armature": tuple,
             },
         )

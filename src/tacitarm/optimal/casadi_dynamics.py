@@ -43,6 +43,9 @@ def inverse_dynamics_function(arm: ArmParams) -> ca.Function:
     for i in range(n - 1, -1, -1):
         acc = acc + Q[i]
         tau[i] = acc
+    # joint armature (rotor inertia on the joint acceleration) and viscous friction
+    for i in range(n):
+        tau[i] = tau[i] + arm.armature[i] * qdd[i] + arm.damping[i] * qd[i]
     return ca.Function("inverse_dynamics", [q, qd, qdd], [ca.vertcat(*tau)])
 
 

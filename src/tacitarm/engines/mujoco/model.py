@@ -35,11 +35,14 @@ def _g(x: float) -> str:
 def _merged_last(arm: ArmParams) -> tuple[float, float, float]:
     last = arm.segments[-1]
     if arm.load_mass == 0.0:
-        return last.mass, last.com, last.inertia
+        return last.mass, last.com, last.inertia + arm.load_inertia
     m = last.mass + arm.load_mass
     com = (last.mass * last.com + arm.load_mass * last.length) / m
     inertia = (
-        last.inertia + last.mass * (last.com - com) ** 2 + arm.load_mass * (last.length - com) ** 2
+        last.inertia
+        + last.mass * (last.com - com) ** 2
+        + arm.load_mass * (last.length - com) ** 2
+        + arm.load_inertia
     )
     return m, com, inertia
 
@@ -93,7 +96,8 @@ def mujoco_xml(arm: ArmParams, dt: float = 1e-3, integrator: str = "semi_implici
         name = quoteattr(arm.joint_names[i])
         lines += [
             f'{indent}<body name={quoteattr("seg" + str(i))} pos="{pos}">',
-            f"{indent}  <joint name={name}/>",
+            f'{indent}  <joint name={name} damping="{_g(arm.damping[i])}" '
+            f'armature="{_g(arm.armature[i])}"/>',
             f'{indent}  <inertial pos="0 {_g(-com)} 0" mass="{_g(mass)}" '
             f'diaginertia="{_g(inertia)} {_g(inertia)} {_g(inertia)}"/>',
             f'{indent}  <geom fromto="0 0 0 0 {_g(-seg.length)} 0"/>',

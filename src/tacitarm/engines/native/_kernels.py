@@ -30,7 +30,7 @@ RK4 = 1
 
 
 @njit(nogil=True, error_model="numpy", inline="always")
-def accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma: no cover
+def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  # pragma: no cover
     """Joint accelerations ``qdd`` [rad/s^2] for sin/cos ``s, c`` of the absolute angles.
 
     ``work`` is scratch of shape ``(n + 3, n)``: rows ``0..n-1`` hold the
@@ -49,14 +49,16 @@ def accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma
         sa = s[a]
         ca = c[a]
         # generalised force, velocity-product and gravity terms
-        qa = tau[a] - (tau[a + 1] if a + 1 < n else 0.0)
+        qa = tau[a] - bd[a] * qd[a]
+        if a + 1 < n:
+            qa -= tau[a + 1] - bd[a + 1] * qd[a + 1]
         cor = 0.0
         for b in range(n):
             wb = work[W, b]
             cor += H[a, b] * (sa * c[b] - ca * s[b]) * wb * wb
         work[R, a] = qa - cor - gravity * G[a] * sa
         for b in range(a + 1):
-            work[a, b] = H[a, b] * (ca * c[b] + sa * s[b])
+            work[a, b] = H[a, b] * (ca * c[b] + sa * s[b]) + Ja[a, b]
         work[a, a] += inertia[a]
     # LDL^T in place: strict lower triangle holds L, work[D] holds 1 / D
     for j in range(n):
@@ -88,7 +90,9 @@ def accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, qdd):  # pragma
 
 
 @njit(nogil=True, error_model="numpy", inline="always")
-def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scratch, work):
+def step_kernel(
+    n, H, G, inertia, gravity, Ja, bd, integrator, dt, q, qd, tau, s, c, scratch, work
+):
     """Advance ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under constant ``tau`` [N m].
 
     ``s`` and ``c`` must hold sin/cos of the absolute angles of the current ``q``
@@ -96,7 +100,7 @@ def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scr
     """  # pragma: no cover
     if integrator == SEMI_IMPLICIT_EULER:
         a = scratch[0]
-        accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, a)
+        accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, a)
         for i in range(n):
             qd[i] += dt * a[i]
             q[i] += dt * qd[i]
@@ -112,22 +116,22 @@ def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scr
     vs4 = scratch[7]
     a = scratch[8]
     h = 0.5 * dt
-    accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, work, k1v)
+    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, k1v)
     for i in range(n):
         qs[i] = q[i] + h * qd[i]
         vs2[i] = qd[i] + h * k1v[i]
     trig_kernel(n, qs, s, c)
-    accel_kernel(n, H, G, inertia, gravity, s, c, vs2, tau, work, k2v)
+    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs2, tau, work, k2v)
     for i in range(n):
         qs[i] = q[i] + h * vs2[i]
         vs3[i] = qd[i] + h * k2v[i]
     trig_kernel(n, qs, s, c)
-    accel_kernel(n, H, G, inertia, gravity, s, c, vs3, tau, work, k3v)
+    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs3, tau, work, k3v)
     for i in range(n):
         qs[i] = q[i] + dt * vs3[i]
         vs4[i] = qd[i] + dt * k3v[i]
     trig_kernel(n, qs, s, c)
-    accel_kernel(n, H, G, inertia, gravity, s, c, vs4, tau, work, k4v)
+    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs4, tau, work, k4v)
     sixth = dt / 6.0
     for i in range(n):
         q[i] += sixth * (qd[i] + 2.0 * vs2[i] + 2.0 * vs3[i] + vs4[i])
@@ -136,7 +140,7 @@ def step_kernel(n, H, G, inertia, gravity, integrator, dt, q, qd, tau, s, c, scr
 
 
 # --- the engine kernels of the contract (tacitarm.kernel) ---------------------------------
-# ``params = (H, G, inertia, gravity)``; ``scratch`` of EULER_ROWS(n) / RK4_ROWS(n) rows.
+# ``params = (H, G, inertia, gravity, armature, damping)``; ``scratch`` of EULER_ROWS(n) / RK4_ROWS(n) rows.
 
 
 def scratch_rows(integrator: int, n: int) -> int:
@@ -147,9 +151,9 @@ def scratch_rows(integrator: int, n: int) -> int:
 @njit(nogil=True, error_model="numpy", inline="always")
 def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
     """Semi-implicit Euler step of the native engine (engine signature of the contract)."""
-    H, G, inertia, gravity = params
+    H, G, inertia, gravity, Ja, bd = params
     a = scratch[0]
-    accel_kernel(n, H, G, inertia, gravity, s, c, qd, tau, scratch[1:], a)
+    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, scratch[1:], a)
     for i in range(n):
         qd[i] += dt * a[i]
         q[i] += dt * qd[i]
@@ -158,5 +162,7 @@ def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
 @njit(nogil=True, error_model="numpy", inline="always")
 def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
     """Classical RK4 step of the native engine (engine signature of the contract)."""
-    H, G, inertia, gravity = params
-    step_kernel(n, H, G, inertia, gravity, RK4, dt, q, qd, tau, s, c, scratch[:9], scratch[9:])
+    H, G, inertia, gravity, Ja, bd = params
+    step_kernel(
+        n, H, G, inertia, gravity, Ja, bd, RK4, dt, q, qd, tau, s, c, scratch[:9], scratch[9:]
+    )

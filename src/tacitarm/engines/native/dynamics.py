@@ -40,15 +40,23 @@ class LumpedParams:
     G : ndarray, shape (n,)
         ``G_a = sum_k m_k r[k, a]`` [kg m].
     inertia : ndarray, shape (n,)
-        Inertias about the centres of mass [kg m^2].
+        Inertias about the centres of mass [kg m^2] (the last one with the
+        load's own inertia).
     gravity : float
         [m/s^2].
+    armature : ndarray, shape (n, n)
+        The joints' rotor inertias in absolute angles, ``D^T diag(a) D`` with
+        ``D`` the difference matrix (``thetadot = D phidot``) [kg m^2].
+    damping : ndarray, shape (n,)
+        Joint viscous friction [N m s/rad].
     """
 
     H: np.ndarray
     G: np.ndarray
     inertia: np.ndarray
     gravity: float
+    armature: np.ndarray
+    damping: np.ndarray
 
 
 def lumped(arm: ArmParams) -> LumpedParams:
@@ -70,8 +78,13 @@ def lumped(arm: ArmParams) -> LumpedParams:
     for arr in (H, G):
         arr.setflags(write=False)
     inertia = arm.inertias
-    inertia.setflags(write=False)
-    return LumpedParams(H, G, inertia, arm.gravity)
+    inertia[n - 1] += arm.load_inertia
+    D = np.eye(n) - np.eye(n, k=-1)
+    armature = D.T @ np.diag(np.array(arm.armature)) @ D
+    damping = np.array(arm.damping)
+    for arr in (inertia, armature, damping):
+        arr.setflags(write=False)
+    return LumpedParams(H, G, inertia, arm.gravity, armature, damping)
 
 
 def _trig(q):
@@ -87,7 +100,7 @@ def mass_matrix(arm: ArmParams, q) -> np.ndarray:
     """Joint-space mass matrix ``M(q)`` [kg m^2], shape ``(n, n)``."""
     lp = lumped(arm)
     phi, _, _ = _trig(q)
-    Mabs = lp.H * np.cos(phi[:, None] - phi[None, :]) + np.diag(lp.inertia)
+    Mabs = lp.H * np.cos(phi[:, None] - phi[None, :]) + np.diag(lp.inertia) + lp.armature
     T = _T(arm.n_joints)
     return T.T @ Mabs @ T
 
@@ -108,18 +121,29 @@ def gravity_torque(arm: ArmParams, q) -> np.ndarray:
     return _T(arm.n_joints).T @ (lp.gravity * lp.G * s)
 
 
+def damping_torque(arm: ArmParams, qd) -> np.ndarray:
+    """Joint viscous friction torques ``b_i thetadot_i`` [N m] (the torque resisting motion)."""
+    return np.array(arm.damping) * np.asarray(qd, dtype=float)
+
+
 def inverse_dynamics(arm: ArmParams, q, qd, qdd) -> np.ndarray:
     """Joint torques [N m] that produce accelerations ``qdd`` [rad/s^2]."""
     return (
         mass_matrix(arm, q) @ np.asarray(qdd, dtype=float)
         + bias_torque(arm, q, qd)
         + gravity_torque(arm, q)
+        + damping_torque(arm, qd)
     )
 
 
 def forward_dynamics(arm: ArmParams, q, qd, tau) -> np.ndarray:
     """Joint accelerations [rad/s^2] under joint torques ``tau`` [N m]."""
-    rhs = np.asarray(tau, dtype=float) - bias_torque(arm, q, qd) - gravity_torque(arm, q)
+    rhs = (
+        np.asarray(tau, dtype=float)
+        - bias_torque(arm, q, qd)
+        - gravity_torque(arm, q)
+        - damping_torque(arm, qd)
+    )
     return np.linalg.solve(mass_matrix(arm, q), rhs)
 
 

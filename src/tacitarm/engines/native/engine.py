@@ -46,6 +46,8 @@ class NativeEngine(Engine):
             np.array(lp.G),
             np.array(lp.inertia),
             float(lp.gravity),
+            np.array(lp.armature, order="C"),
+            np.array(lp.damping),
         )
         self.integrator_code = INTEGRATOR_CODES[self.integrator]
         self._q = np.zeros(n)
@@ -62,7 +64,7 @@ class NativeEngine(Engine):
 
     def step(self, tau) -> None:
         self._tau[:] = v.array("tau [N m]", tau, (self.arm.n_joints,))
-        H, G, inertia, g = self.model_arrays
+        H, G, inertia, g, Ja, bd = self.model_arrays
         n = self.arm.n_joints
         trig_kernel(n, self._q, self._s, self._c)
         _kernels.step_kernel(
@@ -71,6 +73,8 @@ class NativeEngine(Engine):
             G,
             inertia,
             g,
+            Ja,
+            bd,
             self.integrator_code,
             self.dt,
             self._q,
@@ -83,7 +87,7 @@ class NativeEngine(Engine):
         )
 
     def kernel(self) -> Kernel:
-        """The compiled step; ``params = (H, G, inertia, gravity)`` (:mod:`tacitarm.kernel`)."""
+        """The compiled step; ``params = (H, G, inertia, gravity, armature, damping)``."""
         fn = (
             _kernels.native_euler_step
             if self.integrator_code == _kernels.SEMI_IMPLICIT_EULER
