@@ -140,7 +140,7 @@ def step_kernel(
 
 
 # --- the engine kernels of the contract (tacitarm.kernel) ---------------------------------
-# ``params = (H, G, inertia, gravity, armature, damping)``; ``scratch`` of EULER_ROWS(n) / RK4_ROWS(n) rows.
+# ``params = (H, G, inertia, gravity, armature, damping)``; scratch of scratch_rows(n) rows.
 
 
 def scratch_rows(integrator: int, n: int) -> int:
