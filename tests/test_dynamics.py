@@ -61,6 +61,8 @@ def kernel_accel(arm, q, qd, tau):
         lp.G,
         lp.inertia,
         lp.gravity,
+        np.ascontiguousarray(lp.armature),
+        lp.damping,
         s,
         c,
         np.asarray(qd, float),
