@@ -7,10 +7,14 @@ from tacitarm.controllers.feedback import (
     TaskSpaceController,
     TaskSpaceGains,
 )
+from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
 
 __all__ = [
     "ControlOutput",
     "Controller",
+    "DesiredTrajectory",
+    "FELController",
+    "FELGains",
     "FeedbackController",
     "Observation",
     "TacitLearningController",

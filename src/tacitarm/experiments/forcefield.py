@@ -44,17 +44,14 @@ __all__ = ["FORCEFIELD_CONTROLLERS", "ForceFieldResult", "forcefield", "path_dev
 log = logging.getLogger(__name__)
 
 
-def _fel_a(load_kg: float):
-    from tacitarm.experiments import contrasts
-
-    return contrasts.make_fel_controller("a", paper_arm(load_kg))  # type: ignore[attr-defined]
-
-
-#: Controllers the experiment knows by name (FEL (a) when its module is installed).
+#: Controllers the experiment knows by name. Feedback-error learning is not among them:
+#: its approximator (:class:`tacitarm.controllers.fel.FELController`) is a Fourier
+#: series of a periodic task's phase, which has no meaning on centre-out trials in a
+#: random order; a version that generalises across directions (basis functions of the
+#: desired state) is not built yet.
 FORCEFIELD_CONTROLLERS: dict[str, Callable[[float], Any]] = {
     "pd": lambda load: make_controller("pd"),
     "tacit": lambda load: make_controller("tacit"),
-    "fel_a": _fel_a,
 }
 
 
@@ -172,7 +169,7 @@ class ForceFieldResult:
 
 
 def forcefield(
-    controllers: Sequence[str] = ("tacit", "fel_a"),
+    controllers: Sequence[str] = ("pd", "tacit"),
     *,
     load_kg: float = 0.0,
     b: float = 4.0,

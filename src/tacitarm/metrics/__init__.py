@@ -8,12 +8,16 @@ from tacitarm.metrics.cycles import (
     energy_per_cycle,
     metrics_from_accumulators,
 )
+from tacitarm.metrics.synergy import SynergyMetrics, principal_components, synergy_metrics
 
 __all__ = [
     "ENERGY_READINGS",
     "CycleMetrics",
+    "SynergyMetrics",
     "accumulators",
     "cycle_metrics",
     "energy_per_cycle",
     "metrics_from_accumulators",
+    "principal_components",
+    "synergy_metrics",
 ]

@@ -1,0 +1,612 @@
+"""The paper's contrast run: PD, tacit learning and feedback-error learning side by side.
+
+The paper argues against feedback-error learning (FEL) without running it.
+Here it runs, with two desired joint trajectories for the redundant arm,
+both made outside the controller (the controller only reads them by phase):
+
+``"fel_ik"``: FEL (a), inverse kinematics
+    The target path mapped into joint space by the pseudo-inverse of the
+    Jacobian with a null-space pull to the neutral posture (0, 90, 0) deg,
+    integrated along the path until the motion repeats (:func:`ik_desired`).
+    Uses only forward kinematics (the segment lengths).
+``"fel_optimal"``: FEL (b), cost-function based optimisation
+    The minimum-energy periodic optimum of :mod:`tacitarm.optimal.periodic`
+    for the loaded arm (the "FEL together with cost-function based
+    optimisation" of the paper's introduction; model-based, needs casadi):
+    :func:`optimal_desired`.
+
+:func:`contrasts` runs the four controllers at each load and reports, per
+controller and load, Table 1's per-cycle measures at the last cycle and how
+fast each learns.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm.arm import kinematics
+from tacitarm.arm.model import ArmParams
+from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
+from tacitarm.experiments import paper
+from tacitarm.experiments.presets import (
+    PAPER_DURATION,
+    PAPER_LOADS,
+    START_POSTURE,
+    make_controller,
+    paper_arm,
+    paper_task,
+)
+from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
+from tacitarm.simulation.result import SimulationResult
+from tacitarm.simulation.simulate import simulate
+from tacitarm.tasks.line import LineTask
+
+__all__ = [
+    "CONTRAST_CONTROLLERS",
+    "CONTROLLER_LABELS",
+    "Contrasts",
+    "contrasts",
+    "ik_desired",
+    "learning_cycles",
+    "optimal_desired",
+]
+
+#: Controllers of the contrast, in the order of the tables and figures.
+CONTRAST_CONTROLLERS = ("pd", "tacit", "fel_ik", "fel_optimal")
+#: Labels for tables and figures.
+CONTROLLER_LABELS = {
+    "pd": "PD (eq. 1)",
+    "tacit": "tacit learning (eq. 2)",
+    "fel_ik": "FEL (a): IK, null-space pull",
+    "fel_optimal": "FEL (b): minimum-energy optimum",
+}
+#: Rows of the desired-trajectory tables [-].
+DESIRED_NODES = 400
+#: "Learnt" means within this fraction of the way from the first to the final error [-].
+LEARN_FRACTION = 0.1
+
+
+# --- desired trajectories (outside the controller wall) ---------------------------------
+def ik_desired(
+    arm: ArmParams,
+    task: LineTask,
+    *,
+    neutral: Sequence[float] = START_POSTURE,
+    nodes: int = DESIRED_NODES,
+    pull: float = 5.0,
+    correction: float = 50.0,
+    warmup_cycles: int = 3,
+    substeps: int = 1,
+) -> DesiredTrajectory:
+    """FEL (a)'s desired joint trajectory: resolved-rate inverse kinematics.
+
+    ``thetadot = J+ (rdot + kappa (r - p)) + alpha (I - J+ J)(theta0 - theta)``
+    with ``J+ = J^T (J J^T)^-1`` the pseudo-inverse of the endpoint Jacobian:
+    the minimum-norm joint velocity that moves the endpoint along the target
+    (with a correction of the drift, gain ``kappa``), plus a pull towards the
+    neutral posture ``theta0`` in the Jacobian's null space (gain ``alpha``),
+    which resolves the redundancy without moving the endpoint. Integrated
+    with RK4 from ``theta0`` over ``warmup_cycles`` periods, until the motion
+    repeats, and sampled over one more.
+
+    Parameters
+    ----------
+    arm : ArmParams
+        Only its segment lengths are used (forward kinematics).
+    task : LineTask
+        The target path; its period is the table's.
+    neutral : sequence of float
+        ``theta0`` [rad], the start and the null-space pull's goal (the paper's
+        neutral posture (0, 90, 0) deg by default).
+    nodes : int
+        Rows of the table, >= 8.
+    pull : float
+        ``alpha`` [1/s], > 0.
+    correction : float
+        ``kappa`` [1/s], > 0.
+    warmup_cycles : int
+        Periods integrated before the sampled one, >= 1.
+    substeps : int
+        RK4 steps per row, >= 1.
+
+    Returns
+    -------
+    DesiredTrajectory
+        With ``source = "ik-nullspace"``.
+    """
+    if not isinstance(arm, ArmParams):
+        raise v.ParameterError(f"arm must be an ArmParams, got {type(arm).__name__}")
+    if not isinstance(task, LineTask):
+        raise v.ParameterError(f"task must be a LineTask, got {type(task).__name__}")
+    L = np.asarray(arm.lengths, dtype=float)
+    n = arm.n_joints
+    q = np.array(v.vector("neutral [rad]", neutral, length=n))
+    q0 = q.copy()
+    K = v.integer("nodes", nodes, minimum=8)
+    alpha = v.real("pull [1/s]", pull, positive=True)
+    kappa = v.real("correction [1/s]", correction, positive=True)
+    warm = v.integer("warmup_cycles", warmup_cycles, minimum=1)
+    sub = v.integer("substeps", substeps, minimum=1)
+    T = task.period
+    h = T / (K * sub)
+    eye = np.eye(n)
+
+    def rate(t: float, th: np.ndarray) -> np.ndarray:
+        r, rd, _ = task.evaluate(t)
+        J = kinematics.jacobian(L, th)
+        Jp = J.T @ np.linalg.inv(J @ J.T)
+        e = r - kinematics.endpoint(L, th)
+        return Jp @ (rd + kappa * e) + alpha * (eye - Jp @ J) @ (q0 - th)
+
+    out_q = np.empty((K, n))
+    out_qd = np.empty((K, n))
+    t = 0.0
+    for step in range((warm + 1) * K * sub):
+        row = step - warm * K * sub
+        if row >= 0 and row % sub == 0:
+            out_q[row // sub] = q
+            out_qd[row // sub] = rate(t, q)
+        k1 = rate(t, q)
+        k2 = rate(t + h / 2, q + h / 2 * k1)
+        k3 = rate(t + h / 2, q + h / 2 * k2)
+        k4 = rate(t + h, q + h * k3)
+        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        t = (step + 1) * h
+    return DesiredTrajectory(out_q, out_qd, T, "ik-nullspace")
+
+
+def ik_residuals(desired: DesiredTrajectory, arm: ArmParams, task: LineTask) -> dict[str, float]:
+    """How good a desired trajectory is as a kinematic plan.
+
+    Returns the RMS distance [m] of its endpoint from the target at the rows
+    (``endpoint_rms_m``) and the RMS distance [rad] of its joint angles from
+    the neutral posture (``neutral_rms_rad``).
+    """
+    t = np.arange(desired.nodes) * desired.period / desired.nodes
+    p = kinematics.endpoint(arm.lengths, desired.q)
+    e = p - task.target(t)
+    return {
+        "endpoint_rms_m": float(np.sqrt(np.mean(np.sum(e * e, axis=1)))),
+        "neutral_rms_rad": float(
+            np.sqrt(np.mean(np.sum((desired.q - np.array(START_POSTURE)) ** 2, axis=1)))
+        ),
+    }
+
+
+def optimal_desired(solution: Any, *, nodes: int = DESIRED_NODES) -> DesiredTrajectory:
+    """FEL (b)'s desired joint trajectory from a minimum-energy optimum.
+
+    Parameters
+    ----------
+    solution : OptimalSolution
+        From :func:`tacitarm.optimal.periodic.solve_periodic` (angles [rad] and
+        velocities [rad/s] at its ``N`` nodes over one period).
+    nodes : int
+        Rows of the table, >= 8.
+
+    Returns
+    -------
+    DesiredTrajectory
+        The nodes resampled onto ``nodes`` rows by periodic cubic Hermite
+        interpolation (the solver's angles and velocities at each node), with
+        ``source = "optimal-<cost>"``.
+    """
+    for name in ("q", "qd", "t", "period", "settings"):
+        if not hasattr(solution, name):
+            raise v.ParameterError(
+                f"solution must be an OptimalSolution (from solve_periodic), "
+                f"got {type(solution).__name__} without {name!r}"
+            )
+    K = v.integer("nodes", nodes, minimum=8)
+    qn, qdn = np.asarray(solution.q, dtype=float), np.asarray(solution.qd, dtype=float)
+    N, T = qn.shape[0], float(solution.period)
+    h = T / N
+    s = np.arange(K) / K * N
+    k = np.floor(s + 1e-12).astype(int) % N
+    u = (s - np.floor(s + 1e-12))[:, None]
+    k1 = (k + 1) % N
+    h00, h10 = 2 * u**3 - 3 * u**2 + 1, u**3 - 2 * u**2 + u
+    h01, h11 = -2 * u**3 + 3 * u**2, u**3 - u**2
+    q = h00 * qn[k] + h10 * h * qdn[k] + h01 * qn[k1] + h11 * h * qdn[k1]
+    d00, d10 = (6 * u**2 - 6 * u) / h, 3 * u**2 - 4 * u + 1
+    d01, d11 = (-6 * u**2 + 6 * u) / h, 3 * u**2 - 2 * u
+    qd = d00 * qn[k] + d10 * qdn[k] + d01 * qn[k1] + d11 * qdn[k1]
+    return DesiredTrajectory(q, qd, T, f"optimal-{solution.settings.cost}")
+
+
+# --- learning speed ---------------------------------------------------------------------
+def learning_cycles(error: np.ndarray, fraction: float = LEARN_FRACTION) -> dict[str, int | None]:
+    """How many cycles a run takes to learn, from its per-cycle error.
+
+    Parameters
+    ----------
+    error : array_like, shape (K,)
+        Per-cycle RMS error [m].
+    fraction : float
+        Tolerance [-], in (0, 1).
+
+    Returns
+    -------
+    dict
+        ``cycles_to_learn``: the first cycle (1-based) from which the error
+        stays within ``fraction`` of the way from the first cycle's error to
+        the final one (``e_c - e_K <= fraction (e_1 - e_K)`` for all later
+        cycles); ``cycles_within_10pct``: the first cycle from which it stays
+        within ``fraction`` of the final error itself (``|e_c - e_K| <=
+        fraction e_K``). ``None`` for an empty or non-finite record.
+    """
+    e = np.asarray(error, dtype=float)
+    f = v.real("fraction", fraction, positive=True, maximum=1.0)
+    if e.size == 0 or not np.all(np.isfinite(e)):
+        return {"cycles_to_learn": None, "cycles_within_10pct": None}
+
+    def first_from(ok: np.ndarray) -> int:
+        bad = np.flatnonzero(~ok)  # the last cycle is always ok
+        return 1 if bad.size == 0 else int(bad[-1]) + 2
+
+    final = e[-1]
+    span = max(e[0] - final, 0.0)
+    return {
+        "cycles_to_learn": first_from(e - final <= f * span + 1e-15),
+        "cycles_within_10pct": first_from(np.abs(e - final) <= f * final + 1e-15),
+    }
+
+
+# --- the experiment -------------------------------------------------------------------------
+@dataclass(frozen=True)
+class Contrasts:
+    """The contrast of PD, tacit learning and FEL (a), (b) at each load.
+
+    Attributes
+    ----------
+    rows : list of dict
+        One per controller and load (see :meth:`records`).
+    metrics : dict
+        ``(controller, load_kg) -> CycleMetrics`` of the full runs.
+    settings : dict
+        How the runs were made.
+    notes : list of str
+        What was skipped and why (for example FEL (b) without casadi).
+    desired : dict
+        ``(controller, load_kg) -> DesiredTrajectory`` of the FEL runs.
+    """
+
+    rows: list[dict[str, Any]]
+    metrics: dict[tuple[str, float], CycleMetrics]
+    settings: dict[str, Any]
+    notes: list[str]
+    desired: dict[tuple[str, float], DesiredTrajectory]
+
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        """Controllers that ran, in :data:`CONTRAST_CONTROLLERS` order."""
+        ran = {c for c, _ in self.metrics}
+        return tuple(c for c in CONTRAST_CONTROLLERS if c in ran)
+
+    @property
+    def loads(self) -> tuple[float, ...]:
+        """Loads [kg] (as the paper states them), in the order run."""
+        return tuple(self.settings["loads"])
+
+    def row(self, controller: str, load_kg: float) -> dict[str, Any]:
+        """The row of ``controller`` at ``load_kg`` [kg]."""
+        for r in self.rows:
+            if r["controller"] == controller and r["load_kg"] == load_kg:
+                return r
+        raise v.ParameterError(
+            f"(controller, load_kg) must be one of "
+            f"{[(r['controller'], r['load_kg']) for r in self.rows]}, "
+            f"got {(controller, load_kg)!r}"
+        )
+
+    def records(self) -> list[dict[str, Any]]:
+        """Rows as plain dicts (the ``--format json`` output)."""
+        return [dict(r) for r in self.rows]
+
+    def to_json(self) -> str:
+        """JSON list, one object per controller and load; NaN becomes null."""
+
+        def clean(x):
+            if isinstance(x, float) and not math.isfinite(x):
+                return None
+            if isinstance(x, dict):
+                return {k: clean(y) for k, y in x.items()}
+            if isinstance(x, list):
+                return [clean(y) for y in x]
+            return x
+
+        return json.dumps([clean(r) for r in self.rows], indent=1)
+
+    def to_text(self) -> str:
+        """Per load, one line per controller: error, energy, FB share, learning speed."""
+        st = self.settings
+        lines = [
+            f"Contrasts: PD, tacit learning and feedback-error learning over {st['duration']:g} s "
+            f"(engine {st['engine']}, {st['integrator']}, dt {st['dt']:g} s, energy "
+            f"{st['energy']}).",
+            "err/E: per-cycle RMS error [m] and energy [J], first and last cycle; FB: feedback "
+            "share of the energy in the last cycle;",
+            f"learn: cycles until the error stays within {LEARN_FRACTION:.0%} of the way from "
+            f"the first to the final value; 10%: until it stays within {LEARN_FRACTION:.0%} of "
+            "the final value.",
+            "",
+        ]
+        head = (
+            f"  {'controller':31} {'err 1':>7} {'err end':>8} {'E 1':>7} {'E end':>7} "
+            f"{'FB':>6} {'learn':>6} {'10%':>5}"
+        )
+        for load in self.loads:
+            lines += [f"{load:g} kg (as stated; simulated {0.3 * load:g} kg)", head]
+            for c in self.controllers:
+                r = self.row(c, load)
+                lines.append(
+                    f"  {CONTROLLER_LABELS[c]:31} {r['error_first_m']:7.4f} "
+                    f"{r['error_rms_m']:8.4f} {r['energy_first_j']:7.2f} {r['energy_j']:7.2f} "
+                    f"{100 * r['share_fb']:5.1f}% {_n(r['cycles_to_learn']):>6} "
+                    f"{_n(r['cycles_within_10pct']):>5}"
+                )
+            lines.append("")
+        for key, d in sorted(self.settings.get("desired", {}).items()):
+            lines.append(f"desired trajectory {key}: {d}")
+        lines += [f"note: {n}" for n in self.notes]
+        return "\n".join(lines).rstrip() + "\n"
+
+
+def _n(x) -> str:
+    return "-" if x is None else str(x)
+
+
+def _row(controller: str, load: float, m: CycleMetrics, health: dict[str, str]) -> dict:
+    """Table 1's keys at the last cycle, plus the learning speed and the per-cycle series."""
+    i = len(m) - 1
+    var = m.variability
+    t_end = float(m.t_end[i])
+    ref = None
+    if controller in ("pd", "tacit"):
+        ref = paper.TABLE1.get(load, {}).get(t_end, {}).get(controller)
+    pe = pE = pev = pEv = pff = pffv = pfb = pfbv = None
+    if ref is not None and controller == "tacit":
+        (pe, pev), (pE, pEv), (pff, pffv), (pfb, pfbv) = ref
+    elif ref is not None:
+        pe, pE = ref
+
+    def f(x) -> float | None:
+        return None if x is None else float(x)
+
+    speed = learning_cycles(m.error_rms)
+    period = float(m.t_end[0]) if len(m) else None
+    return {
+        "load_kg": load,
+        "time_s": t_end,
+        "controller": controller,
+        "error_rms_m": float(m.error_rms[i]),
+        "energy_j": float(m.energy[i]),
+        "energy_ff_j": float(m.energy_ff[i]),
+        "energy_fb_j": float(m.energy_fb[i]),
+        "share_ff": float(m.share_ff[i]),
+        "share_fb": float(m.share_fb[i]),
+        "error_var_m": float(var["error_rms"][i]),
+        "energy_var_j": float(var["energy"][i]),
+        "energy_ff_var_j": float(var["energy_ff"][i]),
+        "energy_fb_var_j": float(var["energy_fb"][i]),
+        "correlation": float(m.correlation[i]),
+        "paper_error_rms_m": f(pe),
+        "paper_energy_j": f(pE),
+        "paper_energy_ff_j": f(pff),
+        "paper_energy_fb_j": f(pfb),
+        "paper_error_var_m": f(pev),
+        "paper_energy_var_j": f(pEv),
+        "paper_energy_ff_var_j": f(pffv),
+        "paper_energy_fb_var_j": f(pfbv),
+        "error_first_m": float(m.error_rms[0]),
+        "energy_first_j": float(m.energy[0]),
+        "cycles_to_learn": speed["cycles_to_learn"],
+        "cycles_within_10pct": speed["cycles_within_10pct"],
+        "learn_time_s": (
+            None
+            if speed["cycles_to_learn"] is None or period is None
+            else speed["cycles_to_learn"] * period
+        ),
+        "health": dict(health),
+        "per_cycle": {
+            "t_end_s": m.t_end.tolist(),
+            "error_rms_m": m.error_rms.tolist(),
+            "energy_j": m.energy.tolist(),
+            "share_fb": m.share_fb.tolist(),
+        },
+    }
+
+
+def fel_controller(desired: DesiredTrajectory, gains: FELGains | None = None) -> FELController:
+    """The FEL controller of the contrast: ``desired`` with ``gains`` (the defaults)."""
+    return FELController(desired, gains)
+
+
+def contrasts(
+    loads: Sequence[float] = PAPER_LOADS,
+    duration: float = PAPER_DURATION,
+    *,
+    controllers: Sequence[str] = CONTRAST_CONTROLLERS,
+    engine: str = "native",
+    integrator: str = "semi_implicit_euler",
+    dt: float = 1e-3,
+    com: str = "de_leva",
+    energy: str = "abs_work",
+    fel_gains: FELGains | None = None,
+    optimal_settings: Any = None,
+    progress: Callable[[str], None] | None = None,
+) -> Contrasts:
+    """Run PD, tacit learning, FEL (a) and FEL (b) at each load and compare them.
+
+    Parameters
+    ----------
+    loads : sequence of float
+        Hand loads as the paper states them [kg], >= 0 (scaled by 0.3 like the arm).
+    duration : float
+        Simulated time of each run [s], at least one cycle (2 s).
+    controllers : sequence of str
+        Any of :data:`CONTRAST_CONTROLLERS`.
+    engine, integrator, dt
+        Simulation settings (see :func:`tacitarm.simulate`); dt in [s].
+    com : {"de_leva", "mid"}
+        Centres of mass of the arm.
+    energy : str
+        Energy reading (see :mod:`tacitarm.metrics.cycles`).
+    fel_gains : FELGains, optional
+        Gains of both FEL controllers (the defaults of :class:`FELGains`).
+    optimal_settings : OptimalControlSettings, optional
+        Settings of FEL (b)'s optimisation (the defaults of
+        :class:`tacitarm.optimal.periodic.OptimalControlSettings`).
+    progress : callable, optional
+        Called with a short message before each run or solve.
+
+    Returns
+    -------
+    Contrasts
+        FEL (b) is left out, with a note, when casadi is not installed or the
+        optimiser fails.
+
+    Notes
+    -----
+    Short runs do not settle; the runs' warnings are caught and kept in each
+    row's ``health`` instead of being issued.
+    """
+    loads = tuple(v.real("load [kg]", x, nonnegative=True) for x in loads)
+    if not loads:
+        raise v.ParameterError("loads [kg] must hold at least one load, got none")
+    duration = v.real("duration [s]", duration, positive=True)
+    task = paper_task()
+    if duration < task.period:
+        raise v.ParameterError(
+            f"duration [s] must cover at least one cycle of {task.period:g} s, got {duration!r}"
+        )
+    if isinstance(controllers, str):
+        controllers = (controllers,)
+    wanted = tuple(v.choice("controller", c, CONTRAST_CONTROLLERS) for c in controllers)
+    if not wanted:
+        raise v.ParameterError(f"controllers must name some of {list(CONTRAST_CONTROLLERS)}")
+    v.choice("energy", energy, ENERGY_READINGS)
+    if fel_gains is not None and not isinstance(fel_gains, FELGains):
+        raise v.ParameterError(f"fel_gains must be a FELGains or None, got {v._fmt(fel_gains)}")
+    if progress is not None and not callable(progress):
+        raise v.ParameterError(f"progress must be a callable or None, got {v._fmt(progress)}")
+
+    def say(msg: str) -> None:
+        if progress is not None:
+            progress(msg)
+
+    notes: list[str] = []
+    solver = None
+    if "fel_optimal" in wanted:
+        try:
+            import casadi  # noqa: F401
+
+            from tacitarm.optimal.periodic import (
+                OptimalControlError,
+                OptimalControlSettings,
+                solve_periodic,
+            )
+
+            solver = (solve_periodic, OptimalControlError, OptimalControlSettings)
+        except ImportError:
+            notes.append(
+                "FEL (b) skipped: its desired trajectory is the minimum-energy optimum of "
+                "tacitarm.optimal, which needs casadi (pip install casadi)"
+            )
+    metrics: dict[tuple[str, float], CycleMetrics] = {}
+    rows: list[dict[str, Any]] = []
+    desired_all: dict[tuple[str, float], DesiredTrajectory] = {}
+    desired_info: dict[str, str] = {}
+    ik = None
+    previous = None
+    for load in loads:
+        arm = paper_arm(load, com=com)
+        for ctrl in wanted:
+            if ctrl in ("pd", "tacit"):
+                controller = make_controller(ctrl)
+            elif ctrl == "fel_ik":
+                if ik is None:
+                    say("contrasts: inverse kinematics of FEL (a)")
+                    ik = ik_desired(arm, task)
+                    res = ik_residuals(ik, arm, task)
+                    desired_info["fel_ik"] = (
+                        f"pseudo-inverse with null-space pull to (0, 90, 0) deg; endpoint "
+                        f"{res['endpoint_rms_m']:.2e} m RMS from the target, "
+                        f"{res['neutral_rms_rad']:.3f} rad RMS from neutral"
+                    )
+                desired = ik
+                controller = fel_controller(desired, fel_gains)
+            else:
+                if solver is None:
+                    continue
+                solve, failure, settings_cls = solver
+                say(f"contrasts: minimum-energy optimum of FEL (b) at {load:g} kg")
+                try:
+                    sol = solve(
+                        arm,
+                        task,
+                        optimal_settings if optimal_settings is not None else settings_cls(),
+                        initial=previous,
+                    )
+                except failure as exc:
+                    notes.append(f"FEL (b) at {load:g} kg skipped: the optimiser failed: {exc}")
+                    continue
+                previous = sol
+                desired = optimal_desired(sol)
+                res = ik_residuals(desired, arm, task)
+                desired_info[f"fel_optimal {load:g} kg"] = (
+                    f"{sol.settings.cost} optimum ({sol.settings.n_intervals} intervals, "
+                    f"energy {sol.energy:.2f} J, {sol.status}); endpoint "
+                    f"{res['endpoint_rms_m']:.2e} m RMS from the target, "
+                    f"{res['neutral_rms_rad']:.3f} rad RMS from neutral"
+                )
+                controller = fel_controller(desired, fel_gains)
+            if ctrl.startswith("fel"):
+                desired_all[(ctrl, load)] = desired
+            say(f"contrasts: {ctrl} at {load:g} kg on {engine}")
+            result = _run(arm, controller, task, duration, engine, integrator, dt, ctrl)
+            m = cycle_metrics(result, energy=energy)
+            if len(m) == 0:
+                raise v.ParameterError(
+                    f"duration [s] = {duration!r} holds no whole cycle of {task.period:g} s"
+                )
+            metrics[(ctrl, load)] = m
+            rows.append(_row(ctrl, load, m, result.health))
+    settings = {
+        "loads": list(loads),
+        "duration": duration,
+        "engine": engine,
+        "integrator": integrator,
+        "dt": dt,
+        "com": com,
+        "energy": energy,
+        "controllers": [c for c in CONTRAST_CONTROLLERS if c in wanted],
+        "fel_gains": (fel_gains or FELGains()).to_dict(),
+        "desired": desired_info,
+    }
+    return Contrasts(rows, metrics, settings, notes, desired_all)
+
+
+def _run(arm, controller, task, duration, engine, integrator, dt, name) -> SimulationResult:
+    """One run, its warnings kept in ``result.health`` rather than issued."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", v.TacitarmWarning)
+        return simulate(
+            arm,
+            controller,
+            task,
+            START_POSTURE,
+            duration=duration,
+            engine=engine,
+            integrator=integrator,
+            dt=dt,
+            meta={"controller_name": name},
+        )

@@ -1,0 +1,159 @@
+"""Tacit learning under sensory delay and signal-dependent motor noise.
+
+Runs the paper's 70 s tacit task (0.5 kg by default) at the paper's gains
+with a feedback delay from 0 to 100 ms on everything the controller senses,
+and with motor noise whose standard deviation is proportional to the
+command (Harris and Wolpert 1998), several seeds per level; classifies every
+run (:func:`tacitarm.sweeps.classify.classify_run`) and reports its last
+cycle's error and energy, and the first delay at which the run stops
+converging.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from tacitarm import _validation as v
+from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.simulation.batch import Run, simulate_batch
+
+__all__ = ["DEFAULT_DELAYS", "DEFAULT_NOISES", "SensorimotorResult", "sensorimotor"]
+
+#: Feedback delays [s].
+DEFAULT_DELAYS = tuple(round(0.01 * i, 3) for i in range(11))
+#: Motor noise levels: standard deviation relative to the command [-].
+DEFAULT_NOISES = (0.0, 0.05, 0.1, 0.2, 0.4)
+
+
+@dataclass(frozen=True)
+class SensorimotorResult:
+    """One row per run: ``kind`` (delay or noise), ``level``, ``seed``, class and metrics."""
+
+    rows: list[dict[str, Any]]
+    settings: dict[str, Any]
+
+    def first_failing_delay(self) -> float | None:
+        """The smallest delay [s] whose run does not converge, or ``None``."""
+        bad = [r["level"] for r in self.rows if r["kind"] == "delay" and r["class"] != "converged"]
+        return min(bad) if bad else None
+
+    def to_json(self) -> str:
+        """Rows, settings and the first failing delay as JSON."""
+        return json.dumps(
+            {
+                "settings": self.settings,
+                "rows": self.rows,
+                "first_failing_delay_s": self.first_failing_delay(),
+            },
+            indent=2,
+        )
+
+    def to_text(self) -> str:
+        """A table of the runs."""
+        lines = [
+            f"tacit learning at {self.settings['load_kg']:g} kg, "
+            f"{self.settings['duration_s']:g} s, paper's gains; last cycle",
+            f"{'perturbation':<22}{'seed':>5}{'error [m]':>11}{'energy [J]':>12}"
+            f"{'FB share':>10}  class",
+        ]
+        for r in self.rows:
+            label = (
+                f"delay {1000 * r['level']:.0f} ms"
+                if r["kind"] == "delay"
+                else f"noise {100 * r['level']:.0f} %"
+            )
+            lines.append(
+                f"{label:<22}{r['seed']:>5}{r['error_rms_m']:>11.4f}"
+                f"{r['energy_j']:>12.2f}{100 * r['share_fb']:>9.1f}%  {r['class']}"
+            )
+        d = self.first_failing_delay()
+        lines.append(
+            "first delay that does not converge: "
+            + ("none up to the largest tried" if d is None else f"{1000 * d:.0f} ms")
+        )
+        return "\n".join(lines)
+
+
+def sensorimotor(
+    delays: Sequence[float] = DEFAULT_DELAYS,
+    noises: Sequence[float] = DEFAULT_NOISES,
+    *,
+    seeds: int = 3,
+    load_kg: float = 0.5,
+    duration: float = 70.0,
+    threads: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> SensorimotorResult:
+    """Run the delay and noise scales (all runs in one batch, ``record="cycles"``).
+
+    Parameters
+    ----------
+    delays : sequence of float
+        Feedback delays [s], each a whole number of 1 ms steps in [0, 1].
+    noises : sequence of float
+        Relative motor noise levels [-], >= 0.
+    seeds : int
+        Seeds per noise level, >= 1.
+    load_kg, duration : float
+        Hand load [kg] and run length [s].
+    threads : int, optional
+        numba threads.
+    progress : callable, optional
+        Called with a message before the batch.
+    """
+    from tacitarm.sweeps.classify import classify_run, run_class_inputs
+
+    seeds = v.integer("seeds", seeds, minimum=1)
+    arm, task = paper_arm(v.real("load_kg [kg]", load_kg, nonnegative=True)), paper_task()
+    specs, runs = [], []
+    for d in delays:
+        specs.append(("delay", float(d), 0))
+        runs.append(Run(arm, make_controller("tacit"), task, START_POSTURE, duration, delay=d))
+    for s in noises:
+        for seed in range(seeds):
+            specs.append(("noise", float(s), seed))
+            runs.append(
+                Run(
+                    arm,
+                    make_controller("tacit"),
+                    task,
+                    START_POSTURE,
+                    duration,
+                    motor_noise=s,
+                    seed=seed,
+                )
+            )
+    if progress:
+        progress(f"sensorimotor: {len(runs)} runs")
+    out = simulate_batch(runs, record="cycles", threads=threads)
+    df = out.cycles()
+    rows = []
+    for i, (kind, level, seed) in enumerate(specs):
+        cyc = df[df.run == i]
+        cls, reason = classify_run(cyc, out.status[i], **run_class_inputs(runs[i]))
+        last = cyc.iloc[-1] if len(cyc) else None
+        rows.append(
+            {
+                "kind": kind,
+                "level": level,
+                "seed": seed,
+                "class": cls,
+                "reason": reason,
+                "status": out.status[i]["status"],
+                "error_rms_m": float(last.error_rms_m) if last is not None else float("nan"),
+                "energy_j": float(last.energy_j) if last is not None else float("nan"),
+                "share_fb": float(last.share_fb) if last is not None else float("nan"),
+            }
+        )
+    settings = {
+        "load_kg": load_kg,
+        "duration_s": duration,
+        "seeds": seeds,
+        "delays_s": list(map(float, delays)),
+        "noises": list(map(float, noises)),
+    }
+
+    return SensorimotorResult(rows, settings)
