@@ -32,11 +32,13 @@ def line_target(j, t, params, state, r, rd, rdd):
     """Task kernel of :class:`LineTask` (signature of :mod:`tacitarm.kernel`).
 
     ``params = (amplitude, midpoint, omega, phase, steps_per_cycle)``,
-    ``state = (osc,)`` with ``osc = (sin, cos, sin(omega dt), cos(omega dt))``.
-    The sine advances by an exact rotation of (sin, cos) each step and is
-    recomputed every :data:`RESYNC` steps: it agrees with
-    ``sin(omega t + phase)`` to about 1e-15 and saves a sine per step.
-    Returns the cycle index ``j // steps_per_cycle``.
+    ``state = (osc,)`` with ``osc = (sin, cos, sin(omega dt), cos(omega dt),
+    cycle, next cycle's first step)``. The sine advances by an exact rotation of
+    (sin, cos) each step and is recomputed every :data:`RESYNC` steps: it agrees
+    with ``sin(omega t + phase)`` to about 1e-15 and saves a sine per step.
+    Returns the cycle index ``j // steps_per_cycle``, counted up at each
+    boundary rather than divided (an integer division costs more than the rest
+    of the kernel).
     """  # pragma: no cover - compiled
     amp, mid, omega, phase, per = params
     osc = state[0]
@@ -56,7 +58,13 @@ def line_target(j, t, params, state, r, rd, rdd):
         r[a] = mid[a] + sn * amp[a]
         rd[a] = omega * cs * amp[a]
         rdd[a] = -w2 * sn * amp[a]
-    return j // per
+    if j == 0:
+        osc[4] = 0.0
+        osc[5] = per
+    elif j >= osc[5]:
+        osc[4] += 1.0
+        osc[5] += per
+    return int(osc[4])
 
 
 @register_task
@@ -160,7 +168,7 @@ class LineTask(Task):
     def kernel(self, dt: float) -> Kernel:
         """``params = (amplitude, midpoint, omega, phase, per)``, ``state = (osc,)``."""
         w = 2.0 * math.pi * self.frequency
-        osc = np.array([0.0, 1.0, math.sin(w * dt), math.cos(w * dt)])
+        osc = np.array([0.0, 1.0, math.sin(w * dt), math.cos(w * dt), 0.0, 0.0])
         params = (
             np.array(self.amplitude, dtype=float),
             np.array(self.midpoint, dtype=float),
