@@ -35,6 +35,7 @@ _CONTROLLERS = ("pd", "tacit", "high_gain_pd")
 _COSTS = ("abs_work", "torque_squared")
 _TRACKING = ("hard", "weighted")
 _FIGURE_FORMATS = ("png", "svg", "pdf")
+_SENSITIVITY_METHODS = ("sobol", "morris")
 
 
 def _energy_readings() -> tuple[str, ...]:
@@ -140,6 +141,112 @@ def _add_formats(p: argparse.ArgumentParser, default: str, note: str = "") -> No
     )
 
 
+def _add_sensitivity_parser(what) -> None:
+    p = what.add_parser(
+        "sensitivity",
+        help="global sensitivity (SALib) of Table 1 to the paper's unstated parameters",
+        description="Vary the centres of mass, the inertias, the hand load's own inertia, "
+        "joint damping and armature over plausible ranges, rerun Table 1 for every setting, "
+        "and report which parameter moves which cell and the setting closest to the paper's.",
+    )
+    p.add_argument(
+        "--method",
+        choices=_SENSITIVITY_METHODS,
+        default="sobol",
+        help="sobol (Saltelli sampling, S1 and ST; default) or morris (mu*, sigma; cheaper)",
+    )
+    p.add_argument(
+        "--samples",
+        type=int,
+        default=None,
+        metavar="N",
+        help="Sobol: base samples, a power of 2 (N x 9 settings of 6 runs; default 256); "
+        "Morris: trajectories (N x 8 settings; default 64)",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed, >= 0 (default: 0)")
+    p.add_argument(
+        "--times",
+        default="70",
+        metavar="LIST",
+        help="comma-separated Table 1 times [s] whose cells are analysed (default: 70; "
+        "for example 10,70)",
+    )
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=70.0,
+        metavar="S",
+        help="length of every run [s], a whole number of 2 s cycles, >= the largest of "
+        "--times (default: 70, the paper's)",
+    )
+    p.add_argument(
+        "--per-joint",
+        action="store_true",
+        help="one damping and one armature per joint instead of one shared value each",
+    )
+    p.add_argument(
+        "--threads", type=int, default=None, metavar="N", help="numba threads (default: all cores)"
+    )
+    p.add_argument(
+        "--format",
+        choices=("text", "json", "csv"),
+        default="text",
+        help="what to print (default: text)",
+    )
+    _add_out(p, "sensitivity.json and sensitivity.csv")
+
+
+def _add_forcefield_parser(what) -> None:
+    p = what.add_parser(
+        "forcefield",
+        help="force-field adaptation: curl field on centre-out reaching, catch trials, washout",
+    )
+    p.add_argument(
+        "--controllers",
+        default=None,
+        metavar="LIST",
+        help="comma-separated controllers, of pd, tacit, fel_a (default: the experiment's)",
+    )
+    p.add_argument(
+        "--load", type=float, default=0.0, metavar="KG", help="hand load [kg], >= 0 (default: 0)"
+    )
+    p.add_argument(
+        "--b",
+        type=float,
+        default=4.0,
+        metavar="N_S_PER_M",
+        help="curl field strength b [N s/m], finite (default: 4)",
+    )
+    for name, default, what_ in (("baseline", 16, "trials before the field"),
+                                 ("learning", 64, "trials in the field"),
+                                 ("washout", 16, "trials after the field")):  # fmt: skip
+        p.add_argument(
+            f"--{name}",
+            type=int,
+            default=default,
+            metavar="N",
+            help=f"{what_}, >= 1 (default: {default})",
+        )
+    p.add_argument(
+        "--catch-every",
+        type=int,
+        default=8,
+        metavar="N",
+        help="every N-th field trial is a catch trial (field off), >= 0; 0 for none (default: 8)",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of the target order")
+    p.add_argument(
+        "--engine", choices=_ENGINES, default="native", help="physics engine (default: native)"
+    )
+    p.add_argument(
+        "--format",
+        choices=("text", "json"),
+        default="text",
+        help="what to print (default: text)",
+    )
+    _add_out(p, "forcefield.json")
+
+
 def _parser() -> argparse.ArgumentParser:
     from tacitarm import __version__
 
@@ -176,6 +283,8 @@ def _parser() -> argparse.ArgumentParser:
     _add_out(fig, "figures/")
     _add_formats(fig, "png,pdf")
     _add_sim_options(fig)
+    _add_sensitivity_parser(what)
+    _add_forcefield_parser(what)
     allp = what.add_parser("all", help="tables, figures, claims.json and the HTML report")
     _add_out(allp, "everything")
     _add_formats(allp, "png,pdf", "; png is always written, for the report")
@@ -1113,6 +1222,139 @@ def _atlas(args) -> int:
     return 0
 
 
+def _parse_times(text: str) -> tuple[float, ...]:
+    from tacitarm.experiments.paper import TABLE1_TIMES
+
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    allowed = ", ".join(f"{t:g}" for t in TABLE1_TIMES)
+    out = []
+    for item in items:
+        try:
+            t = float(item)
+        except ValueError:
+            t = math.nan
+        if t not in TABLE1_TIMES:
+            raise ParameterError(
+                f"--times {text!r}: each time must be one of Table 1's ({allowed}) [s], "
+                f"comma-separated, got {item!r}"
+            )
+        out.append(t)
+    if not out:
+        raise ParameterError(f"--times {text!r}: give at least one of Table 1's times ({allowed})")
+    return tuple(sorted(set(out)))
+
+
+def _sensitivity(args) -> int:
+    out = _check_out_folder(args.out)
+    times = _parse_times(args.times)
+    duration = args.duration
+    cycles = round(duration / _PERIOD) if math.isfinite(duration) else 0
+    if cycles < 1 or abs(cycles * _PERIOD - duration) > 1e-9 * duration:
+        raise ParameterError(
+            f"--duration {duration!r}: the run's length [s] must be a whole number (>= 1) of "
+            f"{_PERIOD:g} s reaching cycles"
+        )
+    if max(times) > args.duration:
+        raise ParameterError(
+            f"--duration {args.duration!r}: must be >= the largest of --times ({max(times):g} s)"
+        )
+    _positive_option("--threads", args.threads)
+    if args.seed < 0:
+        raise ParameterError(f"--seed must be >= 0, got {args.seed}")
+    from tacitarm.experiments import sensitivity as sens
+
+    n = sens.DEFAULT_SAMPLES[args.method] if args.samples is None else args.samples
+    if n < 2 or (args.method == "sobol" and n & (n - 1)):
+        allowed = "a power of 2, >= 2" if args.method == "sobol" else ">= 2"
+        raise ParameterError(f"--samples must be {allowed} for --method {args.method}, got {n}")
+    d = len(sens.parameter_space(args.per_joint))
+    settings = n * (d + 2 if args.method == "sobol" else d + 1)
+    chunks = -(-settings // sens._CHUNK_SAMPLES)
+    out.mkdir(parents=True, exist_ok=True)
+    with _Progress(chunks) as progress:
+        result = sens.sensitivity(
+            samples=n,
+            method=args.method,
+            seed=args.seed,
+            threads=args.threads,
+            progress=progress,
+            times=times,
+            duration=args.duration,
+            per_joint=args.per_joint,
+        )
+    json_path = _write(out / "sensitivity.json", result.to_json())
+    csv_path = _write(out / "sensitivity.csv", result.to_csv())
+    if args.format == "json":
+        print(result.to_json())
+    elif args.format == "csv":
+        print(result.to_csv(), end="")
+    else:
+        print(result.to_text(), end="")
+        print(f"JSON written to {json_path}, CSV (one line per setting) to {csv_path}")
+    return 0
+
+
+def _forcefield(args) -> int:
+    out = _check_out_folder(args.out)
+    if not (math.isfinite(args.load) and args.load >= 0.0):
+        raise ParameterError(f"--load must be >= 0 [kg] and finite, got {args.load!r}")
+    if not math.isfinite(args.b):
+        raise ParameterError(f"--b must be a finite field strength [N s/m], got {args.b!r}")
+    for option, value in (("--baseline", args.baseline), ("--learning", args.learning),
+                          ("--washout", args.washout)):  # fmt: skip
+        _positive_option(option, value)
+    if args.catch_every < 0:
+        raise ParameterError(
+            f"--catch-every must be >= 0 (0: no catch trials), got {args.catch_every}"
+        )
+    if args.seed < 0:
+        raise ParameterError(f"--seed must be >= 0, got {args.seed}")
+    from tacitarm.experiments.forcefield import FORCEFIELD_CONTROLLERS, forcefield
+
+    kwargs: dict[str, Any] = {}
+    if args.controllers is not None:
+        names = tuple(dict.fromkeys(x.strip() for x in args.controllers.split(",") if x.strip()))
+        bad = [x for x in names if x not in FORCEFIELD_CONTROLLERS]
+        if bad or not names:
+            raise ParameterError(
+                f"--controllers {args.controllers!r}: each must be one of "
+                f"{list(FORCEFIELD_CONTROLLERS)}, comma-separated, got {bad or 'none'}"
+            )
+        if "fel_a" in names:
+            try:
+                from tacitarm.experiments import contrasts
+
+                contrasts.make_fel_controller  # noqa: B018
+            except (ImportError, AttributeError) as exc:
+                raise ParameterError(
+                    f"--controllers fel_a needs tacitarm.experiments.contrasts ({exc})"
+                ) from None
+        kwargs["controllers"] = names
+    n_runs = len(kwargs.get("controllers", ())) or None
+    out.mkdir(parents=True, exist_ok=True)
+    with _Progress(n_runs) as progress:
+        result = forcefield(
+            **kwargs,
+            load_kg=args.load,
+            b=args.b,
+            baseline=args.baseline,
+            learning=args.learning,
+            washout=args.washout,
+            catch_every=args.catch_every,
+            seed=args.seed,
+            engine=args.engine,
+            progress=progress,
+        )
+    text = result.to_json()
+    json_path = _write(out / "forcefield.json", text)
+    if args.format == "json":
+        print(text)
+    else:
+        print(result.to_text())
+        print(f"JSON written to {json_path}")
+    return 0
+
+
 def _scenarios(args) -> int:
     from tacitarm.experiments.presets import scenario, scenario_names
 
@@ -1186,9 +1428,14 @@ def _animate(args) -> int:
 
 def _dispatch(args) -> int:
     if args.command == "reproduce":
-        return {"table1": _table1, "table2": _table2, "figures": _figures, "all": _all}[args.what](
-            args
-        )
+        return {
+            "table1": _table1,
+            "table2": _table2,
+            "figures": _figures,
+            "sensitivity": _sensitivity,
+            "forcefield": _forcefield,
+            "all": _all,
+        }[args.what](args)
     return {
         "run": _run,
         "scenarios": _scenarios,

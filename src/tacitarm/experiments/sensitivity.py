@@ -1,0 +1,938 @@
+"""Why our energies differ from the paper's: global sensitivity of Table 1 to unstated parameters.
+
+The paper states the arm's segment lengths, masses and inertias (section 2.4)
+but not the centres of mass, any joint damping or armature, nor how the hand
+load is attached. With De Leva's centres of mass, no damping, no armature and
+a point load our errors at 70 s match Table 1 within 5 % while our energies
+differ by 6 to 27 %. This module varies those unstated parameters over
+physically plausible ranges (:data:`PARAMETERS`), reruns the six runs of
+Table 1 for every sampled setting, and measures how much each parameter
+moves each cell (Sobol indices from Saltelli sampling, or Morris elementary
+effects), and whether any sampled setting brings every cell within tolerance
+of the paper's.
+
+The parameter space
+-------------------
+``com_<segment>``
+    Centre of mass over segment length [-], within 20 % of De Leva's male
+    ratio (0.5772, 0.4574, 0.7900 for upper arm, forearm, hand).
+``inertia_scale``
+    Factor [-] on every segment's inertia about its centre of mass, 0.8-1.2
+    (the paper's inertias are De Leva's radii of gyration for one subject; a
+    20 % spread covers other subjects and the transverse column).
+``load_radius``
+    Radius [m] of the hand load taken as a solid sphere centred at the tip,
+    0 (a point load) to 0.05 m; its own inertia is ``0.4 m r^2``, scaled by
+    0.3 like the load (at 0.5 kg: up to 1.5e-4 kg m^2 simulated). No effect
+    at 0 kg.
+``damping`` (or ``damping_<joint>`` with ``per_joint=True``)
+    Joint viscous damping [N m s/rad], 0-0.05, on the simulated arm (not
+    scaled by 0.3). One value shared by the three joints by default: the
+    paper states none, and a shared value keeps the Sobol design at 9 runs
+    of Table 1 per base sample instead of 13.
+``armature`` (or ``armature_<joint>``)
+    Joint armature [kg m^2] before the 30 % scaling, 0 to 1e-3 (simulated
+    0 to 3e-4). Human joints have no rotor; an armature stands for inertia
+    a rigid-body model leaves out (soft tissue, the ODE solver's
+    regularisation). 1e-3 kg m^2 is 8 % of the upper arm's inertia and about
+    the hand's own (1.3e-3), a generous upper bound.
+
+Cells
+-----
+At each time of ``times`` (70 s; optionally also 10 s), for PD, tacit and
+high-gain PD at 0 and 0.5 kg: the endpoint RMS error [m] and the energy [J]
+of one cycle, plus tacit's FF and FB energies. The *criterion cells* are the
+errors (tolerance 5 %) and the total energies (tolerance 10 %); FF and FB are
+reported and analysed but not part of the criterion (the paper's FF and FB
+do not add up to its total).
+
+Diverged and unsettled runs
+---------------------------
+Every run is kept and flagged: ``diverged`` (the engine stopped it),
+``unsettled`` (at the last cycle the error or energy still changes by more
+than ``settle_tol`` from the cycle before). A flagged run gives NaN to its
+own cells for the indices: for Sobol, each Saltelli block (one base sample
+and its ``D + 1`` radial points) in which that run is flagged is left out of
+that run's cells' indices; for Morris, each trajectory in which it is
+flagged. The counts left out are reported per cell. The search for the best
+setting considers only samples with no flagged run.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import io
+import json
+import math
+import time
+import warnings
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm._validation import ParameterError
+from tacitarm.arm.anthropometry import DE_LEVA
+from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.experiments import paper
+from tacitarm.experiments.presets import (
+    CONTROLLER_NAMES,
+    PAPER_DURATION,
+    PAPER_INERTIAS,
+    PAPER_LENGTHS,
+    PAPER_LOADS,
+    PAPER_MASS_SCALE,
+    PAPER_MASSES,
+    START_POSTURE,
+    make_controller,
+    paper_task,
+)
+
+__all__ = [
+    "DEFAULT_SAMPLES",
+    "METHODS",
+    "Cell",
+    "Parameter",
+    "SensitivityResult",
+    "arm_for",
+    "cells_for",
+    "evaluate",
+    "nominal_values",
+    "parameter_space",
+    "sensitivity",
+]
+
+METHODS = ("sobol", "morris")
+#: Default base samples (Sobol: a power of 2) or trajectories (Morris) per method.
+DEFAULT_SAMPLES = {"sobol": 256, "morris": 64}
+#: Morris grid levels.
+MORRIS_LEVELS = 4
+#: Tolerances of the criterion: error cells 5 %, energy cells 10 %.
+TOLERANCES = {"error_rms_m": 0.05, "energy_j": 0.10}
+QUANTITIES = ("error_rms_m", "energy_j", "energy_ff_j", "energy_fb_j")
+#: Largest relative change from the cycle before at the last cycle of a settled run.
+SETTLE_TOL = 0.01
+#: Largest load radius [m] (a sphere at the tip).
+LOAD_RADIUS_MAX = 0.05
+#: Solid sphere: I = 0.4 m r^2.
+SPHERE_FACTOR = 0.4
+
+_SEGMENTS = ("upper_arm", "forearm", "hand")
+_JOINTS = ("shoulder", "elbow", "wrist")
+_CHUNK_SAMPLES = 128
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One unstated parameter and its plausible range.
+
+    Attributes
+    ----------
+    name : str
+        Key in a setting (``"com_forearm"``, ``"damping"``, ...).
+    low, high : float
+        Range sampled uniformly, in ``unit``.
+    nominal : float
+        The value of our Table 1 (De Leva's ratio, 1, or 0).
+    unit : str
+        Unit, as printed (``"-"``, ``"m"``, ``"N m s/rad"``, ``"kg m^2"``).
+    description : str
+        What it is.
+    """
+
+    name: str
+    low: float
+    high: float
+    nominal: float
+    unit: str
+    description: str
+
+
+def parameter_space(per_joint: bool = False) -> tuple[Parameter, ...]:
+    """The parameters and ranges of the analysis (see the module's notes).
+
+    Parameters
+    ----------
+    per_joint : bool
+        One damping and one armature per joint (``damping_shoulder``, ...)
+        instead of one value shared by every joint.
+    """
+    out = []
+    for seg in _SEGMENTS:
+        r = DE_LEVA["male"][seg].com_ratio
+        out.append(
+            Parameter(
+                f"com_{seg}",
+                0.8 * r,
+                1.2 * r,
+                r,
+                "-",
+                f"{seg} centre of mass over length (De Leva {r:g}, +-20 %)",
+            )
+        )
+    out.append(Parameter("inertia_scale", 0.8, 1.2, 1.0, "-", "factor on every inertia"))
+    out.append(
+        Parameter(
+            "load_radius",
+            0.0,
+            LOAD_RADIUS_MAX,
+            0.0,
+            "m",
+            "hand load as a sphere of this radius at the tip (0: point load)",
+        )
+    )
+    joints = [f"_{j}" for j in _JOINTS] if per_joint else [""]
+    for suffix in joints:
+        where = f" of the {suffix[1:]}" if suffix else " of every joint"
+        out.append(
+            Parameter(f"damping{suffix}", 0.0, 0.05, 0.0, "N m s/rad", f"viscous damping{where}")
+        )
+    for suffix in joints:
+        where = f" of the {suffix[1:]}" if suffix else " of every joint"
+        out.append(
+            Parameter(
+                f"armature{suffix}", 0.0, 1e-3, 0.0, "kg m^2", f"armature{where}, before x0.3"
+            )
+        )
+    return tuple(out)
+
+
+def nominal_values(per_joint: bool = False) -> dict[str, float]:
+    """The setting of our Table 1: De Leva's centres of mass, inertia as stated, nothing else."""
+    return {p.name: p.nominal for p in parameter_space(per_joint)}
+
+
+def _check_values(values: Mapping[str, float], space: Sequence[Parameter]) -> dict[str, float]:
+    if not isinstance(values, Mapping):
+        raise ParameterError(f"values must be a mapping of parameter names, got {values!r}")
+    names = [p.name for p in space]
+    unknown = sorted(set(values) - set(names))
+    missing = [n for n in names if n not in values]
+    if unknown or missing:
+        raise ParameterError(
+            f"values must hold exactly the parameters {names}; "
+            f"unknown {unknown}, missing {missing}"
+        )
+    return {n: v.real(f"values[{n!r}]", values[n]) for n in names}
+
+
+def arm_for(values: Mapping[str, float], load_kg: float = 0.0) -> ArmParams:
+    """The paper's arm with ``values`` for its unstated parameters, 30 % scaled.
+
+    Parameters
+    ----------
+    values : mapping
+        One value per parameter of :func:`parameter_space` (shared or per
+        joint, told apart by the keys), in the parameters' units.
+    load_kg : float
+        Hand load as the paper states it [kg]; scaled by 0.3 like the arm.
+
+    Returns
+    -------
+    ArmParams
+        With ``values`` equal to :func:`nominal_values`, exactly
+        ``paper_arm(load_kg)``.
+    """
+    per_joint = "damping_shoulder" in values if isinstance(values, Mapping) else False
+    vals = _check_values(values, parameter_space(per_joint))
+    load = v.real("load_kg [kg]", load_kg, nonnegative=True)
+    segs = []
+    for name, length, mass, inertia in zip(
+        _SEGMENTS, PAPER_LENGTHS, PAPER_MASSES, PAPER_INERTIAS, strict=True
+    ):
+        segs.append(
+            Segment(
+                length, mass, vals[f"com_{name}"] * length, inertia * vals["inertia_scale"], name
+            )
+        )
+    if per_joint:
+        damping = tuple(vals[f"damping_{j}"] for j in _JOINTS)
+        armature = tuple(vals[f"armature_{j}"] for j in _JOINTS)
+    else:
+        damping, armature = vals["damping"], vals["armature"]
+    radius = vals["load_radius"]
+    arm = ArmParams(
+        tuple(segs),
+        load_mass=load,
+        gravity=9.81,
+        joint_names=_JOINTS,
+        armature=armature,
+        load_inertia=SPHERE_FACTOR * load * radius * radius,
+    )
+    arm = arm.scaled(PAPER_MASS_SCALE)
+    # damping acts on the simulated arm as given (ArmParams.scaled leaves it)
+    return dataclasses.replace(arm, damping=damping)
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of Table 1.
+
+    Attributes
+    ----------
+    load_kg : float
+        Hand load as stated [kg].
+    time_s : float
+        End of the cycle [s].
+    controller : str
+    quantity : str
+        ``"error_rms_m"`` [m], ``"energy_j"``, ``"energy_ff_j"`` or ``"energy_fb_j"`` [J].
+    paper : float
+        The paper's value.
+    tolerance : float or None
+        Largest relative deviation allowed by the criterion; None for cells
+        outside it (FF and FB).
+    """
+
+    load_kg: float
+    time_s: float
+    controller: str
+    quantity: str
+    paper: float
+    tolerance: float | None
+
+    @property
+    def key(self) -> str:
+        """A short name, e.g. ``"tacit 0.5kg 70s energy_j"``."""
+        return f"{self.controller} {self.load_kg:g}kg {self.time_s:g}s {self.quantity}"
+
+
+def cells_for(times: Sequence[float] = (PAPER_DURATION,)) -> tuple[Cell, ...]:
+    """The cells analysed at ``times`` [s] (each one of the paper's Table 1 times)."""
+    out = []
+    for t in _check_times(times):
+        for load in PAPER_LOADS:
+            for ctrl in CONTROLLER_NAMES:
+                ref = paper.TABLE1[load][t][ctrl]
+                if ctrl == "tacit":
+                    vals = {q: ref[i][0] for i, q in enumerate(QUANTITIES)}
+                else:
+                    vals = {"error_rms_m": ref[0], "energy_j": ref[1]}
+                for q in QUANTITIES:
+                    if q in vals:
+                        out.append(Cell(load, t, ctrl, q, float(vals[q]), TOLERANCES.get(q)))
+    return tuple(out)
+
+
+def _check_times(times: Sequence[float]) -> tuple[float, ...]:
+    if isinstance(times, (int, float)) or not isinstance(times, Sequence) or not times:
+        raise ParameterError(
+            f"times must be a non-empty sequence of Table 1 times {paper.TABLE1_TIMES} [s], "
+            f"got {times!r}"
+        )
+    out = []
+    for i, t in enumerate(times):
+        t = v.real(f"times[{i}] [s]", t)
+        if t not in paper.TABLE1_TIMES:
+            raise ParameterError(
+                f"times[{i}] [s] must be one of Table 1's times {paper.TABLE1_TIMES}, got {t!r}"
+            )
+        if t not in out:
+            out.append(t)
+    return tuple(sorted(out))
+
+
+def _runs_of(X: np.ndarray, space, duration: float):
+    """Six runs per setting: (load, controller) in PAPER_LOADS x CONTROLLER_NAMES order."""
+    from tacitarm.simulation.batch import Run
+
+    names = [p.name for p in space]
+    task = paper_task()
+    runs = []
+    for row in X:
+        values = dict(zip(names, (float(x) for x in row), strict=True))
+        for load in PAPER_LOADS:
+            arm = arm_for(values, load)
+            for ctrl in CONTROLLER_NAMES:
+                runs.append(Run(arm, make_controller(ctrl), task, START_POSTURE, duration))
+    return runs
+
+
+def evaluate(
+    X: np.ndarray,
+    *,
+    per_joint: bool = False,
+    times: Sequence[float] = (PAPER_DURATION,),
+    duration: float = PAPER_DURATION,
+    settle_tol: float | None = SETTLE_TOL,
+    threads: int | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Run Table 1 at every setting of ``X`` and read its cells.
+
+    Parameters
+    ----------
+    X : ndarray, shape (S, D)
+        Settings, one row per sample, columns in :func:`parameter_space` order.
+    per_joint : bool
+        Which parameter space the columns are.
+    times : sequence of float
+        Table 1 times [s] of the cells, each <= ``duration``.
+    duration : float
+        Length of every run [s] (the paper: 70).
+    settle_tol : float or None
+        Flag a run ``unsettled`` whose last cycle's error or energy differs
+        from the cycle before by more than this fraction; None: never.
+    threads : int, optional
+        numba threads.
+    progress : callable, optional
+        Called with a short message before each chunk of runs.
+
+    Returns
+    -------
+    Y : ndarray, shape (S, C)
+        Cell values in :func:`cells_for` order (NaN where a run diverged
+        before the cell's time).
+    flags : ndarray of str, shape (S, 6)
+        Per setting and run (loads x controllers): ``"ok"``, ``"diverged"``
+        or ``"unsettled"``.
+    """
+    from tacitarm.simulation.batch import simulate_batch
+
+    space = parameter_space(per_joint)
+    X = np.asarray(X, dtype=float)
+    if X.ndim != 2 or X.shape[1] != len(space):
+        raise ParameterError(
+            f"X must have shape (samples, {len(space)}) for the parameters "
+            f"{[p.name for p in space]}, got {X.shape}"
+        )
+    cells = cells_for(times)
+    duration = v.real("duration [s]", duration, positive=True)
+    late = [c.time_s for c in cells if c.time_s > duration + 1e-9]
+    if late:
+        raise ParameterError(
+            f"times [s] must be <= duration {duration:g} s, got {sorted(set(late))}"
+        )
+    if settle_tol is not None:
+        settle_tol = v.real("settle_tol", settle_tol, positive=True)
+    run_of = {
+        (ld, c): k
+        for k, (ld, c) in enumerate((ld, c) for ld in PAPER_LOADS for c in CONTROLLER_NAMES)
+    }
+    n_runs = len(run_of)
+    S = X.shape[0]
+    Y = np.full((S, len(cells)), np.nan)
+    flags = np.full((S, n_runs), "ok", dtype=object)
+    for a in range(0, S, _CHUNK_SAMPLES):
+        b = min(a + _CHUNK_SAMPLES, S)
+        if progress:
+            progress(f"sensitivity: settings {a + 1}-{b} of {S} ({6 * (b - a)} runs)")
+        batch = simulate_batch(_runs_of(X[a:b], space, duration), record="cycles", threads=threads)
+        for s in range(a, b):
+            for (load, ctrl), k in run_of.items():
+                i = (s - a) * n_runs + k
+                m = batch.segment_metrics(i)
+                if batch.status[i]["status"] != "ok":
+                    flags[s, k] = "diverged"
+                elif settle_tol is not None and len(m) >= 2:
+                    e, E = m.error_rms[-2:], m.energy[-2:]
+                    change = max(
+                        abs(e[1] - e[0]) / max(abs(e[1]), 1e-12),
+                        abs(E[1] - E[0]) / max(abs(E[1]), 1e-12),
+                    )
+                    if not change <= settle_tol:
+                        flags[s, k] = "unsettled"
+                for j, c in enumerate(cells):
+                    if (c.load_kg, c.controller) != (load, ctrl):
+                        continue
+                    if len(m) == 0 or m.t_end[-1] < c.time_s - 1e-9:
+                        continue
+                    Y[s, j] = float(getattr(m, _ATTR[c.quantity])[m.at(c.time_s)])
+    return Y, flags
+
+
+_ATTR = {
+    "error_rms_m": "error_rms",
+    "energy_j": "energy",
+    "energy_ff_j": "energy_ff",
+    "energy_fb_j": "energy_fb",
+}
+
+
+@dataclass(frozen=True)
+class SensitivityResult:
+    """A global sensitivity analysis of Table 1 to its unstated parameters.
+
+    Attributes
+    ----------
+    method : str
+        ``"sobol"`` or ``"morris"``.
+    samples : int
+        Base samples (Sobol) or trajectories (Morris).
+    seed : int
+    settings : dict
+        ``duration_s``, ``times_s``, ``per_joint``, ``settle_tol``, ``threads``,
+        ``elapsed_s``, ``runs``.
+    parameters : tuple of Parameter
+    cells : tuple of Cell
+    X : ndarray, shape (S, D)
+        Every sampled setting.
+    Y : ndarray, shape (S, C)
+        Its cells.
+    flags : ndarray of str, shape (S, 6)
+        Per setting and run (0 kg PD, tacit, HG; 0.5 kg PD, tacit, HG).
+    nominal : ndarray, shape (C,)
+        The cells at :func:`nominal_values` (our Table 1).
+    indices : dict
+        Cell key -> parameter name -> index name -> value: ``S1``,
+        ``S1_conf``, ``ST``, ``ST_conf`` (Sobol) or ``mu``, ``mu_star``,
+        ``mu_star_conf``, ``sigma`` (Morris), plus ``rank_corr`` (Spearman's
+        correlation of the parameter with the cell over the kept samples,
+        for the direction).
+    excluded : dict
+        Cell key -> number of Saltelli blocks or Morris trajectories left out.
+    best : int or None
+        Row of the best kept setting: the smallest largest tolerance-normalised
+        deviation ``max_c |y_c / paper_c - 1| / tol_c`` over the criterion cells.
+    """
+
+    method: str
+    samples: int
+    seed: int
+    settings: dict[str, Any]
+    parameters: tuple[Parameter, ...]
+    cells: tuple[Cell, ...]
+    X: np.ndarray
+    Y: np.ndarray
+    flags: np.ndarray
+    nominal: np.ndarray
+    indices: dict[str, dict[str, dict[str, float]]]
+    excluded: dict[str, int]
+    best: int | None
+
+    # --- derived ----------------------------------------------------------------------
+    @property
+    def criterion(self) -> np.ndarray:
+        """Mask of the criterion cells, shape (C,)."""
+        return np.array([c.tolerance is not None for c in self.cells])
+
+    @property
+    def kept(self) -> np.ndarray:
+        """Samples with no flagged run, shape (S,)."""
+        return np.all(self.flags == "ok", axis=1)
+
+    def scores(self, Y: np.ndarray | None = None) -> np.ndarray:
+        """The criterion per sample: largest ``|y / paper - 1| / tol`` over criterion cells."""
+        Y = self.Y if Y is None else np.atleast_2d(Y)
+        mask = self.criterion
+        ref = np.array([c.paper for c in self.cells])[mask]
+        tol = np.array([c.tolerance for c in self.cells if c.tolerance is not None])
+        with np.errstate(invalid="ignore"):
+            dev = np.abs(Y[:, mask] / ref - 1.0) / tol
+        return np.where(np.any(np.isnan(dev), axis=1), np.inf, np.nanmax(dev, axis=1))
+
+    @property
+    def closes_gap(self) -> bool:
+        """Whether the best setting has every criterion cell within tolerance."""
+        return self.best is not None and bool(self.scores()[self.best] <= 1.0)
+
+    def best_values(self) -> dict[str, float] | None:
+        """The best setting, parameter -> value."""
+        if self.best is None:
+            return None
+        return {p.name: float(x) for p, x in zip(self.parameters, self.X[self.best], strict=True)}
+
+    def dominant(self, cell: Cell) -> tuple[str, float]:
+        """The parameter that moves ``cell`` most (largest ST or mu*), and that index."""
+        idx = self.indices[cell.key]
+        key = "ST" if self.method == "sobol" else "mu_star"
+        vals = {n: d[key] for n, d in idx.items() if not math.isnan(d[key])}
+        if not vals:
+            return "-", math.nan
+        name = max(vals, key=vals.get)
+        return name, vals[name]
+
+    def ranges(self) -> np.ndarray:
+        """Per cell, (min, max) over the kept samples, shape (C, 2)."""
+        Yk = self.Y[self.kept]
+        if Yk.shape[0] == 0:
+            return np.full((len(self.cells), 2), np.nan)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.stack([np.nanmin(Yk, axis=0), np.nanmax(Yk, axis=0)], axis=1)
+
+    # --- output -----------------------------------------------------------------------
+    def summary(self) -> dict[str, Any]:
+        """Everything but the samples, as plain data (the JSON body)."""
+        rng = self.ranges()
+        best = self.best
+        flags, counts = np.unique(self.flags.astype(str), return_counts=True)
+        cells = []
+        for j, c in enumerate(self.cells):
+            row = {
+                "key": c.key,
+                "load_kg": c.load_kg,
+                "time_s": c.time_s,
+                "controller": c.controller,
+                "quantity": c.quantity,
+                "paper": c.paper,
+                "tolerance": c.tolerance,
+                "nominal": _num(self.nominal[j]),
+                "min": _num(rng[j, 0]),
+                "max": _num(rng[j, 1]),
+                "paper_in_range": bool(rng[j, 0] <= c.paper <= rng[j, 1]),
+                "best": None if best is None else _num(self.Y[best, j]),
+                "excluded": self.excluded[c.key],
+                "dominant": self.dominant(c)[0],
+                "indices": {
+                    p: {k: _num(x) for k, x in d.items()} for p, d in self.indices[c.key].items()
+                },
+            }
+            cells.append(row)
+        sc = self.scores()
+        return {
+            "method": self.method,
+            "samples": self.samples,
+            "seed": self.seed,
+            "settings": dict(self.settings),
+            "parameters": [p.__dict__ for p in self.parameters],
+            "evaluations": int(self.X.shape[0]),
+            "run_flags": {str(f): int(n) for f, n in zip(flags, counts, strict=True)},
+            "samples_kept": int(self.kept.sum()),
+            "criterion": "largest over the error and total-energy cells of "
+            "|ours / paper - 1| / tolerance (errors 5 %, energies 10 %); <= 1 closes the gap",
+            "nominal_score": _num(float(self.scores(self.nominal[None, :])[0])),
+            "best": None
+            if best is None
+            else {
+                "sample": int(best),
+                "values": self.best_values(),
+                "score": _num(float(sc[best])),
+                "closes_gap": self.closes_gap,
+            },
+            "cells": cells,
+        }
+
+    def to_json(self) -> str:
+        """The summary as JSON (NaN and infinity become null)."""
+        return json.dumps(self.summary(), indent=1)
+
+    def to_csv(self) -> str:
+        """One line per sampled setting: its values, run flags, criterion score and cells."""
+        buf = io.StringIO()
+        w = csv.writer(buf, lineterminator="\n")
+        runs = [f"flag_{c}_{ld:g}kg" for ld in PAPER_LOADS for c in CONTROLLER_NAMES]
+        w.writerow(
+            ["sample", *(p.name for p in self.parameters), *runs, "score"]
+            + [c.key.replace(" ", "_") for c in self.cells]
+        )
+        sc = self.scores()
+        for s in range(self.X.shape[0]):
+            w.writerow(
+                [s, *(repr(float(x)) for x in self.X[s]), *self.flags[s], _csv(sc[s])]
+                + [_csv(y) for y in self.Y[s]]
+            )
+        return buf.getvalue()
+
+    def to_text(self) -> str:
+        """What moves which cell, the range each cell can reach, and the best setting."""
+        st = self.settings
+        n_eval = self.X.shape[0]
+        lines = [
+            f"Sensitivity of Table 1 to the unstated parameters: {self.method}, "
+            f"{self.samples} {'base samples' if self.method == 'sobol' else 'trajectories'}, "
+            f"{n_eval} settings x 6 runs of {st['duration_s']:g} s, seed {self.seed} "
+            f"({st['elapsed_s']:.0f} s).",
+            "",
+            "Parameters (uniform on the range; nominal = our Table 1):",
+        ]
+        for p in self.parameters:
+            lines.append(
+                f"  {p.name:<18} {p.low:<9.4g} to {p.high:<9.4g} [{p.unit}]  nominal "
+                f"{p.nominal:g}: {p.description}"
+            )
+        flags, counts = np.unique(self.flags.astype(str), return_counts=True)
+        lines.append(
+            "Runs: "
+            + ", ".join(f"{n} {f}" for f, n in zip(flags, counts, strict=True))
+            + f"; {int(self.kept.sum())} of {n_eval} settings have no flagged run "
+            "(flagged runs are left out of their cells' indices by Saltelli block or "
+            "Morris trajectory)."
+        )
+        lines.append("")
+        key = "ST" if self.method == "sobol" else "mu*"
+        what = (
+            "total-order Sobol index ST (first-order S1 in parentheses)"
+            if self.method == "sobol"
+            else "Morris mu* in the cell's unit (sigma in parentheses)"
+        )
+        lines.append(f"What moves which cell: {what}; sign = direction (rank correlation).")
+        short = [_short(p.name) for p in self.parameters]
+        wc = max(len(c.key) for c in self.cells) + 1
+        wi = 14 if self.method == "sobol" else 18
+        head = f"{'cell':<{wc}}" + "".join(f"{s:>{wi}}" for s in short)
+        lines.append(head)
+        for c in self.cells:
+            idx = self.indices[c.key]
+            parts = []
+            for p in self.parameters:
+                d = idx[p.name]
+                sign = "-" if d["rank_corr"] < 0 else "+"
+                if self.method == "sobol":
+                    parts.append(f"{sign}{_f2(d['ST'])} ({_f2(d['S1'])})")
+                else:
+                    parts.append(f"{sign}{_g3(d['mu_star'])} ({_g3(d['sigma'])})")
+            excl = self.excluded[c.key]
+            note = f"  [{excl} left out]" if excl else ""
+            lines.append(f"{c.key:<{wc}}" + "".join(f"{x:>{wi}}" for x in parts) + note)
+        lines.append(f"(largest {key} per cell: " + "; ".join(
+            f"{c.controller} {c.load_kg:g}kg {c.time_s:g}s {_qshort(c.quantity)}: "
+            f"{_short(self.dominant(c)[0])}"
+            for c in self.cells if c.tolerance is not None
+        ) + ")")  # fmt: skip
+        lines.append("")
+        rng = self.ranges()
+        best = self.best
+        lines.append(
+            "Cells beside the paper's: nominal (our Table 1), the range over the kept samples, "
+            "and the best setting"
+        )
+        lines.append(
+            f"{'cell':<{wc}}{'paper':>9}{'nominal':>9}{'ratio':>7}{'min':>9}{'max':>9}"
+            f"{'reach?':>7}{'best':>9}{'ratio':>7}"
+        )
+        for j, c in enumerate(self.cells):
+            nom = self.nominal[j]
+            inside = "yes" if rng[j, 0] <= c.paper <= rng[j, 1] else "no"
+            bj = self.Y[best, j] if best is not None else math.nan
+            tol = "" if c.tolerance is None else f"  (tol {100 * c.tolerance:.0f} %)"
+            lines.append(
+                f"{c.key:<{wc}}{c.paper:>9.4g}{nom:>9.4g}{nom / c.paper:>7.3f}{rng[j, 0]:>9.4g}"
+                f"{rng[j, 1]:>9.4g}{inside:>7}{bj:>9.4g}{bj / c.paper:>7.3f}{tol}"
+            )
+        nominal_score = float(self.scores(self.nominal[None, :])[0])
+        lines.append("")
+        lines.append(
+            "Criterion: the largest |ours / paper - 1| / tolerance over the error (5 %) and "
+            "total-energy (10 %) cells; <= 1 brings every cell within tolerance."
+        )
+        lines.append(f"  nominal: {nominal_score:.3f}")
+        if best is None:
+            lines.append("  no sampled setting ran without a flagged run")
+        else:
+            vals = self.best_values() or {}
+            lines.append(
+                f"  best of the kept samples (sample {best}): {self.scores()[best]:.3f}, "
+                + ("closes the gap" if self.closes_gap else "does NOT close the gap")
+            )
+            lines.append("  its setting: " + ", ".join(f"{k} = {x:.4g}" for k, x in vals.items()))
+        return "\n".join(lines) + "\n"
+
+
+def _num(x: float) -> float | None:
+    x = float(x)
+    return x if math.isfinite(x) else None
+
+
+def _csv(x: float) -> str:
+    x = float(x)
+    return repr(x) if math.isfinite(x) else ""
+
+
+def _f2(x: float) -> str:
+    return "nan" if not math.isfinite(x) else f"{x:.2f}"
+
+
+def _g3(x: float) -> str:
+    return "nan" if not math.isfinite(x) else f"{x:.2g}"
+
+
+def _short(name: str) -> str:
+    return (
+        name.replace("com_upper_arm", "com_upper")
+        .replace("com_forearm", "com_fore")
+        .replace("inertia_scale", "inertia")
+        .replace("load_radius", "load_r")
+        .replace("damping", "damp")
+        .replace("armature", "arm")
+        .replace("_shoulder", "_sh")
+        .replace("_elbow", "_el")
+        .replace("_wrist", "_wr")
+    )
+
+
+def _qshort(q: str) -> str:
+    return {"error_rms_m": "err", "energy_j": "E", "energy_ff_j": "FF", "energy_fb_j": "FB"}[q]
+
+
+def _rank_corr(x: np.ndarray, y: np.ndarray) -> float:
+    ok = np.isfinite(y)
+    x, y = x[ok], y[ok]
+    if x.size < 3 or np.ptp(x) == 0.0 or np.ptp(y) == 0.0:
+        return math.nan
+    rx = np.argsort(np.argsort(x)).astype(float)
+    ry = np.argsort(np.argsort(y)).astype(float)
+    return float(np.corrcoef(rx, ry)[0, 1])
+
+
+def _problem(space: Sequence[Parameter]) -> dict[str, Any]:
+    return {
+        "num_vars": len(space),
+        "names": [p.name for p in space],
+        "bounds": [[p.low, p.high] for p in space],
+    }
+
+
+def _sample(method: str, problem: dict, n: int, seed: int) -> np.ndarray:
+    if method == "sobol":
+        from SALib.sample import sobol as sampler
+
+        return sampler.sample(problem, n, calc_second_order=False, seed=seed)
+    from SALib.sample import morris as sampler
+
+    return sampler.sample(problem, n, num_levels=MORRIS_LEVELS, seed=seed)
+
+
+def _analyse(
+    method: str,
+    problem: dict,
+    X: np.ndarray,
+    Y: np.ndarray,
+    bad: np.ndarray,
+    seed: int,
+) -> tuple[dict[str, dict[str, float]], int]:
+    """Indices of one cell; ``bad`` marks evaluations to leave out (whole blocks)."""
+    D = problem["num_vars"]
+    size = D + 2 if method == "sobol" else D + 1
+    blocks = bad.reshape(-1, size).any(axis=1) | ~np.isfinite(Y).reshape(-1, size).all(axis=1)
+    keep = np.repeat(~blocks, size)
+    names = problem["names"]
+    nan = dict.fromkeys(names, math.nan)
+    n_keep = int((~blocks).sum())
+    Yk = Y[keep]
+    out: dict[str, dict[str, float]]
+    if n_keep < 2 or np.ptp(Yk) == 0.0:
+        keys = ("S1", "S1_conf", "ST", "ST_conf") if method == "sobol" else (
+            "mu", "mu_star", "mu_star_conf", "sigma")  # fmt: skip
+        res = {k: nan for k in keys}
+        if n_keep >= 2:  # the cell does not move at all
+            res = {k: dict.fromkeys(names, 0.0) for k in keys}
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            if method == "sobol":
+                from SALib.analyze import sobol as analyser
+
+                si = analyser.analyze(problem, Yk, calc_second_order=False, seed=seed)
+                keys = ("S1", "S1_conf", "ST", "ST_conf")
+            else:
+                from SALib.analyze import morris as analyser
+
+                si = analyser.analyze(problem, X[keep], Yk, num_levels=MORRIS_LEVELS, seed=seed)
+                keys = ("mu", "mu_star", "mu_star_conf", "sigma")
+        res = {k: {n: float(x) for n, x in zip(names, si[k], strict=True)} for k in keys}
+    out = {}
+    for i, n in enumerate(names):
+        out[n] = {k: res[k][n] for k in res}
+        out[n]["rank_corr"] = _rank_corr(X[keep, i], Yk)
+    return out, int(blocks.sum())
+
+
+def sensitivity(
+    samples: int | None = None,
+    method: str = "sobol",
+    seed: int = 0,
+    threads: int | None = None,
+    progress: Callable[[str], None] | None = None,
+    *,
+    times: Sequence[float] = (PAPER_DURATION,),
+    duration: float = PAPER_DURATION,
+    per_joint: bool = False,
+    settle_tol: float | None = SETTLE_TOL,
+) -> SensitivityResult:
+    """Global sensitivity of Table 1's cells to the paper's unstated parameters.
+
+    Parameters
+    ----------
+    samples : int, optional
+        Sobol: base samples N, a power of 2 (settings run: ``N (D + 2)``);
+        Morris: trajectories (settings run: ``N (D + 1)``). Default
+        :data:`DEFAULT_SAMPLES` (256 for Sobol, about two minutes here; 64
+        for Morris).
+    method : {"sobol", "morris"}
+        Saltelli sampling with Sobol indices (S1, ST), or Morris elementary
+        effects (mu*, sigma), the cheaper screening.
+    seed : int
+        Seed of the sample and of the bootstrap confidence intervals, >= 0.
+    threads : int, optional
+        numba threads (default: all cores).
+    progress : callable, optional
+        Called with a short message before each chunk of runs.
+    times : sequence of float
+        Table 1 times [s] whose cells are analysed (default: 70 s; e.g.
+        ``(10.0, 70.0)`` adds the 10 s rows at no extra cost).
+    duration : float
+        Length of every run [s]; the paper's 70 s, shorter only for quick
+        checks (``times`` must then be <= it).
+    per_joint : bool
+        Damping and armature per joint instead of one shared value each.
+    settle_tol : float or None
+        See :func:`evaluate`.
+
+    Returns
+    -------
+    SensitivityResult
+    """
+    method = v.choice("method", method, METHODS)
+    if samples is None:
+        samples = DEFAULT_SAMPLES[method]
+    n = v.integer("samples", samples, minimum=2)
+    if method == "sobol" and n & (n - 1):
+        raise ParameterError(
+            f"samples must be a power of 2 for method 'sobol' (Saltelli's sequence), got {n}"
+        )
+    seed = v.integer("seed", seed, minimum=0)
+    if threads is not None:
+        threads = v.integer("threads", threads, minimum=1)
+    if not isinstance(per_joint, bool):
+        raise ParameterError(f"per_joint must be True or False, got {per_joint!r}")
+    cells = cells_for(times)
+    space = parameter_space(per_joint)
+    problem = _problem(space)
+    t0 = time.perf_counter()
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        X = _sample(method, problem, n, seed)
+    nominal = np.array([[p.nominal for p in space]])
+    common = {"per_joint": per_joint, "times": times, "duration": duration,
+              "settle_tol": settle_tol, "threads": threads}  # fmt: skip
+    Y0, _ = evaluate(nominal, **common)
+    Y, flags = evaluate(X, progress=progress, **common)
+    run_of = {
+        (ld, c): k
+        for k, (ld, c) in enumerate((ld, c) for ld in PAPER_LOADS for c in CONTROLLER_NAMES)
+    }
+    indices, excluded = {}, {}
+    for j, c in enumerate(cells):
+        bad = flags[:, run_of[(c.load_kg, c.controller)]] != "ok"
+        indices[c.key], excluded[c.key] = _analyse(method, problem, X, Y[:, j], bad, seed)
+    result = SensitivityResult(
+        method=method,
+        samples=n,
+        seed=seed,
+        settings={
+            "duration_s": float(duration),
+            "times_s": [float(t) for t in _check_times(times)],
+            "per_joint": per_joint,
+            "settle_tol": settle_tol,
+            "threads": threads,
+            "runs": int(6 * (X.shape[0] + 1)),
+            "elapsed_s": 0.0,
+        },
+        parameters=space,
+        cells=cells,
+        X=X,
+        Y=Y,
+        flags=flags,
+        nominal=Y0[0],
+        indices=indices,
+        excluded=excluded,
+        best=None,
+    )
+    sc = np.where(result.kept, result.scores(), np.inf)
+    best = int(np.argmin(sc)) if np.isfinite(sc).any() else None
+    result.settings["elapsed_s"] = time.perf_counter() - t0
+    return dataclasses.replace(result, best=best)
