@@ -205,7 +205,7 @@ def _add_forcefield_parser(what) -> None:
         "--controllers",
         default=None,
         metavar="LIST",
-        help="comma-separated controllers, of pd, tacit, fel_a (default: the experiment's)",
+        help="comma-separated controllers, of pd and tacit (default: both)",
     )
     p.add_argument(
         "--load", type=float, default=0.0, metavar="KG", help="hand load [kg], >= 0 (default: 0)"
@@ -247,6 +247,61 @@ def _add_forcefield_parser(what) -> None:
     _add_out(p, "forcefield.json")
 
 
+def _add_contrast_parsers(what) -> None:
+    con = what.add_parser(
+        "contrasts",
+        help="PD, tacit learning and feedback-error learning (FEL a and b) at 0 and 0.5 kg",
+    )
+    con.add_argument(
+        "--duration",
+        type=float,
+        default=70.0,
+        metavar="S",
+        help="length of every run [s], a whole number of 2 s cycles (default: 70)",
+    )
+    con.add_argument(
+        "--format", choices=("text", "json"), default="text", help="what to print (default: text)"
+    )
+    _add_out(con, "contrasts.json and contrasts.png/pdf")
+    _add_sim_options(con)
+    cer = what.add_parser(
+        "cerebellar",
+        help="the cerebellar patient: tacit learning impaired by degrees (C scaled 1 -> 0)",
+    )
+    cer.add_argument(
+        "--levels",
+        default=None,
+        metavar="LIST",
+        help="comma-separated fractions of the paper's C in [0, 1] (default: 1, 0.9, ..., 0)",
+    )
+    cer.add_argument(
+        "--duration", type=float, default=70.0, metavar="S", help="run length [s] (default: 70)"
+    )
+    cer.add_argument(
+        "--load", type=float, default=0.5, metavar="KG", help="hand load [kg] (default: 0.5)"
+    )
+    cer.add_argument(
+        "--format", choices=("text", "json"), default="text", help="what to print (default: text)"
+    )
+    _add_out(cer, "cerebellar.json and the figures")
+    _add_sim_options(cer, energy=False)
+    sm = what.add_parser(
+        "sensorimotor",
+        help="tacit learning under sensory delay (0-100 ms) and signal-dependent motor noise",
+    )
+    sm.add_argument(
+        "--duration", type=float, default=70.0, metavar="S", help="run length [s] (default: 70)"
+    )
+    sm.add_argument(
+        "--load", type=float, default=0.5, metavar="KG", help="hand load [kg] (default: 0.5)"
+    )
+    sm.add_argument("--seeds", type=int, default=3, metavar="N", help="seeds per noise level")
+    sm.add_argument(
+        "--format", choices=("text", "json"), default="text", help="what to print (default: text)"
+    )
+    _add_out(sm, "sensorimotor.json")
+
+
 def _parser() -> argparse.ArgumentParser:
     from tacitarm import __version__
 
@@ -285,6 +340,7 @@ def _parser() -> argparse.ArgumentParser:
     _add_sim_options(fig)
     _add_sensitivity_parser(what)
     _add_forcefield_parser(what)
+    _add_contrast_parsers(what)
     allp = what.add_parser("all", help="tables, figures, claims.json and the HTML report")
     _add_out(allp, "everything")
     _add_formats(allp, "png,pdf", "; png is always written, for the report")
@@ -1347,10 +1403,131 @@ def _forcefield(args) -> int:
         )
     text = result.to_json()
     json_path = _write(out / "forcefield.json", text)
+    try:
+        from tacitarm.plots.forcefield import make_forcefield_figures
+    except ImportError:
+        figures = {}
+    else:
+        figures = make_forcefield_figures(result, out)
     if args.format == "json":
         print(text)
     else:
         print(result.to_text())
+        print(f"JSON written to {json_path}; {sum(map(len, figures.values()))} figure files")
+    return 0
+
+
+def _duration_option(value: float) -> float:
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(f"--duration must be > 0 [s] and finite, got {value!r}")
+    cycles = round(value / 2.0)
+    if cycles < 1 or abs(cycles * 2.0 - value) > 1e-9:
+        raise ParameterError(f"--duration must be a whole number of 2 s cycles [s], got {value!r}")
+    return value
+
+
+def _load_option(value: float) -> float:
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ParameterError(f"--load must be >= 0 [kg] and finite, got {value!r}")
+    return value
+
+
+def _contrasts(args) -> int:
+    out = _check_out_folder(args.out)
+    _check_dt(args.dt)
+    duration = _duration_option(args.duration)
+    from tacitarm.experiments.contrasts import contrasts
+
+    with _Progress(None) as progress:
+        res = contrasts(
+            duration=duration,
+            com=args.com,
+            energy=args.energy,
+            progress=progress,
+            **_sim_kwargs(args),
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    text = res.to_json()
+    json_path = _write(out / "contrasts.json", text)
+    try:
+        from tacitarm.plots.contrasts import make_contrast_figures
+    except ImportError:
+        figures = []
+    else:
+        figures = make_contrast_figures(res, out)
+    if args.format == "json":
+        print(text)
+    else:
+        print(res.to_text())
+        print(
+            f"JSON written to {json_path}"
+            + (f"; figures {', '.join(map(str, figures))}" if figures else "")
+        )
+    return 0
+
+
+def _cerebellar(args) -> int:
+    out = _check_out_folder(args.out)
+    _check_dt(args.dt)
+    duration = _duration_option(args.duration)
+    load = _load_option(args.load)
+    from tacitarm.experiments.cerebellar import DEFAULT_LEVELS, cerebellar
+
+    levels = DEFAULT_LEVELS
+    if args.levels is not None:
+        try:
+            levels = tuple(float(x) for x in args.levels.split(",") if x.strip())
+        except ValueError:
+            raise ParameterError(
+                f"--levels must be comma-separated numbers in [0, 1], got {args.levels!r}"
+            ) from None
+        if not levels or any(not (0.0 <= x <= 1.0) for x in levels):
+            raise ParameterError(
+                f"--levels must be comma-separated numbers in [0, 1], got {args.levels!r}"
+            )
+    with _Progress(None) as progress:
+        res = cerebellar(
+            levels=levels,
+            duration=duration,
+            load=load,
+            com=args.com,
+            progress=progress,
+            **_sim_kwargs(args),
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    text = res.to_json()
+    json_path = _write(out / "cerebellar.json", text)
+    try:
+        from tacitarm.plots.bastian import make_cerebellar_figures
+    except ImportError:
+        figures = {}
+    else:
+        figures = make_cerebellar_figures(res, out)
+    if args.format == "json":
+        print(text)
+    else:
+        print(res.to_text())
+        print(f"JSON written to {json_path}; {sum(map(len, figures.values()))} figure files")
+    return 0
+
+
+def _sensorimotor(args) -> int:
+    out = _check_out_folder(args.out)
+    duration = _duration_option(args.duration)
+    load = _load_option(args.load)
+    if args.seeds < 1:
+        raise ParameterError(f"--seeds must be >= 1, got {args.seeds}")
+    from tacitarm.experiments.sensorimotor import sensorimotor
+
+    with _Progress(None) as progress:
+        res = sensorimotor(seeds=args.seeds, load_kg=load, duration=duration, progress=progress)
+    out.mkdir(parents=True, exist_ok=True)
+    text = res.to_json()
+    json_path = _write(out / "sensorimotor.json", text)
+    if args.format == "json":
+        print(text)
+    else:
+        print(res.to_text())
         print(f"JSON written to {json_path}")
     return 0
 
@@ -1434,6 +1611,9 @@ def _dispatch(args) -> int:
             "figures": _figures,
             "sensitivity": _sensitivity,
             "forcefield": _forcefield,
+            "contrasts": _contrasts,
+            "cerebellar": _cerebellar,
+            "sensorimotor": _sensorimotor,
             "all": _all,
         }[args.what](args)
     return {
