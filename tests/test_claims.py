@@ -4,15 +4,20 @@ import json
 
 import pytest
 
+from tacitarm.experiments.cerebellar import cerebellar
 from tacitarm.experiments.claims import (
+    CEREBELLAR_CLAIM_IDS,
     CLAIM_IDS,
+    CONTRAST_CLAIM_IDS,
     VERDICTS,
     Claim,
     check_claims,
     claims_to_json,
+    interaction_cancelled,
     summary,
     unchecked_claims,
 )
+from tacitarm.experiments.contrasts import contrasts
 from tacitarm.experiments.figures import run_paper
 
 #: The verdicts of today's runs (native engine, semi-implicit Euler, dt 1 ms, De Leva).
@@ -49,9 +54,42 @@ EXPECTED = {
 }
 
 
+#: The verdicts of the paper's discussion, from the contrasts (without FEL (b)) and the
+#: cerebellar scale (levels 1, 0.5, 0.2, 0 at 0.5 kg), both 70 s.
+EXPECTED_DISCUSSION = {
+    # mean FF 1.129 / 1.229 N m against gravity's 1.120 / 1.218 N m
+    "ff-compensates-gravity": "reproduced",
+    # the FF cancels -0.1 % / -6.1 % of the interaction torque's variance (r -0.02 / -0.34)
+    "ff-compensates-interaction": "not reproduced",
+    # the feedback-only path deviates 11.1 % of the line, tacit's 17.4 %
+    "patient-curved-path": "not reproduced",
+    # r +0.82 (C = 0.15 1/s) against -0.19 (C = 0)
+    "patient-lacks-coordination": "reproduced",
+    # tacit's error 55-123 times FEL (a)'s
+    "adaptability-similar-to-fel": "not reproduced",
+    # FEL (a) 13.60 / 22.32 J against tacit's 14.09 / 25.73 J
+    "fel-no-energy-optimisation": "not reproduced",
+}
+
+
 @pytest.fixture(scope="module")
 def runs():
     return run_paper()
+
+
+@pytest.fixture(scope="module")
+def contrast():
+    return contrasts(loads=(0.0, 0.5), duration=70.0, controllers=("pd", "tacit", "fel_ik"))
+
+
+@pytest.fixture(scope="module")
+def scale():
+    return cerebellar(levels=(1.0, 0.5, 0.2, 0.0), duration=70.0, load=0.5)
+
+
+@pytest.fixture(scope="module")
+def discussion(runs, contrast, scale):
+    return check_claims(runs, contrasts=contrast, cerebellar=scale)
 
 
 @pytest.fixture(scope="module")
@@ -65,8 +103,10 @@ def test_every_verdict(claims):
 
 
 def test_claims_are_complete_and_ordered(claims):
-    # without Table 2 every claim but the optimum's is checked, in the order of CLAIM_IDS
-    assert [c.id for c in claims] == [i for i in CLAIM_IDS if i != "optimum-energy"]
+    # without Table 2, the contrasts and the cerebellar scale, every other claim is checked,
+    # in the order of CLAIM_IDS
+    left_out = {"optimum-energy", *CONTRAST_CLAIM_IDS, *CEREBELLAR_CLAIM_IDS}
+    assert [c.id for c in claims] == [i for i in CLAIM_IDS if i not in left_out]
     for c in claims:
         assert c.verdict in VERDICTS
         assert c.text and c.paper and c.ours and c.rule and c.margin > 0
@@ -106,9 +146,105 @@ def test_claims_json_keys(claims):
 
 
 def test_without_table2_the_optimum_claim_is_listed_as_not_checked():
-    (u,) = unchecked_claims(None)
+    u = unchecked_claims(None)[0]
     assert u.id == "optimum-energy" and "casadi" in u.reason
-    assert unchecked_claims(object()) == []
+    assert "optimum-energy" not in {x.id for x in unchecked_claims(object())}
+
+
+def test_without_the_experiments_their_claims_are_listed_as_not_checked():
+    ids = [u.id for u in unchecked_claims(None)]
+    assert ids == [i for i in CLAIM_IDS if i in {"optimum-energy"}
+                   | set(CONTRAST_CLAIM_IDS) | set(CEREBELLAR_CLAIM_IDS)]  # fmt: skip
+    by = {u.id: u for u in unchecked_claims(None)}
+    for cid in CONTRAST_CLAIM_IDS:
+        assert "contrasts" in by[cid].reason and by[cid].text
+    for cid in CEREBELLAR_CLAIM_IDS:
+        assert "cerebellar" in by[cid].reason and by[cid].text
+    why = unchecked_claims(
+        None, contrasts_reason="skipped by --fast", cerebellar_reason="skipped too"
+    )
+    assert {u.reason for u in why if u.id in CONTRAST_CLAIM_IDS} == {"skipped by --fast"}
+    assert {u.reason for u in why if u.id in CEREBELLAR_CLAIM_IDS} == {"skipped too"}
+
+
+def test_discussion_verdicts(discussion):
+    got = {c.id: c.verdict for c in discussion}
+    assert {k: got[k] for k in EXPECTED_DISCUSSION} == EXPECTED_DISCUSSION
+    # the claims of the paper's runs keep their verdicts
+    assert {k: v for k, v in got.items() if k not in EXPECTED_DISCUSSION} == EXPECTED
+    # FEL (b) did not run: its claim is left out, in CLAIM_IDS order otherwise
+    assert [c.id for c in discussion] == [
+        i for i in CLAIM_IDS if i not in ("optimum-energy", "tacit-energy-near-fel-optimal")
+    ]
+    for c in discussion:
+        assert c.text and c.paper and c.ours and c.rule and c.margin > 0
+        assert c.verdict == ("not reproduced" if c.slack < 0 else
+                             "marginal" if c.slack < c.margin else "reproduced")  # fmt: skip
+
+
+def test_discussion_numbers(discussion, scale):
+    by = {c.id: c for c in discussion}
+    fel = by["fel-no-energy-optimisation"].ours
+    assert "tacit 14.09 J, FEL (a) 13.60 J" in fel and "tacit 25.73 J, FEL (a) 22.32 J" in fel
+    inter = by["ff-compensates-interaction"].ours
+    assert "-0.02 / -0.34" in inter and "-0.1 % / -6.1 %" in inter
+    cancelled = interaction_cancelled(scale, 1.0)
+    assert abs(cancelled["shoulder"]) < 0.05 and abs(cancelled["elbow"]) < 0.1
+    assert "C = 0 11.1 %" in by["patient-curved-path"].ours
+    assert "17.4 %" in by["patient-curved-path"].ours
+    coord = by["patient-lacks-coordination"].ours
+    assert "1: +0.82" in coord and "0: -0.19" in coord and "161 mm" in coord
+    assert "1.129 / 1.229" in by["ff-compensates-gravity"].ours
+    assert "x55" in by["adaptability-similar-to-fel"].ours
+    for cid in EXPECTED_DISCUSSION:
+        assert ("sec. " in by[cid].paper) and by[cid].rule
+
+
+def test_discussion_summary_and_json(discussion):
+    assert summary(discussion, name_failing=False) == (
+        "15 of 27 claims reproduced, 4 marginal, 8 not reproduced"
+    )
+    data = json.loads(claims_to_json(discussion))
+    assert len(data) == 27
+    assert all(set(o) == {"id", "claim", "paper", "ours", "verdict", "rule"} for o in data)
+
+
+def test_discussion_not_checked(contrast, scale):
+    (opt, fel_b) = unchecked_claims(None, contrasts=contrast, cerebellar=scale)
+    assert opt.id == "optimum-energy"
+    assert fel_b.id == "tacit-energy-near-fel-optimal" and "fel_optimal" in fel_b.reason
+    assert unchecked_claims(object(), contrasts=contrast, cerebellar=scale) == [fel_b]
+
+
+def test_discussion_inputs_are_checked(runs, contrast, scale):
+    import dataclasses
+
+    from tacitarm import ParameterError
+
+    no_patient = dataclasses.replace(scale, levels=scale.levels[:3], rows=scale.rows[:3])
+    with pytest.raises(ParameterError, match=r"levels 1 .* and 0 .*got levels \[1.0, 0.5, 0.2\]"):
+        check_claims(runs, cerebellar=no_patient)
+    no_fel = dataclasses.replace(
+        contrast, rows=[r for r in contrast.rows if r["controller"] != "fel_ik"]
+    )
+    with pytest.raises(ParameterError, match="'fel_ik' run at each of its loads"):
+        check_claims(runs, contrasts=no_fel)
+
+
+def test_discussion_verdicts_flip_with_the_numbers(runs, contrast, scale):
+    """The new verdicts are computed: a curved patient path and a cheaper tacit pass."""
+    import dataclasses
+
+    rows = [dict(r) for r in scale.rows]
+    rows[scale.index(0.0)]["path_deviation"] = 0.30
+    curved = dataclasses.replace(scale, rows=tuple(rows))
+    cheap = dataclasses.replace(
+        contrast,
+        rows=[{**r, "energy_j": 10.0} if r["controller"] == "tacit" else r for r in contrast.rows],
+    )
+    by = {c.id: c for c in check_claims(runs, contrasts=cheap, cerebellar=curved)}
+    assert by["patient-curved-path"].verdict == "reproduced"
+    assert by["fel-no-energy-optimisation"].verdict == "reproduced"
 
 
 def test_verdicts_flip_with_the_numbers(runs):
@@ -142,8 +278,26 @@ def test_optimum_claim_with_table2(runs):
     tab2 = table2()
     claims = check_claims(runs, tab2)
     by = {c.id: c for c in claims}
-    assert [c.id for c in claims] == list(CLAIM_IDS)
+    left_out = {*CONTRAST_CLAIM_IDS, *CEREBELLAR_CLAIM_IDS}
+    assert [c.id for c in claims] == [i for i in CLAIM_IDS if i not in left_out]
     # tacit 14.09 J / 25.73 J against the optimum's 12.16 J / 19.84 J: 16 % and 30 % above
     assert by["optimum-energy"].verdict == "not reproduced"
     assert "+15.8 %" in by["optimum-energy"].ours and "+29.7 %" in by["optimum-energy"].ours
     assert {c.id: c.verdict for c in claims if c.id != "optimum-energy"} == EXPECTED
+
+
+@pytest.mark.slow
+def test_fel_optimal_claim_with_casadi(runs):
+    """FEL (b), the minimum-energy optimum tracked by FEL (~20 s of solves and runs)."""
+    pytest.importorskip("casadi")
+    con = contrasts(
+        loads=(0.0, 0.5), duration=70.0, controllers=("tacit", "fel_ik", "fel_optimal")
+    )
+    by = {c.id: c for c in check_claims(runs, contrasts=con)}
+    c = by["tacit-energy-near-fel-optimal"]
+    # tacit 14.09 / 25.73 J against FEL (b)'s 12.21 / 19.88 J
+    assert c.verdict == "not reproduced"
+    assert "+15.4 %" in c.ours and "+29.4 %" in c.ours
+    assert "tacit-energy-near-fel-optimal" not in {
+        u.id for u in unchecked_claims(None, contrasts=con)
+    }

@@ -99,6 +99,79 @@ def test_each_figure_has_a_note_of_what_matches(page, runs):
     assert "energy at 70 s 25.7 J (paper 23.2 J" in notes["fig7"].split("Differs:")[1]
 
 
+@pytest.fixture(scope="module")
+def discussion_page(runs, tmp_path_factory):
+    """The report with the contrast with FEL (no FEL (b)) and the cerebellar scale."""
+    from tacitarm.experiments.cerebellar import cerebellar
+    from tacitarm.experiments.contrasts import contrasts
+
+    tmp = tmp_path_factory.mktemp("discussion")
+    con = contrasts(loads=(0.0, 0.5), duration=70.0, controllers=("pd", "tacit", "fel_ik"))
+    scale = cerebellar(levels=(1.0, 0.5, 0.2, 0.0), duration=70.0, load=0.5)
+    claims = check_claims(runs, contrasts=con, cerebellar=scale)
+    settings = {"engine": "native", "dt": 0.001}
+    report = write_report(
+        tmp / "report.html",
+        table1=tabulate(runs.metrics, {**settings, "integrator": "semi_implicit_euler",
+                                       "com": "de_leva", "energy": "abs_work"}),
+        table2=None,
+        figures={},
+        claims=claims,
+        settings=settings,
+        unchecked=unchecked_claims(None, contrasts=con, cerebellar=scale),
+        contrasts=con,
+        cerebellar=scale,
+        info={"tacitarm version": "test"},
+    )  # fmt: skip
+    return report.read_text(), claims, tmp
+
+
+def test_without_the_experiments_their_sections_are_left_out(page):
+    text, _, _ = page
+    assert "id='contrasts'" not in text and "id='cerebellar'" not in text
+    # ... and their claims are listed as not checked
+    first = text[: text.index("<h2>")]
+    assert "tacit learning finds a way to compensate the interaction torques" in first
+    assert "needs the contrast with FEL" in first and "needs the cerebellar patient scale" in first
+
+
+def test_discussion_claims_in_the_summary_and_the_table(discussion_page):
+    text, claims, _ = discussion_page
+    first = text[: text.index("<h2>")]
+    assert "15 of 27 claims reproduced, 4 marginal, 8 not reproduced" in first
+    for cid in ("ff-compensates-interaction", "patient-curved-path",
+                "fel-no-energy-optimisation", "adaptability-similar-to-fel"):  # fmt: skip
+        c = next(c for c in claims if c.id == cid)
+        assert c.verdict == "not reproduced"
+        assert f"<a href='#{cid}'>{html.escape(c.text)}</a>" in first
+        assert f"<tr id='{cid}'>" in text and html.escape(c.ours) in text
+    assert "<tr id='patient-lacks-coordination'>" in text
+    # only Table 2 and FEL (b) are not checked
+    checked = first[first.index("Not checked:") :]
+    assert "model-based optimum" in checked and "FEL (b)" in checked
+    assert "interaction torques" not in checked
+
+
+def test_contrast_and_cerebellar_tables(discussion_page):
+    text, _, tmp = discussion_page
+    con = text[text.index("<h2 id='contrasts'>") : text.index("<h2 id='cerebellar'>")]
+    for head in ("controller", "load [kg]", "final error [m]", "final energy [J]",
+                 "FB share", "cycles to learn"):  # fmt: skip
+        assert f"<th>{head}</th>" in con
+    assert "<td>FEL (a): IK, null-space pull</td><td class='num'>0.5</td>" in con
+    assert "22.32" in con and "25.73" in con and "13.60" in con
+    assert "<a href='#fel-no-energy-optimisation'>" in con
+    cb = text[text.index("<h2 id='cerebellar'>") : text.index("<h2>Figures</h2>")]
+    assert cb.count("<tr>") == 1 + 4  # the head and one row per level
+    assert "<td class='num'>+0.82</td>" in cb and "<td class='num'>-0.19</td>" in cb
+    assert "<td class='num'>17.4 %</td>" in cb and "<td class='num'>11.1 %</td>" in cb
+    assert "<td class='num'>1.01 / 1.01</td>" in cb  # the FF mean is the gravity torque
+    assert "<a href='#patient-lacks-coordination'>" in cb
+    # compact tables in the page's fixed layout, no preformatted blocks; written atomically
+    assert "<pre>" not in text and "table-layout:fixed" in text
+    assert not [p for p in tmp.iterdir() if ".tmp-" in p.name]
+
+
 def test_report_is_written_atomically(page):
     _, _, tmp = page
     assert not [p for p in tmp.iterdir() if ".tmp-" in p.name]

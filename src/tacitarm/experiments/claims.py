@@ -15,6 +15,15 @@ A rule is evaluated as a *slack*: how far it holds, in the unit the rule
 names (points, fractions, degrees); it holds when the slack is >= 0 and is
 marginal when ``0 <= slack < margin``. A rule with several parts (for example
 one per load) takes the smallest slack of its parts.
+
+Besides the paper's runs, two experiments check the claims of the paper's
+discussion: the contrast with feedback-error learning
+(:func:`tacitarm.experiments.contrasts.contrasts`: does tacit learning reach
+energies that FEL cannot reach without a cost function?) and the cerebellar
+patient scale (:func:`tacitarm.experiments.cerebellar.cerebellar`: does the
+feedforward compensate the interaction torques, and does feedback-only control
+look like Bastian et al.'s (1996) cerebellar patients?). Without them their
+claims are listed by :func:`unchecked_claims`.
 """
 
 from __future__ import annotations
@@ -27,18 +36,22 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from tacitarm import _validation as v
 from tacitarm.experiments import paper
 from tacitarm.experiments.presets import START_POSTURE
 from tacitarm.metrics.cycles import CycleMetrics
 from tacitarm.simulation.result import SimulationResult
 
 __all__ = [
+    "CEREBELLAR_CLAIM_IDS",
     "CLAIM_IDS",
+    "CONTRAST_CLAIM_IDS",
     "VERDICTS",
     "Claim",
     "Unchecked",
     "check_claims",
     "claims_to_json",
+    "interaction_cancelled",
     "summary",
     "unchecked_claims",
 ]
@@ -62,6 +75,26 @@ class Table2Like(Protocol):
     """What :func:`check_claims` reads of Table 2: its rows (see :mod:`.table2`)."""
 
     rows: list[dict[str, Any]]
+
+
+class ContrastsLike(Protocol):
+    """What :func:`check_claims` reads of the contrasts (see :mod:`.contrasts`)."""
+
+    rows: list[dict[str, Any]]
+    notes: list[str]
+
+    @property
+    def loads(self) -> tuple[float, ...]: ...
+
+
+class CerebellarLike(Protocol):
+    """What :func:`check_claims` reads of the cerebellar scale (see :mod:`.cerebellar`)."""
+
+    levels: np.ndarray
+    rows: tuple[dict[str, Any], ...]
+    torques: dict[str, np.ndarray]
+    joint_names: tuple[str, ...]
+    settings: dict[str, Any]
 
 
 @dataclass(frozen=True)
@@ -142,7 +175,47 @@ CLAIM_IDS = (
     "phase-form-similar-across-loads",
     "toward-neutral-posture",
     "ff-pattern-converges",
+    "ff-compensates-gravity",
+    "ff-compensates-interaction",
+    "patient-curved-path",
+    "patient-lacks-coordination",
+    "adaptability-similar-to-fel",
+    "fel-no-energy-optimisation",
+    "tacit-energy-near-fel-optimal",
 )
+
+#: The claims checked from the contrast with feedback-error learning.
+CONTRAST_CLAIM_IDS = (
+    "adaptability-similar-to-fel",
+    "fel-no-energy-optimisation",
+    "tacit-energy-near-fel-optimal",
+)
+#: The claims checked from the cerebellar patient scale.
+CEREBELLAR_CLAIM_IDS = (
+    "ff-compensates-gravity",
+    "ff-compensates-interaction",
+    "patient-curved-path",
+    "patient-lacks-coordination",
+)
+#: The joints of Bastian et al.'s (1996) analysis.
+_BASTIAN = ("shoulder", "elbow")
+
+_TEXTS = {
+    "ff-compensates-gravity": "tacit learning's feedforward torque compensates for gravity",
+    "ff-compensates-interaction": "tacit learning finds a way to compensate the interaction "
+    "torques (its feedforward torque cancels them)",
+    "patient-curved-path": "feedback-only control, like a cerebellar patient, gives a more "
+    "curved endpoint path than tacit learning",
+    "patient-lacks-coordination": "feedback-only control, like a cerebellar patient, lacks "
+    "the shoulder-elbow coordination that tacit learning has",
+    "adaptability-similar-to-fel": "tacit learning has adaptability similar to feedback-error "
+    "learning (FEL)",
+    "fel-no-energy-optimisation": "FEL without cost-function optimisation does not improve "
+    "toward the energy optimum while tacit learning does: tacit needs no more energy than "
+    "FEL (a)",
+    "tacit-energy-near-fel-optimal": "without a cost function, tacit learning reaches the "
+    "energy of FEL with cost-function based optimisation (FEL (b))",
+}
 
 _OPTIMUM_TEXT = "tacit learning's converged energy is similar to the model-based optimum"
 
@@ -649,7 +722,257 @@ def _ff_pattern(results) -> Claim:
     )
 
 
-def check_claims(runs: PaperRunsLike, table2: Table2Like | None = None) -> list[Claim]:
+# --- the paper's discussion: the contrast with FEL -----------------------------------
+def _contrast_rows(contrasts: ContrastsLike, controller: str) -> dict[float, dict[str, Any]]:
+    """``load -> row`` of ``controller`` in the contrasts (empty when it did not run)."""
+    return {float(r["load_kg"]): r for r in contrasts.rows if r.get("controller") == controller}
+
+
+def _needed_rows(contrasts: ContrastsLike) -> tuple[list[float], dict, dict]:
+    loads = [float(x) for x in contrasts.loads]
+    tacit, fel = _contrast_rows(contrasts, "tacit"), _contrast_rows(contrasts, "fel_ik")
+    ran = sorted({(r.get("controller"), float(r["load_kg"])) for r in contrasts.rows})
+    if not loads or any(ld not in tacit or ld not in fel for ld in loads):
+        raise v.ParameterError(
+            "contrasts must hold a 'tacit' and a 'fel_ik' run at each of its loads "
+            f"{loads} for the FEL claims; got (controller, load_kg) {ran}"
+        )
+    return loads, tacit, fel
+
+
+def _adaptability(contrasts: ContrastsLike) -> Claim:
+    loads, tacit, fel = _needed_rows(contrasts)
+    parts, slack = [], math.inf
+    for load in loads:
+        t, f = tacit[load], fel[load]
+        err = float(t["error_rms_m"] / f["error_rms_m"])
+        ct, cf = t.get("cycles_to_learn"), f.get("cycles_to_learn")
+        cyc = math.inf if ct is None or cf is None else float(ct / cf)
+        slack = min(slack, 2.0 - err, 2.0 - cyc)
+        parts.append(
+            f"{load:g} kg: error tacit {t['error_first_m']:.3f} -> {t['error_rms_m']:.4f} m, "
+            f"FEL (a) {f['error_first_m']:.3f} -> {f['error_rms_m']:.4f} m (tacit x{err:.0f}); "
+            f"cycles to learn tacit {ct}, FEL (a) {cf}"
+        )
+    return _claim(
+        "adaptability-similar-to-fel",
+        _TEXTS["adaptability-similar-to-fel"],
+        "'an optimal control paradigm in motor learning which has adaptability similar to "
+        "FEL' (sec. 1)",
+        "; ".join(parts),
+        slack,
+        0.4,
+        "at every load of the contrast, tacit learning's last-cycle error is at most twice "
+        "FEL (a)'s and it learns (cycles until its error stays within 10 % of the way from "
+        "the first to the final error) in at most twice FEL (a)'s cycles; marginal within "
+        "0.4 of either factor",
+    )
+
+
+def _fel_energy(contrasts: ContrastsLike) -> Claim:
+    loads, tacit, fel = _needed_rows(contrasts)
+    parts, slack = [], math.inf
+    for load in loads:
+        et, ef = float(tacit[load]["energy_j"]), float(fel[load]["energy_j"])
+        d = _rel(et, ef)
+        slack = min(slack, -d)
+        parts.append(f"{load:g} kg: tacit {et:.2f} J, FEL (a) {ef:.2f} J (tacit {_pct(d)})")
+    return _claim(
+        "fel-no-energy-optimisation",
+        _TEXTS["fel-no-energy-optimisation"],
+        "FEL 'does not provide a mechanism that can systematically improve performance toward "
+        "optimal solutions such as minimizing total energy' and needs 'cost function based "
+        "optimization' for optimality; tacit learning provides such a process (sec. 1, 2.2, 4)",
+        "last cycle, " + "; ".join(parts),
+        slack,
+        0.05,
+        "at every load of the contrast, tacit learning's last-cycle energy is at most that of "
+        "FEL (a), FEL tracking a joint plan made by inverse kinematics with a null-space pull "
+        "to the neutral posture (no cost function, no optimisation); marginal when below it "
+        "by less than 5 %",
+    )
+
+
+def _fel_optimal(contrasts: ContrastsLike) -> Claim | None:
+    tacit, opt = _contrast_rows(contrasts, "tacit"), _contrast_rows(contrasts, "fel_optimal")
+    loads = [float(ld) for ld in contrasts.loads if float(ld) in opt and float(ld) in tacit]
+    if not loads:
+        return None
+    parts, slack = [], math.inf
+    for load in loads:
+        et, eo = float(tacit[load]["energy_j"]), float(opt[load]["energy_j"])
+        d = _rel(et, eo)
+        slack = min(slack, 0.10 - abs(d))
+        parts.append(f"{load:g} kg: tacit {et:.2f} J, FEL (b) {eo:.2f} J (tacit {_pct(d)})")
+    return _claim(
+        "tacit-energy-near-fel-optimal",
+        _TEXTS["tacit-energy-near-fel-optimal"],
+        "FEL needs 'cost function based optimization' for optimality (sec. 1); tacit learning's "
+        "energy is 'similar' to that of model-based optimisation (sec. 3.4, 4)",
+        "last cycle, " + "; ".join(parts),
+        slack,
+        0.02,
+        "at every load where FEL (b) ran, tacit learning's last-cycle energy within 10 % of "
+        "FEL (b)'s, FEL tracking the minimum-energy periodic optimum (model-based, casadi); "
+        "marginal beyond 8 %",
+    )
+
+
+# --- the paper's discussion: the cerebellar patient -------------------------------------
+def _level(cerebellar: CerebellarLike, level: float) -> int:
+    idx = np.flatnonzero(np.isclose(np.asarray(cerebellar.levels, dtype=float), level, atol=1e-9))
+    if idx.size == 0:
+        raise v.ParameterError(
+            "cerebellar must include the learning levels 1 (the paper's C) and 0 (feedback "
+            f"only) for the patient claims; got levels {np.asarray(cerebellar.levels).tolist()}"
+        )
+    return int(idx[0])
+
+
+def interaction_cancelled(cerebellar: CerebellarLike, level: float = 1.0) -> dict[str, float]:
+    """How much of the interaction torque's variance the feedforward cancels, per joint.
+
+    ``1 - var(interaction + ff) / var(interaction)`` over the last cycle of
+    learning level ``level`` of the cerebellar scale (see
+    :class:`tacitarm.analysis.torques.Compensation`): 1 when the feedforward
+    cancels it, 0 when it does nothing, negative when it adds to it.
+
+    Parameters
+    ----------
+    cerebellar : CerebellarResult
+        From :func:`tacitarm.experiments.cerebellar.cerebellar`.
+    level : float
+        A learning level that was run [-].
+
+    Returns
+    -------
+    dict
+        Joint name -> fraction [-] (NaN where the interaction torque is constant).
+    """
+    i = _level(cerebellar, level)
+    inter = np.asarray(cerebellar.torques["interaction"][i], dtype=float)
+    ff = np.asarray(cerebellar.torques["feedforward"][i], dtype=float)
+    out = {}
+    for j, name in enumerate(cerebellar.joint_names):
+        x = inter[:, j]
+        var = float(np.var(x))
+        out[name] = float(1.0 - np.var(x + ff[:, j]) / var) if var > 0 else math.nan
+    return out
+
+
+def _both(row: dict[str, Any], key: str, fmt: str) -> str:
+    return " / ".join(format(float(row[key.format(j)]), fmt) for j in _BASTIAN)
+
+
+def _cerebellar_claims(cerebellar: CerebellarLike) -> list[Claim]:
+    h, p = _level(cerebellar, 1.0), _level(cerebellar, 0.0)
+    healthy, patient = cerebellar.rows[h], cerebellar.rows[p]
+    load = float(cerebellar.settings.get("load_kg", math.nan))
+    c_h = f"C = {float(healthy.get('C_per_s', math.nan)):g} 1/s"
+    where = f"tacit learning ({c_h}, the paper's), {load:g} kg, last cycle"
+    out = []
+
+    devs = [
+        abs(_rel(float(healthy[f"ff_mean_{j}_nm"]), float(healthy[f"gravity_hold_{j}_nm"])))
+        for j in _BASTIAN
+    ]
+    out.append(
+        _claim(
+            "ff-compensates-gravity",
+            _TEXTS["ff-compensates-gravity"],
+            "the FF torque pattern 'compensates for gravity and the interaction torques' "
+            "(sec. 3.2, Fig. 6)",
+            f"{where}: mean FF torque {_both(healthy, 'ff_mean_{}_nm', '.3f')} N m, mean "
+            f"torque holding the arm against gravity {_both(healthy, 'gravity_hold_{}_nm', '.3f')}"
+            f" N m (shoulder / elbow)",
+            0.10 - max(devs),
+            0.05,
+            "at the shoulder and the elbow, tacit learning's mean last-cycle FF torque is within "
+            "10 % of the mean torque that holds the arm against gravity; marginal beyond 5 %",
+        )
+    )
+
+    cancelled = interaction_cancelled(cerebellar, 1.0)
+    slack = min(cancelled[j] - 0.5 for j in _BASTIAN)
+    out.append(
+        _claim(
+            "ff-compensates-interaction",
+            _TEXTS["ff-compensates-interaction"],
+            "'finding a way to compensate the interaction torques' (sec. 1); the FF 'compensates "
+            "for gravity and the interaction torques' (sec. 3.2), like the prediction that "
+            "Bastian et al. (1996) find missing in cerebellar patients (sec. 4)",
+            f"{where}, shoulder / elbow: the FF cancels "
+            + " / ".join(f"{100 * cancelled[j]:+.1f} %" for j in _BASTIAN)
+            + " of the interaction torque's variance (negative: adds to it); correlation of "
+            "FF with -interaction "
+            f"{_both(healthy, 'ff_vs_interaction_corr_{}', '+.2f')}; FF within-cycle RMS "
+            f"{_both(healthy, 'ff_oscillation_rms_{}_nm', '.4f')} N m against the interaction "
+            f"torque's {_both(healthy, 'interaction_rms_{}_nm', '.3f')} N m; the whole muscle "
+            f"torque's correlation with -interaction "
+            f"{_both(healthy, 'muscle_vs_interaction_corr_{}', '+.2f')}",
+            slack,
+            0.1,
+            "tacit learning's last-cycle FF torque removes at least half the interaction "
+            "torque's variance (1 - var(interaction + FF) / var(interaction) >= 0.5) at the "
+            "shoulder and at the elbow; marginal below 0.6",
+        )
+    )
+
+    dev_h, dev_p = float(healthy["path_deviation"]), float(patient["path_deviation"])
+    scale = ", ".join(
+        f"{float(r['level']):g}: {100 * float(r['path_deviation']):.1f} %" for r in cerebellar.rows
+    )
+    out.append(
+        _claim(
+            "patient-curved-path",
+            _TEXTS["patient-curved-path"],
+            "cerebellar subjects show 'a curved endpoint trajectory' (Bastian et al. 1996), "
+            "'equivalent to the results of (A) with only FB control' (sec. 4)",
+            f"{load:g} kg, last cycle: largest distance of the hand from the target line over "
+            f"its length, C = 0 {100 * dev_p:.1f} %, {c_h} {100 * dev_h:.1f} % (by level "
+            f"C / C_paper {scale}); straightness (variance on the path's own first axis) "
+            f"C = 0 {float(patient['path_straightness']):.3f}, {c_h} "
+            f"{float(healthy['path_straightness']):.3f}; hand path length over the target's "
+            f"C = 0 {float(patient['path_length_ratio']):.2f}, {c_h} "
+            f"{float(healthy['path_length_ratio']):.2f}",
+            _rel(dev_p, dev_h),
+            0.10,
+            "feedback only (C = 0)'s last-cycle hand-path deviation from the target line is "
+            "above tacit learning's (the paper's C); marginal when by less than 10 %",
+        )
+    )
+
+    r_h, r_p = float(healthy["correlation"]), float(patient["correlation"])
+    scale = ", ".join(
+        f"{float(r['level']):g}: {float(r['correlation']):+.2f}" for r in cerebellar.rows
+    )
+    out.append(
+        _claim(
+            "patient-lacks-coordination",
+            _TEXTS["patient-lacks-coordination"],
+            "cerebellar subjects show 'lack of coordination of the shoulder and elbow joints' "
+            "(Bastian et al. 1996), as FB control does; able-bodied subjects correspond to tacit "
+            "learning (sec. 4)",
+            f"{load:g} kg, last cycle: shoulder-elbow correlation r by level C / C_paper {scale}; "
+            f"error {c_h} {1e3 * float(healthy['error_rms_m']):.0f} mm, C = 0 "
+            f"{1e3 * float(patient['error_rms_m']):.0f} mm",
+            min(r_h - 0.5, 0.5 * r_h - abs(r_p)),
+            0.1,
+            "tacit learning's (the paper's C) last-cycle shoulder-elbow r is at least 0.5 and "
+            "feedback only (C = 0)'s |r| is at most half of it; marginal when either holds by "
+            "less than 0.1",
+        )
+    )
+    return out
+
+
+def check_claims(
+    runs: PaperRunsLike,
+    table2: Table2Like | None = None,
+    *,
+    contrasts: ContrastsLike | None = None,
+    cerebellar: CerebellarLike | None = None,
+) -> list[Claim]:
     """Check every claim our runs can check, in the order of :data:`CLAIM_IDS`.
 
     Parameters
@@ -661,10 +984,25 @@ def check_claims(runs: PaperRunsLike, table2: Table2Like | None = None) -> list[
     table2 : Table2, optional
         The result of :func:`tacitarm.experiments.table2.table2`. Without it the
         claim ``"optimum-energy"`` is left out (see :func:`unchecked_claims`).
+    contrasts : Contrasts, optional
+        The result of :func:`tacitarm.experiments.contrasts.contrasts`, with
+        ``"tacit"`` and ``"fel_ik"`` at each of its loads. Without it the claims of
+        :data:`CONTRAST_CLAIM_IDS` are left out; without ``"fel_optimal"`` rows
+        (no casadi) ``"tacit-energy-near-fel-optimal"`` is.
+    cerebellar : CerebellarResult, optional
+        The result of :func:`tacitarm.experiments.cerebellar.cerebellar`, with the
+        learning levels 1 and 0 among its levels. Without it the claims of
+        :data:`CEREBELLAR_CLAIM_IDS` are left out.
 
     Returns
     -------
     list of Claim
+
+    Raises
+    ------
+    ParameterError
+        When ``contrasts`` lacks a ``"tacit"`` or ``"fel_ik"`` run at one of its
+        loads, or ``cerebellar`` lacks level 1 or 0.
     """
     metrics, directions, results = runs.metrics, list(runs.directions), runs.results
     out = _shares(metrics)
@@ -680,18 +1018,66 @@ def check_claims(runs: PaperRunsLike, table2: Table2Like | None = None) -> list[
     out += _directions(directions)[1:]
     out.append(_shift_everywhere(metrics, directions))
     out += [_phase_form(results), _neutral(results), _ff_pattern(results)]
+    if cerebellar is not None:
+        out += _cerebellar_claims(cerebellar)
+    if contrasts is not None:
+        out += [_adaptability(contrasts), _fel_energy(contrasts)]
+        optimal = _fel_optimal(contrasts)
+        if optimal is not None:
+            out.append(optimal)
     order = {cid: i for i, cid in enumerate(CLAIM_IDS)}
     return sorted(out, key=lambda c: order[c.id])
 
 
 def unchecked_claims(
-    table2: Table2Like | None = None, reason: str | None = None
+    table2: Table2Like | None = None,
+    reason: str | None = None,
+    *,
+    contrasts: ContrastsLike | None = None,
+    cerebellar: CerebellarLike | None = None,
+    contrasts_reason: str | None = None,
+    cerebellar_reason: str | None = None,
 ) -> list[Unchecked]:
-    """The claims :func:`check_claims` leaves out without ``table2``, and why."""
-    if table2 is not None:
-        return []
-    why = reason or "needs Table 2 (model-based optimal control), which needs casadi"
-    return [Unchecked("optimum-energy", _OPTIMUM_TEXT, why)]
+    """The claims :func:`check_claims` leaves out with these arguments, and why.
+
+    Parameters
+    ----------
+    table2, contrasts, cerebellar
+        As given to :func:`check_claims`.
+    reason, contrasts_reason, cerebellar_reason : str, optional
+        Why Table 2, the contrasts or the cerebellar scale were not computed (a
+        default reason otherwise).
+
+    Returns
+    -------
+    list of Unchecked
+        In the order of :data:`CLAIM_IDS`.
+    """
+    out = []
+    if table2 is None:
+        why = reason or "needs Table 2 (model-based optimal control), which needs casadi"
+        out.append(Unchecked("optimum-energy", _OPTIMUM_TEXT, why))
+    if cerebellar is None:
+        why = cerebellar_reason or (
+            "needs the cerebellar patient scale (tacitarm.experiments.cerebellar.cerebellar "
+            "with levels 1 and 0)"
+        )
+        out += [Unchecked(cid, _TEXTS[cid], why) for cid in CEREBELLAR_CLAIM_IDS]
+    if contrasts is None:
+        why = contrasts_reason or (
+            "needs the contrast with FEL (tacitarm.experiments.contrasts.contrasts)"
+        )
+        out += [Unchecked(cid, _TEXTS[cid], why) for cid in CONTRAST_CLAIM_IDS]
+    elif _fel_optimal(contrasts) is None:
+        notes = [n for n in getattr(contrasts, "notes", ()) if "FEL (b)" in n]
+        why = "; ".join(notes) or "needs FEL (b) (controller 'fel_optimal'), which was not run"
+        out.append(
+            Unchecked(
+                "tacit-energy-near-fel-optimal", _TEXTS["tacit-energy-near-fel-optimal"], why
+            )
+        )
+    order = {cid: i for i, cid in enumerate(CLAIM_IDS)}
+    return sorted(out, key=lambda u: order[u.id])
 
 
 def summary(claims: Iterable[Claim], *, name_failing: bool = True) -> str:

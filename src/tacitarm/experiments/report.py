@@ -4,7 +4,9 @@ The page opens with a one-line summary of the verdicts ("N of M claims
 reproduced, K marginal, J not reproduced"), names the claims that fail, shows
 how the runs were made (settings, package version, git commit, date), and
 gives each figure a one-line note, computed from the runs, of what matches the
-paper's figure and what does not.
+paper's figure and what does not. Where the contrast with feedback-error
+learning and the cerebellar patient scale were run, each gets a compact table
+and their claims join the others.
 """
 
 from __future__ import annotations
@@ -23,7 +25,15 @@ import numpy as np
 
 from tacitarm._io import write_text
 from tacitarm.experiments import paper
-from tacitarm.experiments.claims import VERDICTS, Claim, Unchecked, summary
+from tacitarm.experiments.claims import (
+    CEREBELLAR_CLAIM_IDS,
+    CONTRAST_CLAIM_IDS,
+    VERDICTS,
+    Claim,
+    Unchecked,
+    interaction_cancelled,
+    summary,
+)
 
 __all__ = ["figure_notes", "git_commit", "provenance", "write_report"]
 
@@ -184,6 +194,115 @@ def _table2_html(tab2: Any) -> list[str]:
             _fmt(r.get("tacit_energy_j"), ".2f"),
         )
         out.append("<tr>" + "".join(f"<td class='num'>{x}</td>" for x in vals) + "</tr>")
+    out.append("</table>")
+    return out
+
+
+def _contrasts_html(con: Any) -> list[str]:
+    """The contrast with FEL: one row per controller and load, at the last cycle."""
+    from tacitarm.experiments.contrasts import CONTROLLER_LABELS, LEARN_FRACTION
+
+    heads = (
+        "controller",
+        "load [kg]",
+        "final error [m]",
+        "final energy [J]",
+        "FB share",
+        "cycles to learn",
+    )
+    st = con.settings
+    out = [
+        f"<p>PD, tacit learning and feedback-error learning (FEL) over {st['duration']:g} s "
+        f"each ({_e(st['engine'])}, {_e(st['integrator'])}, dt {st['dt']:g} s); FEL (a) tracks "
+        "a joint plan made by inverse kinematics with a null-space pull to the neutral "
+        "posture, FEL (b) the minimum-energy periodic optimum. Final: the last cycle; "
+        f"cycles to learn: until the error stays within {LEARN_FRACTION:.0%} of the way from "
+        "the first cycle's error to the final one.</p>",
+        "<table><colgroup><col style='width:34%'><col span='5'></colgroup><tr>"
+        + "".join(f"<th>{h}</th>" for h in heads)
+        + "</tr>",
+    ]
+    for r in con.rows:
+        vals = (
+            f"{r['load_kg']:g}",
+            _fmt(r.get("error_rms_m"), ".4f"),
+            _fmt(r.get("energy_j"), ".2f"),
+            _fmt(100 * r["share_fb"] if r.get("share_fb") is not None else None, ".1f") + " %",
+            "-" if r.get("cycles_to_learn") is None else str(r["cycles_to_learn"]),
+        )
+        label = CONTROLLER_LABELS.get(r["controller"], r["controller"])
+        out.append(
+            f"<tr><td>{_e(label)}</td>"
+            + "".join(f"<td class='num'>{_e(x)}</td>" for x in vals)
+            + "</tr>"
+        )
+    out.append("</table>")
+    if con.notes:
+        out.append("<p><small>" + "; ".join(_e(n) for n in con.notes) + ".</small></p>")
+    return out
+
+
+def _cerebellar_html(cb: Any) -> list[str]:
+    """The impairment scale: one row per learning level, at the last cycle."""
+    heads = (
+        "C / C<sub>paper</sub>",
+        "error [mm]",
+        "energy [J]",
+        "FF share",
+        "path deviation",
+        "shoulder-elbow r",
+        "FF cancels interaction (sh / el)",
+        "FF mean / gravity (sh / el)",
+        "muscle vs -interaction r (sh / el)",
+    )
+    st = cb.settings
+    out = [
+        f"<p>Tacit learning with its learning gain C scaled from the paper's "
+        f"{st['C_paper_per_s']:g} 1/s (1) down to 0 (feedback only, the 'patient' of Bastian "
+        f"et al. 1996); {st['load_kg']:g} kg, {st['duration_s']:g} s each, last cycle. Path "
+        "deviation: the hand's largest distance from the target line over the line's length; "
+        "FF cancels interaction: 1 - var(interaction + FF) / var(interaction); FF mean / "
+        "gravity: the mean feedforward over the mean torque that holds the arm against "
+        "gravity.</p>",
+        "<table><tr>" + "".join(f"<th>{h}</th>" for h in heads) + "</tr>",
+    ]
+
+    def pair(a: Any, b: Any, fmt: str) -> str:
+        return f"{_fmt(a, fmt)} / {_fmt(b, fmt)}"
+
+    def ratio(a: float, b: float) -> float | None:
+        return None if b == 0 or not math.isfinite(a / b) else a / b
+
+    for r in cb.rows:
+        level = float(r["level"])
+        try:
+            cancelled = interaction_cancelled(cb, level)
+        except (KeyError, IndexError, ValueError):
+            cancelled = {}
+        c_sh, c_el = (cancelled.get(j) for j in ("shoulder", "elbow"))
+        vals = (
+            f"{level:g}",
+            _fmt(1e3 * r["error_rms_m"], ".0f"),
+            _fmt(r["energy_j"], ".2f"),
+            _fmt(100 * r["share_ff"], ".0f") + " %",
+            _fmt(100 * r["path_deviation"], ".1f") + " %",
+            _fmt(r["correlation"], "+.2f"),
+            pair(
+                None if c_sh is None else 100 * c_sh, None if c_el is None else 100 * c_el, "+.1f"
+            )
+            + " %",
+            pair(
+                ratio(r["ff_mean_shoulder_nm"], r["gravity_hold_shoulder_nm"]),
+                ratio(r["ff_mean_elbow_nm"], r["gravity_hold_elbow_nm"]),
+                ".2f",
+            ),
+            pair(
+                r["muscle_vs_interaction_corr_shoulder"],
+                r["muscle_vs_interaction_corr_elbow"],
+                "+.2f",
+            ),
+        )
+        out.append("<tr>" + "".join(f"<td class='num'>{_e(x)}</td>" for x in vals) + "</tr>")
     out.append("</table>")
     return out
 
@@ -370,6 +489,17 @@ def figure_notes(runs: Any, claims: Sequence[Claim] = ()) -> dict[str, str]:
     return notes
 
 
+def _cited(by: Mapping[str, Claim], ids: Sequence[str]) -> list[str]:
+    """A line of links to the claims ``ids`` that were checked, with their verdicts."""
+    cited = [by[i] for i in ids if i in by]
+    if not cited:
+        return []
+    links = "; ".join(
+        f"<a href='#{_e(c.id)}'>{_e(c.id)}</a> {_verdict_html(c.verdict)}" for c in cited
+    )
+    return [f"<p><small>Claims: {links}</small></p>"]
+
+
 def write_report(
     path: str | Path,
     *,
@@ -382,6 +512,8 @@ def write_report(
     unchecked: Sequence[Unchecked] = (),
     table2_missing: str = "Not computed (casadi is not installed).",
     info: Mapping[str, str] | None = None,
+    contrasts: Any | None = None,
+    cerebellar: Any | None = None,
 ) -> Path:
     """Write the report to ``path`` (HTML, PNG figures embedded) and return the path.
 
@@ -410,6 +542,12 @@ def write_report(
         What to say in place of Table 2 when it is ``None``.
     info : mapping, optional
         Version, commit and date; :func:`provenance` by default.
+    contrasts : Contrasts, optional
+        From :func:`tacitarm.experiments.contrasts.contrasts`: a table of the
+        contrast with feedback-error learning (left out when ``None``).
+    cerebellar : CerebellarResult, optional
+        From :func:`tacitarm.experiments.cerebellar.cerebellar`: a table of the
+        cerebellar patient scale (left out when ``None``).
     """
     info = provenance() if info is None else dict(info)
     notes = dict(notes or {})
@@ -464,8 +602,16 @@ def write_report(
     parts += ["<h2>Table 1</h2>", *_table1_html(table1)]
     parts.append("<h2>Table 2</h2>")
     parts += _table2_html(table2) if table2 is not None else [f"<p>{_e(table2_missing)}</p>"]
-    parts.append("<h2>Figures</h2>")
     by = {c.id: c for c in claims}
+    if contrasts is not None:
+        parts += ["<h2 id='contrasts'>Contrast with feedback-error learning</h2>"]
+        parts += _contrasts_html(contrasts)
+        parts += _cited(by, CONTRAST_CLAIM_IDS)
+    if cerebellar is not None:
+        parts += ["<h2 id='cerebellar'>The cerebellar patient: learning impaired by degrees</h2>"]
+        parts += _cerebellar_html(cerebellar)
+        parts += _cited(by, CEREBELLAR_CLAIM_IDS)
+    parts.append("<h2>Figures</h2>")
     for name, paths in figures.items():
         pngs = [Path(p) for p in paths if Path(p).suffix == ".png"]
         if not pngs:
@@ -474,16 +620,7 @@ def write_report(
         parts.append(f"<h3>{_e(name)}</h3><p>{_e(_CAPTIONS.get(name, name))}</p>")
         if name in notes:
             parts.append(f"<p class='note'>{_e(notes[name])}</p>")
-        cited = [by[i] for i in _FIGURE_CLAIMS.get(name, ()) if i in by]
-        if cited:
-            parts.append(
-                "<p><small>Claims: "
-                + "; ".join(
-                    f"<a href='#{_e(c.id)}'>{_e(c.id)}</a> {_verdict_html(c.verdict)}"
-                    for c in cited
-                )
-                + "</small></p>"
-            )
+        parts += _cited(by, _FIGURE_CLAIMS.get(name, ()))
         parts.append(f"<img alt='{_e(name)}' src='data:image/png;base64,{data}'>")
     parts.append("</body></html>")
     path = Path(path)
