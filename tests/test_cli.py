@@ -223,8 +223,8 @@ def test_all_applies_dt_everywhere_and_names_what_is_missing(tmp_path, monkeypat
     line = _err_line(capsys)
     assert "no optimal control found (test)" in line
     assert line.endswith(
-        f"no report was written; missing: table2.json, table2.csv, figures, claims.json, "
-        f"report.html (in {tmp_path})"
+        f"no report was written; missing: table2.json, table2.csv, figures, contrasts.json, "
+        f"cerebellar.json, claims.json, report.html (in {tmp_path})"
     )
     assert seen["run"]["dt"] == 0.0005 and seen["run"]["energy"] == "positive_work"
     settings, kw = seen["table2"]
@@ -246,8 +246,8 @@ def test_all_interrupted_exits_130_without_a_report(tmp_path, monkeypatch, capsy
     err = capsys.readouterr().err
     last = err.splitlines()[-1]
     assert last == (
-        f"tacitarm: interrupted; no report was written; missing: figures, claims.json, "
-        f"report.html (in {tmp_path})"
+        f"tacitarm: interrupted; no report was written; missing: figures, contrasts.json, "
+        f"cerebellar.json, claims.json, report.html (in {tmp_path})"
     )
     assert "Traceback" not in err and "\r" not in err
     assert not (tmp_path / "report.html").exists() and not (tmp_path / "claims.json").exists()
@@ -368,3 +368,7 @@ def test_reproduce_all_writes_claims_json_and_report(tmp_path, capsys):
     else:
         assert {c["id"]: c["verdict"] for c in claims}["optimum-energy"] == "not reproduced"
         assert (tmp_path / "table2.csv").exists()
+    verdicts = {c["id"]: c["verdict"] for c in claims}
+    assert verdicts["ff-compensates-interaction"] == "not reproduced"
+    assert verdicts["patient-lacks-coordination"] == "reproduced"
+    assert (tmp_path / "contrasts.json").exists() and (tmp_path / "cerebellar.json").exists()

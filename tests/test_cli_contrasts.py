@@ -53,6 +53,7 @@ def test_reproduce_cerebellar_short(tmp_path, capsys):
     assert (tmp_path / "cerebellar.json").exists()
 
 
+@pytest.mark.slow
 def test_reproduce_sensorimotor_short(tmp_path, capsys):
     assert (
         main(

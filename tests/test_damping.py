@@ -55,7 +55,9 @@ def test_damping_dissipates_the_passive_arm():
     assert energies[-1] < energies[0] - 1e-3
 
 
-@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
+@pytest.mark.parametrize(
+    "integrator", ["semi_implicit_euler", pytest.param("rk4", marks=pytest.mark.slow)]
+)
 def test_native_and_mujoco_agree_with_damping_armature_and_load_inertia(integrator):
     pytest.importorskip("mujoco")
     arm, task = extended(), paper_task()

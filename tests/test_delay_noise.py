@@ -49,7 +49,9 @@ def test_delay_shifts_what_the_controller_sees():
     assert np.any(res.tau_fb[51] != res.tau_fb[0])
 
 
-@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
+@pytest.mark.parametrize(
+    "integrator", ["semi_implicit_euler", pytest.param("rk4", marks=pytest.mark.slow)]
+)
 def test_compiled_equals_python_with_delay_and_noise(integrator):
     kw = {"duration": 0.5, "delay": 0.02, "motor_noise": 0.1, "seed": 7, "integrator": integrator}
     fast, slow = run(compiled=True, **kw), run(compiled=False, **kw)

@@ -32,7 +32,9 @@ def test_the_ik_plan_follows_the_target_and_repeats(plan):
 
 
 @pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
-@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
+@pytest.mark.parametrize(
+    "integrator", ["semi_implicit_euler", pytest.param("rk4", marks=pytest.mark.slow)]
+)
 @pytest.mark.parametrize("k", [0.0, 5.0], ids=["joint-space", "with-task-term"])
 def test_compiled_equals_python(plan, integrator, k):
     arm, task = paper_arm(0.5), paper_task()
@@ -56,6 +58,7 @@ def test_compiled_equals_python(plan, integrator, k):
 
 
 @pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
+@pytest.mark.slow
 def test_batch_and_mujoco_agree(plan):
     """A batch (2-D table and weights stacked over runs) gives each run's own bits; MuJoCo too."""
     pytest.importorskip("mujoco")

@@ -63,13 +63,29 @@ def controllers(n: int):
 CURL = VelocityField.curl(2.0)
 
 
-@pytest.mark.parametrize("with_field", [False, True], ids=["no-field", "curl-field"])
-@pytest.mark.parametrize("engine", ["native", "mujoco"])
-@pytest.mark.parametrize("n", [2, 3, 5])
-@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
+def _parity_cases():
+    """Every integrator x n x engine x field; the RK4 loops on n != 3 or with a field are
+    slow to compile from a cold cache, so they run with the slow tests (CI runs both)."""
+    cases = []
+    for integrator in ("semi_implicit_euler", "rk4"):
+        for n in (2, 3, 5):
+            for engine in ("native", "mujoco"):
+                for with_field in (False, True):
+                    if with_field and n != 3:
+                        continue  # the field is checked on the paper's arm
+                    slow = integrator == "rk4" and (n != 3 or with_field or engine == "mujoco")
+                    ident = (
+                        f"{integrator}-{n}-{engine}-{'curl-field' if with_field else 'no-field'}"
+                    )
+                    marks = (pytest.mark.slow,) if slow else ()
+                    cases.append(
+                        pytest.param(integrator, n, engine, with_field, id=ident, marks=marks)
+                    )
+    return cases
+
+
+@pytest.mark.parametrize(("integrator", "n", "engine", "with_field"), _parity_cases())
 def test_compiled_equals_python(integrator, n, engine, with_field):
-    if with_field and n != 3:
-        pytest.skip("the field is checked on the paper's arm (n = 3)")
     arm, task = chain(n) if n != 3 else paper_arm(0.5), paper_task()
     field = CURL if with_field else None
     kw = {"duration": 1.0, "integrator": integrator, "engine": engine, "field": field}

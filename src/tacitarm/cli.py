@@ -798,7 +798,16 @@ def _figures(args) -> int:
 
 
 #: What ``reproduce all`` writes, in order.
-_ALL_PARTS = ("table1.csv", "table2.json", "table2.csv", "figures", "claims.json", "report.html")
+_ALL_PARTS = (
+    "table1.csv",
+    "table2.json",
+    "table2.csv",
+    "figures",
+    "contrasts.json",
+    "cerebellar.json",
+    "claims.json",
+    "report.html",
+)
 
 
 def _all(args) -> int:
@@ -823,7 +832,7 @@ def _all(args) -> int:
     for stale in ("report.html", "claims.json"):
         (out / stale).unlink(missing_ok=True)
     done: list[str] = []
-    steps = 9 + len(FIGURES) + (4 if with_table2 else 0) + 1
+    steps = 9 + len(FIGURES) + (4 if with_table2 else 0) + 1 + 2
     try:
         with _Progress(steps) as progress:
             runs = _paper_runs(args, run_paper, progress)
@@ -841,10 +850,21 @@ def _all(args) -> int:
                 log.warning("casadi is not installed: Table 2 is left out of the report")
             paths = make_figures(runs, out / "figures", formats=formats, progress=progress)
             done.append("figures")
+            from tacitarm.experiments.cerebellar import cerebellar
+            from tacitarm.experiments.contrasts import contrasts
+
+            progress("contrasts: PD, tacit learning and feedback-error learning")
+            con = contrasts(com=args.com, energy=args.energy, **_sim_kwargs(args))
+            _write(out / "contrasts.json", con.to_json())
+            done.append("contrasts.json")
+            progress("the cerebellar patient")
+            cb = cerebellar(levels=(1.0, 0.5, 0.2, 0.0), com=args.com, **_sim_kwargs(args))
+            _write(out / "cerebellar.json", cb.to_json())
+            done.append("cerebellar.json")
             progress("claims and report")
-            claims = check_claims(runs, tab2)
+            claims = check_claims(runs, tab2, contrasts=con, cerebellar=cb)
             reason = None if casadi_missing is None else f"needs casadi ({casadi_missing})"
-            unchecked = unchecked_claims(tab2, reason)
+            unchecked = unchecked_claims(tab2, reason, contrasts=con, cerebellar=cb)
             _write(out / "claims.json", claims_to_json(claims))
             done.append("claims.json")
             report = write_report(
@@ -857,6 +877,8 @@ def _all(args) -> int:
                 notes=figure_notes(runs, claims),
                 unchecked=unchecked,
                 table2_missing=f"Not computed: casadi is not installed ({casadi_missing}).",
+                contrasts=con,
+                cerebellar=cb,
             )
             done.append("report.html")
     except BaseException as exc:
