@@ -280,7 +280,8 @@ def assess(result: SimulationResult) -> SimulationResult:
         from the target than the task's own extent (the line's length, the
         circle's diameter): it is not following the task.
     ``spinning``
-        A joint turned more than a full turn (2 pi rad) away from its start.
+        A joint turned more than a full turn (2 pi rad) away from its start
+        (looked at every 8th recorded row and the last).
     ``unsettled``
         For a periodic task with at least three whole cycles: the last cycle's
         RMS error grew by more than :data:`SETTLE_TOLERANCE` (relative) over the
@@ -292,7 +293,9 @@ def assess(result: SimulationResult) -> SimulationResult:
     health: dict[str, str] = {}
     names = result.arm.joint_names
     if result.q.shape[0] > 0:
-        q = result.q
+        # every 8th row and the last (a health check, not a measurement: a joint moves
+        # far less than a turn in 8 steps, and this keeps the check cheap)
+        q = np.vstack([result.q[::8], result.q[-1:]])
         travel = np.array(
             [
                 max(q[:, i].max() - result.q0[i], result.q0[i] - q[:, i].min())
