@@ -64,12 +64,17 @@ def main() -> None:
     ap.add_argument("--threads", type=int, default=2)
     args = ap.parse_args()
     simulate_batch(runs(4, 4.0), record="cycles", threads=args.threads)  # compile / load
+    walls = []
+    for _ in range(3):  # timed without tracemalloc, which slows every allocation
+        batch = runs(args.runs)
+        t0 = time.perf_counter()
+        out = simulate_batch(batch, record="cycles", threads=args.threads)
+        walls.append(time.perf_counter() - t0)
+    wall = min(walls)
     batch = runs(args.runs)
     rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     tracemalloc.start()
-    t0 = time.perf_counter()
     out = simulate_batch(batch, record="cycles", threads=args.threads)
-    wall = time.perf_counter() - t0
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     rss1 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss

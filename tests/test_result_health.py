@@ -173,3 +173,15 @@ def test_dt_that_does_not_divide_the_duration_names_dt():
             dt=0.0015,
         )
     assert "got 70.0" not in str(info.value)
+
+
+def test_batch_step_check_names_the_unstable_run():
+    from tacitarm import Run, simulate_batch
+
+    arm, task = paper_arm(), paper_task()
+    runs = [
+        Run(arm, make_controller("tacit"), task, START_POSTURE, 2.0, dt=0.01),
+        Run(arm, make_controller("high_gain_pd"), task, START_POSTURE, 2.0, dt=0.1),
+    ]
+    with pytest.raises(ParameterError, match=r"runs\[1\]: dt \[s\] = 0.1 is unstable"):
+        simulate_batch(runs)

@@ -718,7 +718,7 @@ def simulate_batch(
         A run that diverges stops and reports its own status; the others go on.
     """
     from tacitarm.simulation.result import assess
-    from tacitarm.simulation.simulate import check_step_stability, make_result
+    from tacitarm.simulation.simulate import check_batch_stability, make_result
 
     if isinstance(runs, Run) or not isinstance(runs, Sequence):
         raise v.ParameterError(f"runs must be a sequence of Run, got {type(runs).__name__}")
@@ -733,11 +733,7 @@ def simulate_batch(
                     "give each run its own controller (their learned states would mix)"
                 )
     prepared = [prepare(i, r, compiled=compiled, reset=reset) for i, r in enumerate(runs)]
-    for p in prepared:
-        try:
-            check_step_stability(p.run.arm, p.run.controller, p.q0, p.run.dt, p.run.integrator)
-        except v.ParameterError as exc:
-            raise _err(p.index, str(exc)) from None
+    check_batch_stability(prepared)
     execute(prepared, record, threads)
     results = None
     segments: list[Any] = []

@@ -131,6 +131,7 @@ def _sampled(arm: ArmParams):
     return (qs, *_model_at(arm, qs))
 
 
+@functools.lru_cache(maxsize=256)
 def _postures_and_inverse_mass(arm: ArmParams, q0: tuple[float, ...]):
     """The checked postures (start first), their ``M(q)^-1`` and ``J^T J``."""
     qs, Minv, JtJ = _sampled(arm)
@@ -159,17 +160,51 @@ def check_step_stability(
     """
     if not isinstance(controller, TaskSpaceController):
         return
-    _check(arm, controller.gains, tuple(float(x) for x in q0), float(dt), integrator)
+    g = controller.gains
+    q0 = tuple(float(x) for x in q0)
+    margin, omega, rate, qs = _margins(
+        arm, q0, float(dt), integrator, np.array([g.k]), np.array([g.A]), np.array([g.B])
+    )
+    _judge(margin[0], omega[0], rate[0], qs, float(dt), integrator, warn=True)
 
 
-@functools.lru_cache(maxsize=1024)
-def _check(arm, g, q0, dt, integrator) -> None:
+def check_batch_stability(prepared) -> None:
+    """The step check of :func:`check_step_stability` for many runs, vectorised.
 
+    Runs that share the arm, the start posture, the step and the integrator are
+    checked in one stacked eigenvalue computation. An unstable run raises a
+    :class:`~tacitarm.ParameterError` naming its index; a batch does not warn
+    near the limit (a sweep would repeat the warning for every run).
+    """
+    groups: dict[tuple, list] = {}
+    for p in prepared:
+        ctrl = p.run.controller
+        if isinstance(ctrl, TaskSpaceController):
+            key = (p.run.arm, tuple(float(x) for x in p.q0), float(p.run.dt), p.run.integrator)
+            groups.setdefault(key, []).append(p)
+    for (arm, q0, dt, integrator), members in groups.items():
+        gains = [p.run.controller.gains for p in members]
+        margin, omega, rate, qs = _margins(
+            arm, q0, dt, integrator,
+            np.array([g.k for g in gains]), np.array([g.A for g in gains]),
+            np.array([g.B for g in gains]),
+        )  # fmt: skip
+        for r in np.flatnonzero(margin.max(axis=1) >= 1.0):
+            try:
+                _judge(margin[r], omega[r], rate[r], qs, dt, integrator, warn=False)
+            except v.ParameterError as exc:
+                raise v.ParameterError(f"runs[{members[r].index}]: {exc}") from None
+
+
+def _margins(arm, q0, dt, integrator, k, A, B):
+    """Stability margins (1 = the linear limit), ``(R, P)``: R gain sets, P postures."""
     qs, Minv, JtJ = _postures_and_inverse_mass(arm, q0)
-    K = g.k * JtJ + np.diag(g.A)[None]
-    D = np.broadcast_to(np.diag(g.B), K.shape)
-    eig_k = np.linalg.eigvals(Minv @ K).real.max(axis=1)
-    eig_d = np.linalg.eigvals(Minv @ D).real.max(axis=1)
+    n = arm.n_joints
+    eye = np.eye(n)
+    K = k[:, None, None, None] * JtJ[None] + A[:, None, :, None] * eye  # (R, P, n, n)
+    D = B[:, None, :, None] * eye  # (R, 1, n, n)
+    eig_k = np.linalg.eigvals(Minv[None] @ K).real.max(axis=-1)
+    eig_d = np.linalg.eigvals(Minv[None] @ D).real.max(axis=-1)
     omega = np.sqrt(np.maximum(eig_k, 0.0))
     # conservative bound from the modal stability regions: an oscillator with
     # frequency w and damping rate r is stable under semi-implicit Euler for
@@ -178,6 +213,11 @@ def _check(arm, g, q0, dt, integrator) -> None:
         margin = (dt * omega) ** 2 / 4.0 + dt * eig_d / 2.0
     else:
         margin = (dt * omega / _STABILITY["rk4"]) ** 2 + dt * eig_d / 2.785
+    return margin, omega, eig_d, qs
+
+
+def _judge(margin, omega, rate, qs, dt, integrator, *, warn: bool) -> None:
+    """Raise (unstable) or warn (within a factor 2) for one run's margins over the postures."""
     worst = int(np.argmax(margin))
     where = (
         "at the start posture"
@@ -191,9 +231,9 @@ def _check(arm, g, q0, dt, integrator) -> None:
         raise v.ParameterError(
             f"dt [s] = {dt!r} is unstable for this arm and these gains with {integrator}: "
             f"{where} the stiffest closed-loop mode has {omega[worst]:.4g} rad/s and damping "
-            f"rate {eig_d[worst]:.4g} 1/s, so dt must be below about {dt_max:.3g} s{advice}"
+            f"rate {rate[worst]:.4g} 1/s, so dt must be below about {dt_max:.3g} s{advice}"
         )
-    if margin[worst] >= CAUTION_MARGIN:
+    if warn and margin[worst] >= CAUTION_MARGIN:
         warnings.warn(
             f"dt [s] = {dt!r} is within a factor {1 / math.sqrt(margin[worst]):.2g} of the "
             f"linear stability limit with {integrator} ({where}): the check linearises the "
