@@ -110,17 +110,21 @@ class SimulationSettings:
 
 
 def _model_at(arm: ArmParams, qs: np.ndarray):
-    """``M(q)^-1`` and ``J^T J`` at the postures ``qs`` (model side of the wall)."""
+    """``L^-1`` (``M(q) = L L^T``) and ``J^T J`` at the postures ``qs`` (model side of the wall).
+
+    The eigenvalues of ``M^-1 K`` are those of the symmetric ``L^-1 K L^-T``.
+    """
     from tacitarm.engines.native.dynamics import lumped
 
     n = arm.n_joints
     lp = lumped(arm)
     phi = np.cumsum(qs, axis=1)
     mabs = lp.H[None] * np.cos(phi[:, :, None] - phi[:, None, :]) + np.diag(lp.inertia)[None]
+    mabs = mabs + lp.armature[None]
     T = np.tril(np.ones((n, n)))
     M = T.T[None] @ mabs @ T[None]
     J = np.stack([kinematics.jacobian(arm.lengths, q) for q in qs])
-    return np.linalg.inv(M), np.swapaxes(J, 1, 2) @ J
+    return np.linalg.inv(np.linalg.cholesky(M)), np.swapaxes(J, 1, 2) @ J
 
 
 @functools.lru_cache(maxsize=64)
@@ -133,7 +137,7 @@ def _sampled(arm: ArmParams):
 
 @functools.lru_cache(maxsize=256)
 def _postures_and_inverse_mass(arm: ArmParams, q0: tuple[float, ...]):
-    """The checked postures (start first), their ``M(q)^-1`` and ``J^T J``."""
+    """The checked postures (start first), their ``L^-1`` and ``J^T J``."""
     qs, Minv, JtJ = _sampled(arm)
     start = np.array(q0)[None]
     m0, j0 = _model_at(arm, start)
@@ -198,13 +202,14 @@ def check_batch_stability(prepared) -> None:
 
 def _margins(arm, q0, dt, integrator, k, A, B):
     """Stability margins (1 = the linear limit), ``(R, P)``: R gain sets, P postures."""
-    qs, Minv, JtJ = _postures_and_inverse_mass(arm, q0)
+    qs, Linv, JtJ = _postures_and_inverse_mass(arm, q0)
     n = arm.n_joints
     eye = np.eye(n)
     K = k[:, None, None, None] * JtJ[None] + A[:, None, :, None] * eye  # (R, P, n, n)
     D = B[:, None, :, None] * eye  # (R, 1, n, n)
-    eig_k = np.linalg.eigvals(Minv[None] @ K).real.max(axis=-1)
-    eig_d = np.linalg.eigvals(Minv[None] @ D).real.max(axis=-1)
+    Lt = np.swapaxes(Linv, 1, 2)[None]
+    eig_k = np.linalg.eigvalsh(Linv[None] @ K @ Lt)[..., -1]
+    eig_d = np.linalg.eigvalsh(Linv[None] @ D @ Lt)[..., -1]
     omega = np.sqrt(np.maximum(eig_k, 0.0))
     # conservative bound from the modal stability regions: an oscillator with
     # frequency w and damping rate r is stable under semi-implicit Euler for

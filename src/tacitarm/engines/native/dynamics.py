@@ -11,6 +11,7 @@ the convention of :mod:`tacitarm.arm.model`.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -59,6 +60,7 @@ class LumpedParams:
     damping: np.ndarray
 
 
+@functools.lru_cache(maxsize=256)
 def lumped(arm: ArmParams) -> LumpedParams:
     """Return the lumped constants of ``arm``."""
     n = arm.n_joints
