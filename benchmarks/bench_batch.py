@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import argparse
 import resource
-import statistics
 import time
 import tracemalloc
 
@@ -49,13 +48,20 @@ def per_step_ns(n: int, repeats: int = 7) -> float:
     neutral = (0.0, np.pi / 2) + (0.0,) * (n - 2)
     g = TaskSpaceGains(neutral, 20.0, (0.0,) * (n - 1) + (0.05,), 0.01, 0.15)
     ctrl = FeedbackController(g)
-    simulate(arm, ctrl, paper_task(), neutral, duration=1.0)
-    ts = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        simulate(arm, ctrl, paper_task(), neutral, duration=20.0)
-        ts.append(time.perf_counter() - t0)
-    return statistics.median(ts) / 20000 * 1e9
+    kw = {"record": "every:1000"}
+    simulate(arm, ctrl, paper_task(), neutral, duration=1.0, **kw)
+
+    def best(duration: float) -> float:
+        ts = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            simulate(arm, ctrl, paper_task(), neutral, duration=duration, **kw)
+            ts.append(time.perf_counter() - t0)
+        return min(ts)
+
+    # the difference of a 40 s and a 10 s run: the loop's cost per step, without the
+    # fixed cost of a call (validation, the step check, the result)
+    return (best(40.0) - best(10.0)) / 30000 * 1e9
 
 
 def main() -> None:
@@ -95,7 +101,12 @@ def main() -> None:
         (f"cycles() DataFrame ({len(df)} rows)", f"{t_df:.2f} s"),
     ]
     for n in (2, 3, 4, 6, 8):
-        rows.append((f"one run via simulate, n = {n}, per step", f"{per_step_ns(n):.0f} ns"))
+        rows.append(
+            (
+                f"loop cost per step, n = {n} (PD, every 1000th step recorded)",
+                f"{per_step_ns(n):.0f} ns",
+            )
+        )
     width = max(len(r[0]) for r in rows)
     print(f"{'measure':<{width}}  value")
     for name, value in rows:
