@@ -435,6 +435,19 @@ def _figure_learning(res) -> Figure:
     return fig
 
 
+def _figure_synergy(res) -> Figure:
+    """Synergy beyond one correlation: the first principal component's share per cycle."""
+    fig = Figure(figsize=(10.0, 3.6), layout="constrained")
+    axes = fig.subplots(1, 3)
+    for ax, measure in zip(
+        axes, ("se_angle_explained", "angle_explained", "torque_explained"), strict=True
+    ):
+        plot_impairment_cycles(res, measure, ax)
+        ax.set_ylim(0.0, 1.02)
+    axes[0].legend(fontsize="x-small", title="C / C_paper", ncols=2)
+    return fig
+
+
 def _figure_torques(res) -> Figure:
     levels = (float(res.levels.max()), float(res.levels.min()))
     levels = levels[:1] if levels[0] == levels[1] else levels
@@ -450,6 +463,7 @@ CEREBELLAR_FIGURES = {
     "cerebellar_scale": _figure_scale,
     "cerebellar_paths": _figure_paths,
     "cerebellar_learning": _figure_learning,
+    "cerebellar_synergy": _figure_synergy,
 }
 
 
@@ -465,7 +479,9 @@ def make_cerebellar_figures(
     The figures: ``cerebellar_torques`` (Bastian's four torques at shoulder
     and elbow over the last cycle, tacit learning above and feedback only
     below), ``cerebellar_scale`` (Bastian's measures against the learning
-    level), ``cerebellar_paths`` (the hand paths) and ``cerebellar_learning``
+    level), ``cerebellar_paths`` (the hand paths), ``cerebellar_synergy`` (the
+    first principal component's share of the joint angles and torques per cycle) and
+    ``cerebellar_learning``
     (per-cycle learning curves). Every file is written under a temporary name
     and renamed when complete.
 
