@@ -3,10 +3,15 @@
 Every file tacitarm writes (results, tables, figures, reports, animations,
 sweep chunks) goes through :func:`atomic_path` or :func:`write_text`/
 :func:`write_bytes`: the data is written to a temporary name in the same
-folder, flushed to disk, and renamed over the final name with
-:func:`os.replace`, which is atomic on POSIX and Windows. An exception, a
-Ctrl-C or a SIGKILL during the write leaves at most a hidden temporary file
-(``.NAME.tmp-XXXX``), never a truncated file under ``NAME``.
+folder, closed, and renamed over the final name with :func:`os.replace`,
+which is atomic on POSIX and Windows. An exception, a Ctrl-C or a SIGKILL
+during the write leaves at most a hidden temporary file (``.NAME.tmp-XXXX``),
+never a truncated file under ``NAME``: the data a killed process wrote is in
+the operating system's cache, and the rename happens only after it.
+``durable=True`` also forces the data to the disk (``fsync``) before the
+rename, which protects against a crash of the operating system or a power
+cut too, at about 10 ms per file here; the sweep store's many chunk files do
+without it.
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ def _umask() -> int:
 
 
 @contextlib.contextmanager
-def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
+def atomic_path(path: str | os.PathLike[str], *, durable: bool = False) -> Iterator[Path]:
     """Yield a temporary path beside ``path``; rename it to ``path`` on success.
 
     The temporary name keeps the final suffix (``.NAME.tmp-XXXX.png``), so
@@ -41,6 +46,8 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     ----------
     path : str or path-like
         The final file name. Its folder must exist.
+    durable : bool
+        ``fsync`` the data before the rename (see the module docstring).
 
     Yields
     ------
@@ -61,8 +68,9 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
             raise FileNotFoundError(
                 f"nothing was written to the temporary file for {str(final)!r}"
             )
-        with open(tmp, "rb") as fh:
-            os.fsync(fh.fileno())
+        if durable:
+            with open(tmp, "rb") as fh:
+                os.fsync(fh.fileno())
         os.replace(tmp, final)
     except BaseException:
         with contextlib.suppress(OSError):
