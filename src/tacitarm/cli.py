@@ -1423,19 +1423,38 @@ def _forcefield(args) -> int:
             engine=args.engine,
             progress=progress,
         )
-    text = result.to_json()
-    json_path = _write(out / "forcefield.json", text)
-    try:
-        from tacitarm.plots.forcefield import make_forcefield_figures
-    except ImportError:
-        figures = {}
-    else:
-        figures = make_forcefield_figures(result, out)
+    return _finish(
+        args, result, out, "forcefield", ("tacitarm.plots.forcefield", "make_forcefield_figures")
+    )
+
+
+def _finish(args, res, out: Path, name: str, figures=None) -> int:
+    """Write ``out/NAME.json`` and, where matplotlib is there, the figures; print the result.
+
+    ``figures`` is ``(module, function)`` of a ``make_*_figures(res, out)`` that
+    returns a list or a dict of lists of paths.
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    text = res.to_json()
+    json_path = _write(out / f"{name}.json", text)
+    n_figures = 0
+    if figures is not None:
+        import importlib
+
+        try:
+            make = getattr(importlib.import_module(figures[0]), figures[1])
+        except ImportError:
+            made = []
+        else:
+            made = make(res, out)
+        n_figures = sum(map(len, made.values())) if isinstance(made, dict) else len(made)
     if args.format == "json":
         print(text)
     else:
-        print(result.to_text())
-        print(f"JSON written to {json_path}; {sum(map(len, figures.values()))} figure files")
+        print(res.to_text())
+        print(
+            f"JSON written to {json_path}" + (f"; {n_figures} figure files" if n_figures else "")
+        )
     return 0
 
 
@@ -1468,24 +1487,9 @@ def _contrasts(args) -> int:
             progress=progress,
             **_sim_kwargs(args),
         )
-    out.mkdir(parents=True, exist_ok=True)
-    text = res.to_json()
-    json_path = _write(out / "contrasts.json", text)
-    try:
-        from tacitarm.plots.contrasts import make_contrast_figures
-    except ImportError:
-        figures = []
-    else:
-        figures = make_contrast_figures(res, out)
-    if args.format == "json":
-        print(text)
-    else:
-        print(res.to_text())
-        print(
-            f"JSON written to {json_path}"
-            + (f"; figures {', '.join(map(str, figures))}" if figures else "")
-        )
-    return 0
+    return _finish(
+        args, res, out, "contrasts", ("tacitarm.plots.contrasts", "make_contrast_figures")
+    )
 
 
 def _cerebellar(args) -> int:
@@ -1516,21 +1520,9 @@ def _cerebellar(args) -> int:
             progress=progress,
             **_sim_kwargs(args),
         )
-    out.mkdir(parents=True, exist_ok=True)
-    text = res.to_json()
-    json_path = _write(out / "cerebellar.json", text)
-    try:
-        from tacitarm.plots.bastian import make_cerebellar_figures
-    except ImportError:
-        figures = {}
-    else:
-        figures = make_cerebellar_figures(res, out)
-    if args.format == "json":
-        print(text)
-    else:
-        print(res.to_text())
-        print(f"JSON written to {json_path}; {sum(map(len, figures.values()))} figure files")
-    return 0
+    return _finish(
+        args, res, out, "cerebellar", ("tacitarm.plots.bastian", "make_cerebellar_figures")
+    )
 
 
 def _sensorimotor(args) -> int:
@@ -1543,15 +1535,7 @@ def _sensorimotor(args) -> int:
 
     with _Progress(None) as progress:
         res = sensorimotor(seeds=args.seeds, load_kg=load, duration=duration, progress=progress)
-    out.mkdir(parents=True, exist_ok=True)
-    text = res.to_json()
-    json_path = _write(out / "sensorimotor.json", text)
-    if args.format == "json":
-        print(text)
-    else:
-        print(res.to_text())
-        print(f"JSON written to {json_path}")
-    return 0
+    return _finish(args, res, out, "sensorimotor")
 
 
 def _scenarios(args) -> int:
