@@ -46,7 +46,7 @@ from tacitarm import _validation as v
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "4"
+TEMPLATE_VERSION = "6"
 
 RECORD_MODES = ("full", "every", "cycles")
 
@@ -174,9 +174,6 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
         fs = {fs}
         s = np.empty(n)
         c = np.empty(n)
-        sr = np.empty(n)
-        cr = np.empty(n)
-        ph = np.empty(n)
         p = np.empty(2)
         r = np.zeros(2)
         rd = np.zeros(2)
@@ -198,13 +195,7 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
 {cycles_init}        for j in range(n_steps):
             t = j * dt
             seg = task_fn(j, t, tp, ts, r, rd, rdd)
-            if j % 1024 == 0:
-                trig_reset_kernel(n, q, sr, cr, ph)
-            else:
-                trig_advance_kernel(n, q, sr, cr, ph)
-            for i in range(n):
-                s[i] = sr[i]
-                c[i] = cr[i]
+            trig_kernel(n, q, s, c)
             endpoint_jacobian_kernel(n, L, s, c, p, jac)
 {sense_code}            ctrl_fn(n, t, dt, qc, qdc, pc, jacc, rc, rdc, rddc, cp, cs, fb, ff)
             for i in range(n):
@@ -377,11 +368,7 @@ def loop_entry(
     params and state, the task's params and state, and the field's params and
     state. Memoised per process; cached on disk across processes.
     """
-    from tacitarm.arm.kinematics import (
-        endpoint_jacobian_kernel,
-        trig_advance_kernel,
-        trig_reset_kernel,
-    )
+    from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
     from tacitarm.simulation import _loopparts
 
     if record not in RECORD_MODES:
@@ -419,8 +406,7 @@ def loop_entry(
         "ctrl_fn": ctrl_fn,
         "task_fn": task_fn,
         "field_fn": field_fn,
-        "trig_reset_kernel": trig_reset_kernel,
-        "trig_advance_kernel": trig_advance_kernel,
+        "trig_kernel": trig_kernel,
         "endpoint_jacobian_kernel": endpoint_jacobian_kernel,
         "state_ok": _loopparts.state_ok,
         "record_row": _loopparts.record_row,
