@@ -83,6 +83,8 @@ def test_reproduce_forcefield_short(tmp_path, capsys):
             [
                 "reproduce",
                 "forcefield",
+                "--controllers",
+                "pd,tacit",
                 "--baseline",
                 "8",
                 "--learning",

@@ -205,7 +205,8 @@ def _add_forcefield_parser(what) -> None:
         "--controllers",
         default=None,
         metavar="LIST",
-        help="comma-separated controllers, of pd and tacit (default: both)",
+        help="comma-separated controllers, of pd, tacit and fel_a (default: all three; "
+        "fel_a's inverse-kinematics plan takes tens of seconds to build)",
     )
     p.add_argument(
         "--load", type=float, default=0.0, metavar="KG", help="hand load [kg], >= 0 (default: 0)"
@@ -1398,15 +1399,6 @@ def _forcefield(args) -> int:
                 f"--controllers {args.controllers!r}: each must be one of "
                 f"{list(FORCEFIELD_CONTROLLERS)}, comma-separated, got {bad or 'none'}"
             )
-        if "fel_a" in names:
-            try:
-                from tacitarm.experiments import contrasts
-
-                contrasts.make_fel_controller  # noqa: B018
-            except (ImportError, AttributeError) as exc:
-                raise ParameterError(
-                    f"--controllers fel_a needs tacitarm.experiments.contrasts ({exc})"
-                ) from None
         kwargs["controllers"] = names
     n_runs = len(kwargs.get("controllers", ())) or None
     out.mkdir(parents=True, exist_ok=True)

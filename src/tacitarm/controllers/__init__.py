@@ -8,15 +8,19 @@ from tacitarm.controllers.feedback import (
     TaskSpaceGains,
 )
 from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
+from tacitarm.controllers.fel_state import DesiredTable, StateFELController, StateFELGains
 
 __all__ = [
     "ControlOutput",
     "Controller",
+    "DesiredTable",
     "DesiredTrajectory",
     "FELController",
     "FELGains",
     "FeedbackController",
     "Observation",
+    "StateFELController",
+    "StateFELGains",
     "TacitLearningController",
     "TaskSpaceController",
     "TaskSpaceGains",

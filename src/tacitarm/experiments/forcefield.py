@@ -44,14 +44,22 @@ __all__ = ["FORCEFIELD_CONTROLLERS", "ForceFieldResult", "forcefield", "path_dev
 log = logging.getLogger(__name__)
 
 
-#: Controllers the experiment knows by name. Feedback-error learning is not among them:
-#: its approximator (:class:`tacitarm.controllers.fel.FELController`) is a Fourier
-#: series of a periodic task's phase, which has no meaning on centre-out trials in a
-#: random order; a version that generalises across directions (basis functions of the
-#: desired state) is not built yet.
-FORCEFIELD_CONTROLLERS: dict[str, Callable[[float], Any]] = {
-    "pd": lambda load: make_controller("pd"),
-    "tacit": lambda load: make_controller("tacit"),
+def _fel_a(load_kg: float, task: CentreOutTask, duration: float):
+    from tacitarm.experiments.forcefield_fel import make_fel_a
+
+    return make_fel_a(load_kg, task, duration)
+
+
+#: Controllers the experiment knows by name: ``factory(load_kg, task, duration)``.
+#: ``"fel_a"`` is feedback-error learning with an inverse-kinematics plan of the whole
+#: run and basis functions of the desired state
+#: (:class:`tacitarm.controllers.fel_state.StateFELController`; the phase basis of
+#: :class:`~tacitarm.controllers.fel.FELController` has no meaning on trials in a
+#: random order). Building its plan takes tens of seconds in Python.
+FORCEFIELD_CONTROLLERS: dict[str, Callable[[float, CentreOutTask, float], Any]] = {
+    "pd": lambda load, task, duration: make_controller("pd"),
+    "tacit": lambda load, task, duration: make_controller("tacit"),
+    "fel_a": _fel_a,
 }
 
 
@@ -169,7 +177,7 @@ class ForceFieldResult:
 
 
 def forcefield(
-    controllers: Sequence[str] = ("pd", "tacit"),
+    controllers: Sequence[str] = ("pd", "tacit", "fel_a"),
     *,
     load_kg: float = 0.0,
     b: float = 4.0,
@@ -227,7 +235,7 @@ def forcefield(
     for name in controllers:
         if progress:
             progress(f"force field: {name}, {n_trials} trials")
-        ctrl = FORCEFIELD_CONTROLLERS[name](load_kg)
+        ctrl = FORCEFIELD_CONTROLLERS[name](load_kg, task, n_trials * task.trial_duration)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", v.TacitarmWarning)
             res = simulate(
