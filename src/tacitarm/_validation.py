@@ -181,3 +181,12 @@ def to_mapping(obj: Any) -> dict[str, Any]:
         return v
 
     return {f.name: plain(getattr(obj, f.name)) for f in dataclasses.fields(obj) if f.init}
+
+
+def replace_fields(obj: Any, changes: Mapping[str, Any], what: str = "field") -> Any:
+    """A validated copy of the frozen dataclass ``obj`` with ``changes``; unknown keys raise."""
+    names = {f.name for f in dataclasses.fields(obj)}
+    unknown = sorted(set(changes) - names)
+    if unknown:
+        raise ParameterError(f"unknown {what}(s) {unknown}; allowed are {sorted(names)}")
+    return dataclasses.replace(obj, **changes)

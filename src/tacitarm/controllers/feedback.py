@@ -15,7 +15,6 @@ The feedback part is ``tau1`` and the feedforward part the ``C`` integral.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -82,11 +81,7 @@ class TaskSpaceGains:
 
     def replace(self, **changes: Any) -> TaskSpaceGains:
         """Return a validated copy with ``changes`` applied; unknown keys raise."""
-        names = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - names)
-        if unknown:
-            raise v.ParameterError(f"unknown gain(s) {unknown}; allowed are {sorted(names)}")
-        return dataclasses.replace(self, **changes)
+        return v.replace_fields(self, changes, "gain")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready values."""

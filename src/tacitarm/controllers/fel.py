@@ -47,7 +47,6 @@ averaging holds. See :class:`FELGains`.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -192,11 +191,7 @@ class FELGains:
 
     def replace(self, **changes: Any) -> FELGains:
         """Return a validated copy with ``changes`` applied; unknown keys raise."""
-        names = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - names)
-        if unknown:
-            raise v.ParameterError(f"unknown gain(s) {unknown}; allowed are {sorted(names)}")
-        return dataclasses.replace(self, **changes)
+        return v.replace_fields(self, changes, "gain")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready values."""
@@ -261,7 +256,50 @@ def fel_step(n, t, dt, q, qd, p, jac, r, rd, rdd, params, state, fb, ff):
                 W[b, i] += g * sn * fb[i]
 
 
-class FELController(Controller):
+class WeightLearner(Controller):
+    """What the feedback-error learners share: learned basis weights ``weights_`` [N m].
+
+    Subclasses set ``gains`` (with ``n_basis``), ``desired`` (with ``describe()``),
+    ``learning``, ``n_joints`` and ``weights_`` of shape ``(n_basis, n)``, and
+    implement ``kind``, ``basis(t)``, ``compute`` and ``kernel``.
+    """
+
+    def feedforward_at(self, t) -> np.ndarray:
+        """The learned feedforward [N m] at time(s) ``t`` [s], shape ``(..., n)``."""
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        out = np.stack([self.basis(float(x)) @ self.weights_ for x in t.ravel()])
+        return out.reshape(*t.shape, self.n_joints)
+
+    def get_state(self) -> dict[str, np.ndarray]:
+        """``{"weights_": ...}``, the basis weights [N m] (a copy)."""
+        return {"weights_": np.array(self.weights_, dtype=float)}
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Set :attr:`weights_` from ``state["weights_"]`` [N m], shape ``(2 H + 1, n)``."""
+        unknown = sorted(set(state) - {"weights_"})
+        if unknown:
+            raise v.ParameterError(f"unknown state {unknown}; allowed is ['weights_']")
+        if "weights_" in state:
+            self.weights_ = v.array(
+                "weights_ [N m]", state["weights_"], (self.gains.n_basis, self.n_joints)
+            ).copy()
+
+    def describe(self) -> dict[str, Any]:
+        """Kind, class, learning flag, gains and the desired trajectory's summary."""
+        cls = type(self)
+        return {
+            "kind": self.kind,
+            "class": f"{cls.__module__}.{cls.__qualname__}",
+            "learning": self.learning,
+            "gains": self.gains.to_dict(),
+            "desired": self.desired.describe(),
+        }
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}({self.gains!r}, desired={self.desired.describe()})"
+
+
+class FELController(WeightLearner):
     """Feedback-error learning about a desired joint trajectory (see the module docstring).
 
     Parameters
@@ -361,37 +399,3 @@ class FELController(Controller):
             bool(self.learning),
         )
         return Kernel(fel_step, params, (np.array(self.weights_, dtype=float),), ("weights_",))
-
-    def feedforward_at(self, t) -> np.ndarray:
-        """The learned feedforward [N m] at time(s) ``t`` [s], shape ``(..., n)``."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.stack([self.basis(float(x)) @ self.weights_ for x in t.ravel()])
-        return out.reshape(*t.shape, self.n_joints)
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        """``{"weights_": ...}``, the basis weights [N m] (a copy)."""
-        return {"weights_": np.array(self.weights_, dtype=float)}
-
-    def set_state(self, state: dict[str, np.ndarray]) -> None:
-        """Set :attr:`weights_` from ``state["weights_"]`` [N m], shape ``(2 H + 1, n)``."""
-        unknown = sorted(set(state) - {"weights_"})
-        if unknown:
-            raise v.ParameterError(f"unknown state {unknown}; allowed is ['weights_']")
-        if "weights_" in state:
-            self.weights_ = v.array(
-                "weights_ [N m]", state["weights_"], (self.gains.n_basis, self.n_joints)
-            ).copy()
-
-    def describe(self) -> dict[str, Any]:
-        """Kind, class, learning flag, gains and the desired trajectory's summary."""
-        cls = type(self)
-        return {
-            "kind": self.kind,
-            "class": f"{cls.__module__}.{cls.__qualname__}",
-            "learning": self.learning,
-            "gains": self.gains.to_dict(),
-            "desired": self.desired.describe(),
-        }
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.gains!r}, desired={self.desired.describe()})"

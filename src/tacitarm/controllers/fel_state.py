@@ -45,7 +45,6 @@ non-zero only during the reaches) learn over several trials.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -55,7 +54,8 @@ import numpy as np
 from numba import njit
 
 from tacitarm import _validation as v
-from tacitarm.controllers.base import Controller, ControlOutput, Observation
+from tacitarm.controllers.base import ControlOutput, Observation
+from tacitarm.controllers.fel import WeightLearner
 from tacitarm.kernel import Kernel
 
 __all__ = [
@@ -199,11 +199,7 @@ class StateFELGains:
 
     def replace(self, **changes: Any) -> StateFELGains:
         """Return a validated copy with ``changes`` applied; unknown keys raise."""
-        names = {f.name for f in dataclasses.fields(self)}
-        unknown = sorted(set(changes) - names)
-        if unknown:
-            raise v.ParameterError(f"unknown gain(s) {unknown}; allowed are {sorted(names)}")
-        return dataclasses.replace(self, **changes)
+        return v.replace_fields(self, changes, "gain")
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready values."""
@@ -288,7 +284,7 @@ def state_fel_step(n, t, dt, q, qd, p, jac, r, rd, rdd, params, state, fb, ff):
             _learn(n, 1 + 4 * n + (c - 1) * n + j, cc * acc, W, fb, ff, g, learn)
 
 
-class StateFELController(Controller):
+class StateFELController(WeightLearner):
     """Feedback-error learning with a basis of the desired state (see the module docstring).
 
     Parameters
@@ -389,37 +385,3 @@ class StateFELController(Controller):
         return Kernel(
             state_fel_step, params, (np.array(self.weights_, dtype=float),), ("weights_",)
         )
-
-    def feedforward_at(self, t) -> np.ndarray:
-        """The learned feedforward [N m] at time(s) ``t`` [s], shape ``(..., n)``."""
-        t = np.atleast_1d(np.asarray(t, dtype=float))
-        out = np.stack([self.basis(float(x)) @ self.weights_ for x in t.ravel()])
-        return out.reshape(*t.shape, self.n_joints)
-
-    def get_state(self) -> dict[str, np.ndarray]:
-        """``{"weights_": ...}``, the basis weights [N m] (a copy)."""
-        return {"weights_": np.array(self.weights_, dtype=float)}
-
-    def set_state(self, state: dict[str, np.ndarray]) -> None:
-        """Set :attr:`weights_` from ``state["weights_"]`` [N m], shape ``(m, n)``."""
-        unknown = sorted(set(state) - {"weights_"})
-        if unknown:
-            raise v.ParameterError(f"unknown state {unknown}; allowed is ['weights_']")
-        if "weights_" in state:
-            self.weights_ = v.array(
-                "weights_ [N m]", state["weights_"], (self.gains.n_basis, self.n_joints)
-            ).copy()
-
-    def describe(self) -> dict[str, Any]:
-        """Kind, class, learning flag, gains and the desired table's summary."""
-        cls = type(self)
-        return {
-            "kind": self.kind,
-            "class": f"{cls.__module__}.{cls.__qualname__}",
-            "learning": self.learning,
-            "gains": self.gains.to_dict(),
-            "desired": self.desired.describe(),
-        }
-
-    def __repr__(self) -> str:
-        return f"{type(self).__name__}({self.gains!r}, desired={self.desired.describe()})"
