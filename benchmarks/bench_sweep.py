@@ -59,6 +59,7 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     try:
         simulate_batch([build_run(s) for s in tiny.specs()], record="cycles")  # compile
+        run_sweep(tiny, work / "warm-up", progress=False)  # first imports (pyarrow), once
         runs = [build_run(s) for s in exp.specs()]
         t0 = time.perf_counter()
         simulate_batch(runs, record="cycles", threads=2)
@@ -92,12 +93,18 @@ def main() -> None:
             "wall s",
             "fixed s",
             "sim ms/run",
+            "chunk ms/run",
+            "write ms/run",
             "store ms/run",
             "sched ms/run",
             "store/sim",
             "sched/sim",
         )
-        print("{:34s} {:>7s} {:>7s} {:>10s} {:>12s} {:>12s} {:>9s} {:>9s}".format(*head))
+        print(
+            "{:34s} {:>7s} {:>7s} {:>10s} {:>12s} {:>12s} {:>12s} {:>12s} {:>9s} {:>9s}".format(
+                *head
+            )
+        )
         for label, parallel, s, _ in rows:
             sim_run = s.sim_s / n  # per run, on one worker
             store = (s.compute_s - s.sim_s + s.write_s) / n  # tables, classes, Parquet
@@ -109,14 +116,16 @@ def main() -> None:
             print(
                 f"{label:34s} {s.wall_s:7.2f} {s.setup_s + s.teardown_s:7.2f} "
                 f"{1e3 * sim_run:10.2f} "
+                f"{1e3 * (s.compute_s - s.sim_s) / n:12.3f} {1e3 * s.write_s / n:12.3f} "
                 f"{1e3 * store:12.3f} {1e3 * sched:12.3f} {store / sim_run:9.3f} "
                 f"{sched / sim_run:9.3f}"
             )
         print("stored tables the same bits in every row:", "yes" if same else "NO")
         print(
-            "sim: time inside simulate_batch; store: building runs, cycle tables, classes and "
-            "Parquet writes; sched: wall time beyond setup, the workers' chunk time (divided "
-            "by the workers) and the client's writes; fixed: cluster start, version check, "
+            "sim: time inside simulate_batch; chunk: building runs, cycle tables and classes; "
+            "write: the chunk files and the consolidation; store: chunk + write; sched: wall "
+            "time beyond setup, the workers' chunk time (divided by the workers) and the "
+            "client's writes; fixed: cluster start, version check, "
             "warm-up and teardown, once per sweep"
         )
     finally:

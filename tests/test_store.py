@@ -197,11 +197,9 @@ def test_half_written_chunk_and_stray_temporaries(reference, tmp_path, monkeypat
 
     def half(root, index, runs_table, cycles_table):
         if index == 2:
-            import pyarrow.parquet as pq
-
             with st.atomic_path(st.chunk_path(root, "cycles", index)) as tmp:
-                pq.write_table(cycles_table, tmp)
-            (root / "chunks" / ".runs-00002.tmp-abcd.parquet").write_bytes(b"PAR1 torn")
+                st.write_ipc(cycles_table, tmp)
+            (root / "chunks" / ".runs-00002.tmp-abcd.arrow").write_bytes(b"ARROW1 torn")
             raise KeyboardInterrupt
         real(root, index, runs_table, cycles_table)
 
@@ -209,7 +207,7 @@ def test_half_written_chunk_and_stray_temporaries(reference, tmp_path, monkeypat
     with pytest.raises(KeyboardInterrupt):
         run_sweep(exp, out, chunk_size=5, progress=False)
     monkeypatch.undo()
-    assert (out / "chunks" / "cycles-00002.parquet").is_file()
+    assert (out / "chunks" / "cycles-00002.arrow").is_file()
     info = status(out)
     assert info["chunks_done"] == 2 and info["runs_done"] == 10
     runs, cycles = load(out)
@@ -317,7 +315,7 @@ def _wait_for_chunks(out: Path, k: int, proc: subprocess.Popen, timeout: float =
     t0 = time.monotonic()
     while time.monotonic() - t0 < timeout and proc.poll() is None:
         folder = out / "chunks"
-        if folder.is_dir() and len(list(folder.glob("runs-*.parquet"))) >= k:
+        if folder.is_dir() and len(list(folder.glob("runs-*.arrow"))) >= k:
             return
         time.sleep(0.005)
 

@@ -74,6 +74,16 @@ def vector(
     nonnegative: bool = False,
 ) -> tuple[float, ...]:
     """Return ``value`` as a tuple of finite floats of the given length."""
+    if isinstance(value, (tuple, list)) and all(type(x) in (float, int) for x in value):
+        # fast path for plain numbers (the common case): the same checks without numpy
+        out = tuple(float(x) for x in value)
+        if (
+            (length is None or len(out) == length)
+            and all(math.isfinite(x) for x in out)
+            and not (positive and any(x <= 0.0 for x in out))
+            and not (nonnegative and any(x < 0.0 for x in out))
+        ):
+            return out
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -99,6 +109,10 @@ def diagonal(field: str, value: Any, n: int, *, nonnegative: bool = True) -> tup
     A scalar is a documented shorthand for the same gain on every joint. A
     square matrix is accepted only when it is diagonal.
     """
+    if type(value) in (float, int):  # fast path for a plain scalar (the common case)
+        x = float(value)
+        if math.isfinite(x) and (x >= 0.0 or not nonnegative):
+            return (x,) * n
     arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
     if arr is None:
         raise ParameterError(f"{field} must be a number or a sequence, got {_fmt(value)}")

@@ -519,6 +519,27 @@ def _accumulate_series(p: _Prepared) -> np.ndarray:
     return acc
 
 
+def concat_columns(parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Stack column dicts row-wise; a column missing from a part is NaN (float) there.
+
+    The columns come in the order they are first seen.
+    """
+    names: dict[str, None] = {}
+    for part in parts:
+        names.update(dict.fromkeys(part))
+    out: dict[str, np.ndarray] = {}
+    for name in names:
+        pieces = []
+        for part in parts:
+            if name in part:
+                pieces.append(np.asarray(part[name]))
+            else:
+                rows = len(next(iter(part.values()))) if part else 0
+                pieces.append(np.full(rows, np.nan))
+        out[name] = np.concatenate(pieces) if pieces else np.empty(0)
+    return out
+
+
 @dataclass(frozen=True)
 class BatchResult:
     """What :func:`simulate_batch` returns.
@@ -566,6 +587,18 @@ class BatchResult:
     def cycles(self):
         """Per-segment metrics as a pandas DataFrame, one row per run and cycle (or trial).
 
+        The columns of :meth:`cycle_columns`, in its order.
+        """
+        import pandas as pd
+
+        cols = self.cycle_columns()
+        return pd.DataFrame(cols) if cols else pd.DataFrame()
+
+    def cycle_columns(self) -> dict[str, np.ndarray]:
+        """Per-segment metrics as columns (numpy arrays), one row per run and cycle (or trial).
+
+        Rows sorted by run, then cycle; empty (``{}``) when no run completed a cycle.
+
         Columns: ``run``, ``cycle`` (1-based), ``t_end_s``, ``error_rms_m``,
         ``energy_j``, ``energy_ff_j``, ``energy_fb_j`` (the ``abs_work``
         reading), ``share_ff``, ``share_fb``, ``energy_<joint>_j`` per joint,
@@ -573,10 +606,9 @@ class BatchResult:
         ``var_energy_j``, ``var_energy_ff_j``, ``var_energy_fb_j``, and for every
         named reading ``R`` of :data:`tacitarm.metrics.ENERGY_READINGS` the
         columns ``R``, ``R_ff`` and ``R_fb`` (J, or N^2 m^2 s for
-        ``torque_squared``).
+        ``torque_squared``). Runs with other joints than the first group's
+        have NaN in the joint columns they lack.
         """
-        import pandas as pd
-
         from tacitarm.metrics.cycles import (
             ENERGY_READINGS,
             accumulators,
@@ -645,11 +677,14 @@ class BatchResult:
                 cols[reading] = m.energy
                 cols[f"{reading}_ff"] = m.energy_ff
                 cols[f"{reading}_fb"] = m.energy_fb
-            frames.append(pd.DataFrame(cols))
+            frames.append(cols)
         if not frames:
-            return pd.DataFrame()
-        out = pd.concat(frames, ignore_index=True) if len(frames) > 1 else frames[0]
-        return out.sort_values(["run", "cycle"], kind="stable", ignore_index=True)
+            return {}
+        if len(frames) == 1:
+            return frames[0]  # one group: runs in order, cycles in order
+        out = concat_columns(frames)
+        order = np.lexsort((out["cycle"], out["run"]))
+        return {k: col[order] for k, col in out.items()}
 
     def runs_table(self):
         """Per-run status as a pandas DataFrame (one row per run)."""

@@ -55,6 +55,7 @@ __all__ = [
     "MIN_CYCLES",
     "PART_TOL",
     "WINDOW",
+    "classify_arrays",
     "classify_run",
     "run_class_inputs",
 ]
@@ -135,6 +136,52 @@ def classify_run(
     """
     if not isinstance(status, Mapping):
         raise v.ParameterError(f"status must be a mapping (BatchResult.status[i]), got {status!r}")
+    if status.get("status", "ok") != "ok":  # diverged (cycles not looked at), or refused
+        return classify_arrays(np.empty(0), np.empty(0), status)
+    err, energy = _ordered(cycles)
+    return classify_arrays(
+        err,
+        energy,
+        status,
+        twin=None if twin is None else _ordered(twin),
+        reach_m=reach_m,
+        target_max_m=target_max_m,
+        extent_m=extent_m,
+    )
+
+
+def classify_arrays(
+    err: np.ndarray,
+    energy: np.ndarray,
+    status: Mapping[str, Any],
+    *,
+    twin: tuple[np.ndarray, np.ndarray] | None = None,
+    reach_m: float | None = None,
+    target_max_m: float | None = None,
+    extent_m: float | None = None,
+) -> tuple[str, str]:
+    """:func:`classify_run` on one run's per-cycle arrays, in cycle order.
+
+    Parameters
+    ----------
+    err : ndarray, shape (K,)
+        RMS error of each cycle [m].
+    energy : ndarray, shape (K,)
+        Energy of each cycle [J].
+    status : mapping
+        As in :func:`classify_run`.
+    twin : tuple of ndarray, optional
+        ``(err, energy)`` of the twin run, in cycle order.
+    reach_m, target_max_m, extent_m : float, optional
+        As in :func:`classify_run` [m].
+
+    Returns
+    -------
+    tuple of str
+        ``(class, reason)``.
+    """
+    if not isinstance(status, Mapping):
+        raise v.ParameterError(f"status must be a mapping (BatchResult.status[i]), got {status!r}")
     state = status.get("status", "ok")
     if state not in ("ok", "diverged"):
         raise v.ParameterError(f"status['status'] must be 'ok' or 'diverged', got {state!r}")
@@ -153,7 +200,8 @@ def classify_run(
                 f"the target goes {far:.4g} m from the shoulder, beyond the arm's reach of "
                 f"{reach:.4g} m",
             )
-    err, energy = _ordered(cycles)
+    err = np.asarray(err, dtype=float)
+    energy = np.asarray(energy, dtype=float)
     K = err.shape[0]
     if K == 0:
         return "diverged", "no whole cycle was completed"
@@ -167,7 +215,7 @@ def classify_run(
             f"{extent:.3g} m: the endpoint is not tracking the target",
         )
     if twin is not None:
-        terr, tenergy = _ordered(twin)
+        terr, tenergy = (np.asarray(x, dtype=float) for x in twin)
         m = min(K, terr.shape[0])
         if m == 0 or terr.shape[0] != K:
             return (

@@ -10,8 +10,9 @@ a task that raised is resubmitted ``retries`` times.
 Before any chunk, the client checks that every worker has the client's
 ``tacitarm.__version__`` (and every result carries the version of the
 worker that computed it), and registers a worker plugin that compiles the
-simulation loop once on each worker (a one-run batch of the sweep's first
-run), current and future workers alike, so no chunk pays for compilation.
+simulation loop once on each worker (a one-run chunk of the sweep's first
+run), current and future workers alike, so no chunk pays for compilation
+or for the first imports.
 """
 
 from __future__ import annotations
@@ -108,14 +109,19 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
         self.seconds: float | None = None  # how long the warm-up took on this worker [s]
 
     def setup(self, worker: Any = None) -> None:
-        """Compile (or load from the disk cache) the loop of the sweep's first run."""
+        """Compile (or load from the disk cache) the loop of the sweep's first run.
+
+        The first run goes through a whole one-run chunk, so the worker also
+        imports and warms what a chunk needs besides the loop (pyarrow, the
+        classifier) before the first real chunk arrives.
+        """
         import time
 
-        from tacitarm.sweeps.runner import _simulate
+        from tacitarm.sweeps.runner import compute_chunk
 
         t0 = time.perf_counter()
         try:
-            _simulate([self.build_run(self.spec)], self.threads)
+            compute_chunk(-1, [0], [self.spec], self.build_run, self.threads)
             self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)

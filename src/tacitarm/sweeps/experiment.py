@@ -354,7 +354,7 @@ def register_controller(
     kind = ControllerKind(name, factory, gains, description)
     _resolve_gains(f"controller {name!r} gains", {}, kind, 3)  # checks the defaults
     _CONTROLLERS[name] = kind
-    _resolve_cached.cache_clear()
+    _MEMO.cache_clear()
     return kind
 
 
@@ -761,9 +761,54 @@ def _dump(obj: Any) -> str:
     return json.dumps(obj, separators=(",", ":"), allow_nan=False)
 
 
-@functools.lru_cache(maxsize=65536)
+class _Memo:
+    """A bounded, thread-safe memo of resolved run tables (least recently used dropped).
+
+    Maps the canonical text of a run table to the resolved table's text. A
+    resolved table resolves to itself, so each result is also entered under
+    its own canonical text: building a run from a resolved spec (as every
+    sweep does, on every worker) skips the checks it has passed already.
+    """
+
+    def __init__(self, size: int) -> None:
+        import collections
+        import threading
+
+        self.size = size
+        self.data: collections.OrderedDict[tuple[str, str], str] = collections.OrderedDict()
+        self.lock = threading.Lock()
+
+    def get(self, key: tuple[str, str]) -> str | None:
+        with self.lock:
+            out = self.data.get(key)
+            if out is not None:
+                self.data.move_to_end(key)
+            return out
+
+    def put(self, key: tuple[str, str], value: str) -> None:
+        with self.lock:
+            self.data[key] = value
+            self.data.move_to_end(key)
+            while len(self.data) > self.size:
+                self.data.popitem(last=False)
+
+    def cache_clear(self) -> None:
+        with self.lock:
+            self.data.clear()
+
+
+_MEMO = _Memo(65536)
+
+
 def _resolve_cached(text: str, where: str) -> str:
-    return _dump(_resolve(json.loads(text), where))
+    hit = _MEMO.get((text, where)) or _MEMO.get((text, ""))
+    if hit is not None:
+        return hit
+    out = _resolve(json.loads(text), where)
+    dumped = _dump(out)
+    _MEMO.put((text, where), dumped)
+    _MEMO.put((_canonical(out), ""), dumped)  # a fixed point, whatever the key path
+    return dumped
 
 
 def resolve_run(table: Mapping[str, Any], where: str = "run") -> dict[str, Any]:

@@ -87,7 +87,7 @@ def _classifier() -> tuple[Callable[..., tuple[str, str]] | None, Callable[..., 
         from tacitarm.sweeps import classify
     except ImportError:
         return None, None
-    return getattr(classify, "classify_run", None), getattr(classify, "run_class_inputs", None)
+    return getattr(classify, "classify_arrays", None), getattr(classify, "run_class_inputs", None)
 
 
 def classifier_name() -> str:
@@ -130,10 +130,10 @@ def compute_chunk(
     ChunkResult
     """
     import numpy as np
-    import pandas as pd
     import pyarrow as pa
 
     import tacitarm
+    from tacitarm.simulation.batch import concat_columns
 
     t0 = time.perf_counter()
     if len(run_ids) != len(specs):
@@ -148,15 +148,16 @@ def compute_chunk(
             errors[k] = str(exc)
     ok_idx = [k for k, r in enumerate(built) if r is not None]
     statuses: dict[int, dict[str, Any]] = {}
-    frames: list[Any] = []
+    parts: list[dict[str, Any]] = []
     t_sim = time.perf_counter()
     sim_s = 0.0
+    ids = np.asarray(run_ids, dtype=np.int64)
 
     def take(batch, ks: list[int]) -> None:
-        df = batch.cycles()
-        if len(df.columns):
-            df["run"] = np.asarray([run_ids[k] for k in ks], dtype=np.int64)[df["run"].to_numpy()]
-            frames.append(df)
+        cols = batch.cycle_columns()
+        if cols:
+            cols["run"] = ids[np.asarray(ks, dtype=np.int64)][cols["run"]]
+            parts.append(cols)
         for j, k in enumerate(ks):
             statuses[k] = dict(batch.status[j])
             statuses[k]["final_q"] = np.asarray(batch.final_q[j], dtype=float)
@@ -180,21 +181,28 @@ def compute_chunk(
                 errors[k] = str(exc).removeprefix("runs[0]: ")
                 continue
             take(one, [k])
-    cycles = pd.concat(frames, ignore_index=True) if frames else pd.DataFrame()
-    if len(cycles.columns):
-        cycles = cycles.sort_values(["run", "cycle"], kind="stable").reset_index(drop=True)
+    # the cycle rows, sorted by run then cycle (each part already is; run ids increase)
+    cycles = parts[0] if len(parts) == 1 else concat_columns(parts) if parts else {}
+    if len(parts) > 1:
+        order = np.lexsort((cycles["cycle"], cycles["run"]))
+        cycles = {c: col[order] for c, col in cycles.items()}
     classify, inputs = _classifier()
-    metric_cols = [c for c in cycles.columns if c not in ("run", "cycle")]
+    metric_cols = [c for c in cycles if c not in ("run", "cycle")]
     spans: dict[int, tuple[int, int]] = {}
-    if len(cycles):
-        rc = cycles["run"].to_numpy()
+    err_all = energy_all = None
+    if cycles:
+        rc = cycles["run"]
         starts = np.flatnonzero(np.r_[True, rc[1:] != rc[:-1]])
         ends = np.r_[starts[1:], rc.shape[0]]
         spans = {int(rc[i]): (int(i), int(j)) for i, j in zip(starts, ends, strict=True)}
+        err_all = np.asarray(cycles["error_rms_m"], dtype=float)
+        energy_all = np.asarray(cycles["energy_j"], dtype=float)
     n = len(run_ids)
     fixed: dict[str, list[Any]] = {name: [] for name, _ in _FIXED}
     last = np.full(n, -1, dtype=np.int64)
     joints: dict[str, np.ndarray] = {}
+    geometry: dict[tuple[int, int], dict[str, float]] = {}  # arm and task objects are shared
+    empty = np.empty(0)
     for k, rid in enumerate(run_ids):
         if k in errors:
             values = (int(rid), "invalid", "invalid", errors[k], errors[k], None, 0.0, 0, None)
@@ -203,12 +211,18 @@ def compute_chunk(
             lo, hi = spans.get(int(rid), (0, 0))
             if hi > lo:
                 last[k] = hi - 1
+            run = built[k]
             if classify is None:
                 cls, why = "unclassified", "tacitarm.sweeps.classify is not available"
             else:
-                extra = inputs(built[k]) if inputs is not None else {}
-                plain = {key: val for key, val in s.items() if key != "final_q"}
-                cls, why = classify(cycles.iloc[lo:hi], plain, **extra)
+                key = (id(run.arm), id(run.task))
+                if key not in geometry:
+                    geometry[key] = inputs(run) if inputs is not None else {}
+                plain = {name: val for name, val in s.items() if name != "final_q"}
+                if err_all is not None and energy_all is not None:
+                    cls, why = classify(err_all[lo:hi], energy_all[lo:hi], plain, **geometry[key])
+                else:
+                    cls, why = classify(empty, empty, plain, **geometry[key])
             values = (
                 int(rid),
                 s["status"],
@@ -221,14 +235,14 @@ def compute_chunk(
                 s.get("path"),
             )
             q = s["final_q"]
-            for j, name in enumerate(built[k].arm.joint_names):
+            for j, name in enumerate(run.arm.joint_names):
                 col = joints.setdefault(f"final_q_{name}_rad", np.full(n, np.nan))
                 col[k] = q[j]
         for (name, _), value in zip(_FIXED, values, strict=True):
             fixed[name].append(value)
     runs_table = _runs_arrow(fixed, cycles, metric_cols, last, joints)
-    if len(cycles.columns):
-        cycles_table = pa.Table.from_pandas(cycles, preserve_index=False)
+    if cycles:
+        cycles_table = pa.table({c: pa.array(col) for c, col in cycles.items()})
     else:
         cycles_table = pa.table(
             {"run": pa.array([], pa.int64()), "cycle": pa.array([], pa.int64())}
@@ -264,7 +278,7 @@ def _runs_arrow(fixed, cycles, metric_cols, last, joints):
     cols = {name: pa.array(fixed[name], type=getattr(pa, typ)()) for name, typ in _FIXED}
     has = last >= 0
     for c in metric_cols:
-        src = cycles[c].to_numpy(dtype=float)
+        src = np.asarray(cycles[c], dtype=float)
         out = np.full(last.shape[0], np.nan)
         out[has] = src[last[has]]
         cols[c] = pa.array(out, type=pa.float64())

@@ -1,10 +1,10 @@
-"""The sweep store: a folder of Parquet chunks that survives any interruption.
+"""The sweep store: a folder of chunks, then two Parquet tables, that survives any interruption.
 
 Layout of a sweep folder ``DIR``::
 
     DIR/manifest.json              what the folder holds (written first, atomically)
-    DIR/chunks/cycles-00012.parquet  one row per run and cycle of chunk 12
-    DIR/chunks/runs-00012.parquet    one row per run of chunk 12 (written last)
+    DIR/chunks/cycles-00012.arrow  one row per run and cycle of chunk 12
+    DIR/chunks/runs-00012.arrow    one row per run of chunk 12 (written last)
     DIR/runs.parquet               all runs, once the sweep is complete
     DIR/cycles.parquet             all cycles, once the sweep is complete
     DIR/.lock                      held (``flock``) while a sweep writes into DIR
@@ -18,8 +18,12 @@ always whole. A chunk is complete when its ``runs-`` file exists: its
 incomplete chunk, which a resumed sweep computes again (a chunk is a pure
 function of the experiment and its index, so the values are the same).
 
-When every chunk is complete the sweep consolidates: it streams the chunks
-into ``runs.parquet`` and ``cycles.parquet``, then marks the manifest
+Chunk files are Arrow IPC files (uncompressed): a chunk is written once
+and read once, and IPC costs a quarter of Parquet's time to write and read
+(measured by ``benchmarks/bench_sweep.py``). When every chunk is complete
+the sweep consolidates: it streams the chunks, in row groups of at least
+:data:`ROW_GROUP_ROWS` rows, into ``runs.parquet`` and ``cycles.parquet``
+(Parquet, compressed, for keeping), then marks the manifest
 ``"complete": true``, then removes ``chunks/``. A kill at any point of that
 leaves a folder that :func:`load` reads and that a rerun finishes.
 :func:`load` never writes: it reads the consolidated files of a complete
@@ -61,13 +65,15 @@ __all__ = [
 log = logging.getLogger(__name__)
 
 FORMAT = "tacitarm-sweep"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: chunk files are Arrow IPC (1: Parquet)
 MANIFEST = "manifest.json"
 CHUNKS = "chunks"
 RUNS = "runs.parquet"
 CYCLES = "cycles.parquet"
 LOCK = ".lock"
-_CHUNK_RE = re.compile(r"^(runs|cycles)-(\d{5,})\.parquet$")
+_CHUNK_RE = re.compile(r"^(runs|cycles)-(\d{5,})\.arrow$")
+#: Fewest rows per row group of the consolidated Parquet files (chunks are joined up to it).
+ROW_GROUP_ROWS = 65536
 _TMP_RE = re.compile(r"^\..*\.tmp-")
 
 
@@ -92,8 +98,8 @@ class SweepData(NamedTuple):
 
 # --- names -----------------------------------------------------------------------------------
 def chunk_path(root: Path, kind: str, index: int) -> Path:
-    """``root/chunks/{kind}-{index:05d}.parquet``."""
-    return root / CHUNKS / f"{kind}-{index:05d}.parquet"
+    """``root/chunks/{kind}-{index:05d}.arrow``."""
+    return root / CHUNKS / f"{kind}-{index:05d}.arrow"
 
 
 def _pq():
@@ -273,34 +279,55 @@ def chunk_runs(manifest: Mapping[str, Any], index: int) -> range:
 
 def write_chunk(root: Path, index: int, runs_table: Any, cycles_table: Any) -> None:
     """Write chunk ``index`` (pyarrow tables): cycles first, then runs, each atomically."""
-    _, pq = _pq()
-    with atomic_path(chunk_path(root, "cycles", index)) as tmp:
-        pq.write_table(cycles_table, tmp)
-    with atomic_path(chunk_path(root, "runs", index)) as tmp:
-        pq.write_table(runs_table, tmp)
+    for kind, table in (("cycles", cycles_table), ("runs", runs_table)):
+        with atomic_path(chunk_path(root, kind, index)) as tmp:
+            write_ipc(table, tmp)
+
+
+def write_ipc(table: Any, path: str | os.PathLike[str]) -> None:
+    """Write a pyarrow table as an uncompressed Arrow IPC file."""
+    pa, _ = _pq()
+    with pa.OSFile(str(path), "wb") as sink, pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+
+
+def read_ipc(path: str | os.PathLike[str]):
+    """Read an Arrow IPC file (whole, into memory) as a pyarrow table."""
+    pa, _ = _pq()
+    with pa.OSFile(str(path), "rb") as source:
+        return pa.ipc.open_file(source).read_all()
+
+
+def _ipc_schema(path: Path):
+    pa, _ = _pq()
+    with pa.memory_map(str(path), "r") as source:
+        return pa.ipc.open_file(source).schema
 
 
 def _unified_schema(paths: list[Path]):
-    pa, pq = _pq()
-    schemas = [pq.read_schema(p) for p in paths]
+    pa, _ = _pq()
+    schemas = [_ipc_schema(p) for p in paths]
     return pa.unify_schemas(schemas, promote_options="permissive") if schemas else None
 
 
 def _conform(table, schema):
     """``table`` with the columns of ``schema`` in its order (missing ones as nulls)."""
     pa, _ = _pq()
+    if table.schema.equals(schema):
+        return table
     cols = []
     for field in schema:
         if field.name in table.column_names:
-            cols.append(table.column(field.name).cast(field.type))
+            col = table.column(field.name)
+            cols.append(col if col.type == field.type else col.cast(field.type))
         else:
             cols.append(pa.nulls(table.num_rows, type=field.type))
     return pa.Table.from_arrays(cols, schema=schema)
 
 
 def _read_tables(paths: list[Path]):
-    pa, pq = _pq()
-    tables = [pq.read_table(p) for p in paths]
+    pa, _ = _pq()
+    tables = [read_ipc(p) for p in paths]
     if not tables:
         return None
     return pa.concat_tables(tables, promote_options="permissive")
@@ -309,10 +336,13 @@ def _read_tables(paths: list[Path]):
 def consolidate(root: Path, manifest: dict[str, Any]) -> None:
     """Stream the chunks into ``runs.parquet`` and ``cycles.parquet``, mark complete, clean up.
 
-    Each step is atomic and the sequence can be repeated, so a kill at any
-    point leaves a folder that :func:`load` reads and a rerun finishes.
+    Chunks are joined into row groups of at least :data:`ROW_GROUP_ROWS`
+    rows, so memory stays bounded by about one row group whatever the
+    sweep's size. Each step is atomic and the sequence can be repeated, so
+    a kill at any point leaves a folder that :func:`load` reads and a rerun
+    finishes.
     """
-    _, pq = _pq()
+    pa, pq = _pq()
     n = int(manifest["chunks"])
     for kind, final in (("cycles", CYCLES), ("runs", RUNS)):
         paths = [chunk_path(root, kind, i) for i in range(n)]
@@ -320,10 +350,22 @@ def consolidate(root: Path, manifest: dict[str, Any]) -> None:
         with atomic_path(root / final) as tmp:
             if schema is None:
                 pq.write_table(_empty_table(kind), tmp)
-            else:
-                with pq.ParquetWriter(tmp, schema) as writer:
-                    for p in paths:
-                        writer.write_table(_conform(pq.read_table(p), schema))
+                continue
+            # dictionary encoding for text only: on float columns it costs three
+            # times the writing time and makes the file larger (bench_sweep.py)
+            text = [f.name for f in schema if pa.types.is_string(f.type)]
+            with pq.ParquetWriter(tmp, schema, use_dictionary=text) as writer:
+                pending: list[Any] = []
+                rows = 0
+                for p in paths:
+                    table = _conform(read_ipc(p), schema)
+                    pending.append(table)
+                    rows += table.num_rows
+                    if rows >= ROW_GROUP_ROWS:
+                        writer.write_table(pa.concat_tables(pending), row_group_size=rows)
+                        pending, rows = [], 0
+                if pending:
+                    writer.write_table(pa.concat_tables(pending), row_group_size=max(rows, 1))
     done = dict(manifest)
     done["complete"] = True
     done["finished"] = _now()
