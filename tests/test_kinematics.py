@@ -49,3 +49,36 @@ def test_batched_kinematics(rng):
     np.testing.assert_allclose(P[3, -1], kinematics.endpoint(lengths, q[3]))
     seglen = np.linalg.norm(np.diff(P, axis=1), axis=2)
     np.testing.assert_allclose(seglen, np.broadcast_to(lengths, (7, 3)))
+
+
+def _sincos_many(x):
+    from numba import njit
+
+    @njit
+    def run(x):
+        s = np.empty_like(x)
+        c = np.empty_like(x)
+        for i in range(x.shape[0]):
+            s[i], c[i] = kinematics.sincos(x[i])
+        return s, c
+
+    return run(x)
+
+
+@pytest.mark.parametrize("scale", [0.8, 3.2, 20.0, kinematics.SINCOS_REDUCED_MAX])
+def test_sincos_within_one_ulp_of_libm(rng, scale):
+    x = rng.uniform(-scale, scale, 200_000)
+    x[:4] = [0.0, -0.0, np.pi / 2, scale]  # zero, a quadrant boundary, the edge of the range
+    s, c = _sincos_many(x)
+    for got, want in ((s, np.sin(x)), (c, np.cos(x))):
+        ulps = np.abs(got - want) / np.spacing(np.abs(want))
+        assert ulps.max() <= 1.0, ulps.max()
+    assert s[0] == 0.0 and c[0] == 1.0
+
+
+def test_sincos_falls_back_to_libm_beyond_its_range_and_keeps_nan():
+    x = np.array([kinematics.SINCOS_REDUCED_MAX * 1.5, -1e6, 1e300, np.nan, np.inf, -np.inf])
+    s, c = _sincos_many(x)
+    np.testing.assert_array_equal(s[:3], np.sin(x[:3]))
+    np.testing.assert_array_equal(c[:3], np.cos(x[:3]))
+    assert np.isnan(s[3:]).all() and np.isnan(c[3:]).all()

@@ -78,14 +78,71 @@ def joint_velocities_to_endpoint(lengths: np.ndarray, q: np.ndarray, qd: np.ndar
 # --- compiled kernels (no allocation) ---------------------------------------------------
 
 
+# --- sine and cosine at once, for the compiled loop ----------------------------------------
+# Range reduction by pi/2 in three parts (Cody and Waite; the split of pi/2 of
+# fdlibm's e_rem_pio2.c), then the minimax polynomials of fdlibm's k_sin.c and
+# k_cos.c on [-pi/4, pi/4]. One reduction serves both functions; libm's
+# sin and cos each reduce and branch on their own.
+_TWO_OVER_PI = 6.36619772367581382433e-01
+_PIO2_1 = 1.57079632673412561417e00  # the first 33 bits of pi/2
+_PIO2_2 = 6.07710050630396597660e-11  # the next 33 bits
+_PIO2_2T = 2.02226624879595063154e-21  # pi/2 - _PIO2_1 - _PIO2_2
+_S1 = -1.66666666666666324348e-01
+_S2 = 8.33333333332248946124e-03
+_S3 = -1.98412698298579493134e-04
+_S4 = 2.75573137070700676789e-06
+_S5 = -2.50507602534068634195e-08
+_S6 = 1.58969099521155010221e-10
+_C1 = 4.16666666666666019037e-02
+_C2 = -1.38888888888741095749e-03
+_C3 = 2.48015872894767294178e-05
+_C4 = -2.75573143513906633035e-07
+_C5 = 2.08757232129817482790e-09
+_C6 = -1.13596475577881948265e-11
+#: Beyond this |angle| [rad] (and for non-finite angles) :func:`sincos` calls libm.
+SINCOS_REDUCED_MAX = 64.0
+_SHIFTER = 6755399441055744.0  # 1.5 * 2**52: adding and subtracting it rounds to an integer
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
+def sincos(x):  # pragma: no cover - compiled
+    """``(sin x, cos x)`` of an angle ``x`` [rad], each within 1 ulp of libm's.
+
+    Used by the compiled loop, where the three sines and cosines of the
+    joints are the largest single cost of a step: computing both from one
+    range reduction takes about two thirds of the time of ``math.sin`` and
+    ``math.cos`` (``benchmarks/bench_core.py``). For ``|x|`` beyond
+    :data:`SINCOS_REDUCED_MAX` and for non-finite ``x`` it returns
+    ``math.sin(x), math.cos(x)`` (so a NaN stays a NaN).
+    """
+    if not abs(x) <= SINCOS_REDUCED_MAX:
+        return math.sin(x), math.cos(x)
+    k = (x * _TWO_OVER_PI + _SHIFTER) - _SHIFTER  # round to nearest, no call
+    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_2T
+    z = r * r
+    w = z * z
+    sr = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
+    sn = r + z * r * (_S1 + z * sr)
+    cr = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    hz = 0.5 * z
+    u = 1.0 - hz
+    cs = u + (((1.0 - u) - hz) + z * cr)
+    quadrant = int(k) & 3
+    odd = quadrant & 1
+    a = cs if odd else sn
+    b = sn if odd else cs
+    sign_s = 1.0 - 2.0 * ((quadrant >> 1) & 1)
+    sign_c = 1.0 - 2.0 * (((quadrant + 1) >> 1) & 1)
+    return sign_s * a, sign_c * b
+
+
 @njit(nogil=True, error_model="numpy", inline="always")
 def trig_kernel(n, q, s, c):  # pragma: no cover - compiled
     """Fill ``s``/``c`` with sin/cos of the absolute angles of the ``n`` joints ``q`` [rad]."""
     phi = 0.0
     for i in range(n):
         phi += q[i]
-        s[i] = math.sin(phi)
-        c[i] = math.cos(phi)
+        s[i], c[i] = sincos(phi)
 
 
 @njit(nogil=True, error_model="numpy", inline="always")

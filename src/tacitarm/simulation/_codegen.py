@@ -15,6 +15,17 @@ numpy and Python versions. numba caches the compiled code beside that file
 (``cache=True``); an edit to any kernel's file changes the hash, so a new
 file is generated and compiled, and the old cache can never be picked up.
 
+Floating point
+--------------
+The loop is compiled with one fast-math flag, ``contract``: LLVM may fuse a
+multiply and an add into one FMA instruction (rounded once instead of
+twice). That is about 15 % of a step (``benchmarks/bench_batch.py``) and
+changes results only in the last bits. The contraction is made in the
+kernels' own code, the same in every generated loop, so a run still gives
+the same bits alone and in any batch, and a zero field, delay or noise the
+same bits as none (tests pin each). The flags that assume no NaN or infinity are not
+used: they would let the compiler delete the divergence check.
+
 Where the cache lives
 ---------------------
 ``$TACITARM_CACHE_DIR`` when set; else ``_generated/`` beside this module
@@ -46,7 +57,7 @@ from tacitarm import _validation as v
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "6"
+TEMPLATE_VERSION = "7"
 
 RECORD_MODES = ("full", "every", "cycles")
 
@@ -155,7 +166,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel={parallel})
+@njit(cache=True, nogil=True, error_model="numpy", parallel={parallel}, fastmath={{"contract"}})
 def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_joint, rec_task,
         stride, acc, n_seg, status, delay_steps, noise_sigma, noise_counter):
     B = q0.shape[0]
