@@ -6,6 +6,7 @@ import pytest
 import tacitarm
 from tacitarm import ParameterError, SimulationDiverged, SimulationResult, simulate
 from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.controllers.feedback import TacitLearningController, TaskSpaceGains
 from tacitarm.experiments.presets import (
     START_POSTURE,
     make_controller,
@@ -152,3 +153,30 @@ def test_saved_result_reruns_to_the_same_bits(tmp_path):
                      back.q[0], back.qd[0], duration=back.settings["duration"],
                      dt=back.settings["dt"], integrator=back.settings["integrator"])  # fmt: skip
     assert np.array_equal(again.q, res.q) and np.array_equal(again.tau_ff, res.tau_ff)
+
+
+@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "rk4"])
+def test_batch_step_check_bound_is_never_below_the_exact_margin(rng, integrator):
+    """The trace bound that lets a batch skip eigenvalues is an upper bound, posture by posture."""
+    import importlib
+
+    sim = importlib.import_module("tacitarm.simulation.simulate")
+    arm = paper_arm(0.5)
+    R = 200
+    k = rng.uniform(0.0, 5000.0, R)
+    A = rng.uniform(0.0, 50.0, (R, 3))
+    B = rng.uniform(0.0, 5.0, (R, 3))
+    q0 = tuple(START_POSTURE)
+    bound = sim._margin_bound(arm, q0, 1e-3, integrator, k, A, B)
+    exact, *_ = sim._margins(arm, q0, 1e-3, integrator, k, A, B)
+    assert bound.shape == exact.shape == (R, sim.N_CHECK_POSTURES + 1)
+    assert np.all(bound >= exact * (1.0 - 1e-12))
+    assert np.any(exact >= 1.0) and np.any(bound < 1.0)  # both sides of the limit are seen
+
+
+def test_batch_step_check_names_the_unstable_run_among_stable_ones():
+    arm, task = paper_arm(0.5), paper_task()
+    gains = [TaskSpaceGains(START_POSTURE, k, 0.0, 0.01, 0.15) for k in (20.0, 20.0, 1e7, 20.0)]
+    runs = [tacitarm.Run(arm, TacitLearningController(g), task, START_POSTURE, 1.0) for g in gains]
+    with pytest.raises(ParameterError, match=r"runs\[2\]: dt \[s\] = 0.001 is unstable"):
+        tacitarm.simulate_batch(runs)

@@ -188,16 +188,42 @@ def check_batch_stability(prepared) -> None:
             groups.setdefault(key, []).append(p)
     for (arm, q0, dt, integrator), members in groups.items():
         gains = [p.run.controller.gains for p in members]
-        margin, omega, rate, qs = _margins(
-            arm, q0, dt, integrator,
-            np.array([g.k for g in gains]), np.array([g.A for g in gains]),
-            np.array([g.B for g in gains]),
-        )  # fmt: skip
-        for r in np.flatnonzero(margin.max(axis=1) >= 1.0):
+        k = np.array([g.k for g in gains])
+        A = np.array([g.A for g in gains])
+        B = np.array([g.B for g in gains])
+        # a run whose margin bound is below 1 at every posture is stable: no eigenvalues
+        doubt = np.flatnonzero(_margin_bound(arm, q0, dt, integrator, k, A, B).max(axis=1) >= 1.0)
+        if doubt.size == 0:
+            continue
+        margin, omega, rate, qs = _margins(arm, q0, dt, integrator, k[doubt], A[doubt], B[doubt])
+        for j in np.flatnonzero(margin.max(axis=1) >= 1.0):
             try:
-                _judge(margin[r], omega[r], rate[r], qs, dt, integrator, warn=False)
+                _judge(margin[j], omega[j], rate[j], qs, dt, integrator, warn=False)
             except v.ParameterError as exc:
-                raise v.ParameterError(f"runs[{members[r].index}]: {exc}") from None
+                raise v.ParameterError(f"runs[{members[doubt[j]].index}]: {exc}") from None
+
+
+def _margin_of(dt, integrator, omega2, rate):
+    """The margin of :func:`_margins` from ``omega^2`` [1/s^2] and the damping rate [1/s]."""
+    if integrator == "semi_implicit_euler":
+        return dt * dt * omega2 / 4.0 + dt * rate / 2.0
+    return dt * dt * omega2 / _STABILITY["rk4"] ** 2 + dt * rate / 2.785
+
+
+def _margin_bound(arm, q0, dt, integrator, k, A, B):
+    """An upper bound of :func:`_margins`'s margin, ``(R, P)``, without eigenvalues.
+
+    ``M^-1 K`` and ``M^-1 D`` are similar to positive semi-definite matrices,
+    so their largest eigenvalue is at most their trace, ``sum(K * M^-1)``;
+    and the margin grows with both. With ``K = k J^T J + diag(A)`` the trace is
+    ``k sum(J^T J * M^-1) + A . diag(M^-1)``, linear in the gains.
+    """
+    _, Linv, JtJ = _postures_and_inverse_mass(arm, q0)
+    Minv = np.swapaxes(Linv, 1, 2) @ Linv  # (P, n, n)
+    diag = np.diagonal(Minv, axis1=1, axis2=2)  # (P, n)
+    tr_k = k[:, None] * (JtJ * Minv).sum(axis=(1, 2))[None] + A @ diag.T
+    tr_d = B @ diag.T
+    return _margin_of(dt, integrator, tr_k, tr_d)
 
 
 def _margins(arm, q0, dt, integrator, k, A, B):
@@ -214,11 +240,7 @@ def _margins(arm, q0, dt, integrator, k, A, B):
     # conservative bound from the modal stability regions: an oscillator with
     # frequency w and damping rate r is stable under semi-implicit Euler for
     # (dt w)^2 + 2 dt r < 4, and roughly under RK4 for (dt w / 2.83)^2 + dt r / 2.79 < 1
-    if integrator == "semi_implicit_euler":
-        margin = (dt * omega) ** 2 / 4.0 + dt * eig_d / 2.0
-    else:
-        margin = (dt * omega / _STABILITY["rk4"]) ** 2 + dt * eig_d / 2.785
-    return margin, omega, eig_d, qs
+    return _margin_of(dt, integrator, omega * omega, eig_d), omega, eig_d, qs
 
 
 def _judge(margin, omega, rate, qs, dt, integrator, *, warn: bool) -> None:
