@@ -108,10 +108,11 @@ _SHIFTER = 6755399441055744.0  # 1.5 * 2**52: adding and subtracting it rounds t
 def sincos(x):  # pragma: no cover - compiled
     """``(sin x, cos x)`` of an angle ``x`` [rad], each within 1 ulp of libm's.
 
-    Used by the compiled loop, where the three sines and cosines of the
-    joints are the largest single cost of a step: computing both from one
-    range reduction takes about two thirds of the time of ``math.sin`` and
-    ``math.cos`` (``benchmarks/bench_core.py``). For ``|x|`` beyond
+    Used by the compiled loop for the joints' absolute angles: one range
+    reduction serves both, and the quadrant is chosen without branches (a
+    version that branched on it made the whole step 28 % slower than libm's
+    ``math.sin`` and ``math.cos``; this one made it a few per cent faster,
+    measured back to back on 200 runs on one thread). For ``|x|`` beyond
     :data:`SINCOS_REDUCED_MAX` and for non-finite ``x`` it returns
     ``math.sin(x), math.cos(x)`` (so a NaN stays a NaN).
     """

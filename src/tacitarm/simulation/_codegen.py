@@ -19,8 +19,8 @@ Floating point
 --------------
 The loop is compiled with one fast-math flag, ``contract``: LLVM may fuse a
 multiply and an add into one FMA instruction (rounded once instead of
-twice). That is about 15 % of a step (``benchmarks/bench_batch.py``) and
-changes results only in the last bits. The contraction is made in the
+twice). That saved about 12 % of a step (measured back to back on 200 runs
+on one thread) and changes results only in the last bits. The contraction is made in the
 kernels' own code, the same in every generated loop, so a run still gives
 the same bits alone and in any batch, and a zero field, delay or noise the
 same bits as none (tests pin each). The flags that assume no NaN or infinity are not

@@ -540,6 +540,17 @@ def concat_columns(parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.nd
     return out
 
 
+def merge_cycle_columns(parts: Sequence[Mapping[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    """Cycle columns of several parts (each sorted), stacked and sorted by run, then cycle."""
+    if not parts:
+        return {}
+    if len(parts) == 1:
+        return dict(parts[0])
+    out = concat_columns(parts)
+    order = np.lexsort((out["cycle"], out["run"]))
+    return {k: col[order] for k, col in out.items()}
+
+
 @dataclass(frozen=True)
 class BatchResult:
     """What :func:`simulate_batch` returns.
@@ -678,13 +689,7 @@ class BatchResult:
                 cols[f"{reading}_ff"] = m.energy_ff
                 cols[f"{reading}_fb"] = m.energy_fb
             frames.append(cols)
-        if not frames:
-            return {}
-        if len(frames) == 1:
-            return frames[0]  # one group: runs in order, cycles in order
-        out = concat_columns(frames)
-        order = np.lexsort((out["cycle"], out["run"]))
-        return {k: col[order] for k, col in out.items()}
+        return merge_cycle_columns(frames)
 
     def runs_table(self):
         """Per-run status as a pandas DataFrame (one row per run)."""

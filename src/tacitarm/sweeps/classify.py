@@ -134,9 +134,8 @@ def classify_run(
     tuple of str
         ``(class, reason)``; the class is one of :data:`CLASSES`.
     """
-    if not isinstance(status, Mapping):
-        raise v.ParameterError(f"status must be a mapping (BatchResult.status[i]), got {status!r}")
-    if status.get("status", "ok") != "ok":  # diverged (cycles not looked at), or refused
+    if not isinstance(status, Mapping) or status.get("status", "ok") != "ok":
+        # diverged (the cycles are not looked at), or a status classify_arrays refuses
         return classify_arrays(np.empty(0), np.empty(0), status)
     err, energy = _ordered(cycles)
     return classify_arrays(

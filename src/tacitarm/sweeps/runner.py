@@ -133,7 +133,7 @@ def compute_chunk(
     import pyarrow as pa
 
     import tacitarm
-    from tacitarm.simulation.batch import concat_columns
+    from tacitarm.simulation.batch import merge_cycle_columns
 
     t0 = time.perf_counter()
     if len(run_ids) != len(specs):
@@ -181,11 +181,7 @@ def compute_chunk(
                 errors[k] = str(exc).removeprefix("runs[0]: ")
                 continue
             take(one, [k])
-    # the cycle rows, sorted by run then cycle (each part already is; run ids increase)
-    cycles = parts[0] if len(parts) == 1 else concat_columns(parts) if parts else {}
-    if len(parts) > 1:
-        order = np.lexsort((cycles["cycle"], cycles["run"]))
-        cycles = {c: col[order] for c, col in cycles.items()}
+    cycles = merge_cycle_columns(parts)  # sorted by run, then cycle
     classify, inputs = _classifier()
     metric_cols = [c for c in cycles if c not in ("run", "cycle")]
     spans: dict[int, tuple[int, int]] = {}
