@@ -169,6 +169,41 @@ def test_batch_equals_single_runs_bit_for_bit():
         assert np.array_equal(one.learned_state["integral_"], res.learned_state["integral_"])
 
 
+@pytest.mark.parametrize("record", ["full", "cycles"])
+def test_runs_in_lock_step_give_the_bits_of_runs_alone_when_a_lane_diverges(record):
+    # two runs advance in lock step (codegen.LANES): here the first lane of the first pair
+    # and the second lane of the second pair diverge mid-run, and the fifth run has no
+    # partner; every run must still give exactly the bits it gives alone
+    from tacitarm.simulation import _codegen
+
+    assert _codegen.LANES == 2
+    arm, task = paper_arm(0.5), paper_task()
+    Cs = (30.0, 0.15, 0.3, 60.0, 0.05)
+
+    def run(C):
+        g = TaskSpaceGains(START_POSTURE, 20.0, (0, 0, 0.05), 0.01, C)
+        return Run(arm, TacitLearningController(g), task, START_POSTURE, 6.0)
+
+    batch = simulate_batch([run(C) for C in Cs], record=record, threads=2)
+    assert [s["status"] for s in batch.status] == ["diverged", "ok", "ok", "diverged", "ok"]
+    assert batch.status[0]["t_stop_s"] != batch.status[3]["t_stop_s"]
+    for i, C in enumerate(Cs):
+        one = simulate_batch([run(C)], record=record)
+        assert one.status[0] == batch.status[i]
+        if record == "full":
+            for key in ("q", "qd", "tau_fb", "tau_ff", "endpoint", "target"):
+                assert np.array_equal(getattr(one.results[0], key), getattr(batch.results[i], key))
+        else:
+            a = one.cycles().drop(columns="run").reset_index(drop=True)
+            b = batch.cycles().query("run == @i").drop(columns="run").reset_index(drop=True)
+            assert a.equals(b), i
+        assert np.array_equal(one.final_q[0], batch.final_q[i])
+        assert np.array_equal(one.final_qd[0], batch.final_qd[i])
+        assert np.array_equal(
+            one.learned_state[0]["integral_"], batch.learned_state[i]["integral_"]
+        )
+
+
 def test_in_loop_cycle_metrics_equal_cycle_metrics_of_the_full_record():
     from tacitarm.metrics import ENERGY_READINGS
 

@@ -347,6 +347,7 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         ek.scratch_rows,
         first.delay_steps is not None,
         first.run.motor_noise is not None,
+        _codegen.LANES if B > 1 else 1,
     )
     entry(
         N,
