@@ -54,7 +54,7 @@ def main() -> None:
     ap.add_argument("--chunk", type=int, default=32, help="runs per chunk (default 32)")
     args = ap.parse_args()
     exp = experiment(args.k, args.c, args.duration)
-    tiny = experiment(1, 1, 2.0)
+    tiny = experiment(1, 2, 2.0)  # two runs: the loop of a batch (lanes), as in the chunks
     n = len(exp)
     work = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     try:

@@ -111,9 +111,12 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
     def setup(self, worker: Any = None) -> None:
         """Compile (or load from the disk cache) the loop of the sweep's first run.
 
-        The first run goes through a whole one-run chunk, so the worker also
-        imports and warms what a chunk needs besides the loop (pyarrow, the
-        classifier) before the first real chunk arrives.
+        The first run goes, twice, through a whole chunk, so the worker
+        also imports and warms what a chunk needs besides the loop (pyarrow,
+        the classifier) before the first real chunk arrives. Two runs, because
+        a batch of two or more runs its runs in lock step
+        (:data:`tacitarm.simulation._codegen.LANES`), with another loop than a
+        batch of one; only a last chunk of one run compiles that one.
         """
         import time
 
@@ -121,7 +124,7 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
 
         t0 = time.perf_counter()
         try:
-            compute_chunk(-1, [0], [self.spec], self.build_run, self.threads)
+            compute_chunk(-1, [0, 1], [self.spec, self.spec], self.build_run, self.threads)
             self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)
