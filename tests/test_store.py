@@ -363,3 +363,35 @@ def test_sigkill_at_wall_times(reference, tmp_path, delay):
     summary = run_sweep(small_experiment(), out, chunk_size=2, progress=False)
     assert summary.runs_done == 24
     assert_same_store(reference, out)
+
+
+def test_chunk_of_resolved_specs_skips_the_checks_and_gives_the_same_tables(monkeypatch):
+    # what a Dask worker does: its memo is empty, the client resolved the specs
+    from tacitarm.sweeps import experiment as ex
+    from tacitarm.sweeps.runner import compute_chunk
+
+    exp = small_experiment(duration_s=2.0)
+    specs = exp.specs()[:4]
+    ref = compute_chunk(0, [0, 1, 2, 3], specs, build_run)
+    ex._MEMO.cache_clear()
+
+    def refuse(raw, where="run"):
+        raise AssertionError("a resolved spec was checked again")
+
+    monkeypatch.setattr(ex, "_resolve", refuse)
+    with pytest.raises(AssertionError, match="checked again"):
+        compute_chunk(0, [0, 1, 2, 3], specs, build_run)
+    out = compute_chunk(0, [0, 1, 2, 3], specs, build_run, resolved=True)
+    pd.testing.assert_frame_equal(out.runs.to_pandas(), ref.runs.to_pandas(), check_exact=True)
+    pd.testing.assert_frame_equal(out.cycles.to_pandas(), ref.cycles.to_pandas(), check_exact=True)
+    # a table not entered as resolved is still checked
+    with pytest.raises(AssertionError, match="checked again"):
+        build_run(dict(specs[0], duration_s=3.0))
+    # and an entered one still meets the objects' own checks when the run is built
+    bad = dict(specs[0], gains=dict(specs[0]["gains"], C=-1.0))
+    ex.trust_resolved([bad])
+    try:
+        with pytest.raises(tacitarm.ParameterError, match=r"C \[1/s\] must be >= 0"):
+            build_run(bad)
+    finally:
+        ex._MEMO.cache_clear()  # leave no trusted bad table to later tests

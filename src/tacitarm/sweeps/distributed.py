@@ -124,7 +124,7 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
 
         t0 = time.perf_counter()
         try:
-            compute_chunk(-1, [0, 1], [self.spec, self.spec], self.build_run, self.threads)
+            compute_chunk(-1, [0, 1], [self.spec, self.spec], self.build_run, self.threads, True)
             self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)
@@ -228,6 +228,7 @@ def run_chunks(
                     specs,
                     build_run,
                     threads,
+                    True,  # the specs were resolved here, by the same version (checked above)
                     key=f"{key_prefix}-{index:05d}",
                     retries=retries,
                     pure=False,

@@ -105,7 +105,7 @@ import math
 import os
 import re
 import tomllib
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -809,6 +809,28 @@ def _resolve_cached(text: str, where: str) -> str:
     _MEMO.put((text, where), dumped)
     _MEMO.put((_canonical(out), ""), dumped)  # a fixed point, whatever the key path
     return dumped
+
+
+def trust_resolved(tables: Sequence[Mapping[str, Any]]) -> None:
+    """Enter run tables resolved by this package version elsewhere as already checked.
+
+    A sweep's client resolves every run table (:meth:`Experiment.specs`) and
+    sends them to Dask workers, whose memo is empty: without this, each
+    worker would check each table again (about 0.1 ms a run). Only the memo of
+    :func:`resolve_run` is filled (each table maps to itself, as resolving a
+    resolved table does); the arm, task, gains and field objects still check
+    their own values when :func:`build_run` makes them. A table that is not a
+    resolved one must not be passed: it would be taken as it is.
+
+    Parameters
+    ----------
+    tables : sequence of mapping
+        Resolved run tables (``Experiment.specs()``), as the client sent them.
+    """
+    for table in tables:
+        text = _canonical(table)
+        if _MEMO.get((text, "")) is None:
+            _MEMO.put((text, ""), _dump(table))
 
 
 def resolve_run(table: Mapping[str, Any], where: str = "run") -> dict[str, Any]:

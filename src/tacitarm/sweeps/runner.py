@@ -109,6 +109,7 @@ def compute_chunk(
     specs: Sequence[Mapping[str, Any]],
     build_run: Callable[[Mapping[str, Any]], Any],
     threads: int | None = None,
+    resolved: bool = False,
 ) -> ChunkResult:
     """Simulate one chunk and return its tables; a pure function of its arguments.
 
@@ -124,6 +125,10 @@ def compute_chunk(
         ``spec -> tacitarm.Run``.
     threads : int, optional
         numba threads for :func:`tacitarm.simulate_batch` (default: numba's setting).
+    resolved : bool
+        The specs were resolved by this package version (a sweep's client
+        sends them so): they are not checked again
+        (:func:`tacitarm.sweeps.experiment.trust_resolved`).
 
     Returns
     -------
@@ -138,6 +143,10 @@ def compute_chunk(
     t0 = time.perf_counter()
     if len(run_ids) != len(specs):
         raise ParameterError(f"run_ids has {len(run_ids)} entries, specs {len(specs)}")
+    if resolved:
+        from tacitarm.sweeps.experiment import trust_resolved
+
+        trust_resolved(specs)
     built: list[Any] = []
     errors: dict[int, str] = {}
     for k, spec in enumerate(specs):
