@@ -30,6 +30,48 @@ RK4 = 1
 
 
 @njit(nogil=True, error_model="numpy", inline="always")
+def solve_small(n, work, R, qdd):  # pragma: no cover - compiled
+    """Solve ``M y = rhs`` for n = 2 or 3 by the adjugate; write the joint accelerations.
+
+    ``M`` is the symmetric positive-definite matrix in the lower triangle of
+    ``work[:n, :n]``, ``rhs`` is ``work[R]``; ``y`` are the absolute
+    accelerations [rad/s^2] and ``qdd[i] = y[i] - y[i - 1]``. ``M`` is a mass
+    matrix (condition numbers of tens to thousands), where Cramer's rule is as
+    accurate as LDL^T to a few ulp; tests compare it with LDL^T and with
+    closed-form dynamics.
+    """
+    r0 = work[R, 0]
+    r1 = work[R, 1]
+    m00 = work[0, 0]
+    m10 = work[1, 0]
+    m11 = work[1, 1]
+    if n == 2:
+        inv = 1.0 / (m00 * m11 - m10 * m10)
+        y0 = (m11 * r0 - m10 * r1) * inv
+        y1 = (m00 * r1 - m10 * r0) * inv
+        qdd[0] = y0
+        qdd[1] = y1 - y0
+        return
+    r2 = work[R, 2]
+    m20 = work[2, 0]
+    m21 = work[2, 1]
+    m22 = work[2, 2]
+    c00 = m11 * m22 - m21 * m21
+    c01 = m20 * m21 - m10 * m22
+    c02 = m10 * m21 - m11 * m20
+    c11 = m00 * m22 - m20 * m20
+    c12 = m10 * m20 - m00 * m21
+    c22 = m00 * m11 - m10 * m10
+    inv = 1.0 / (m00 * c00 + m10 * c01 + m20 * c02)
+    y0 = (c00 * r0 + c01 * r1 + c02 * r2) * inv
+    y1 = (c01 * r0 + c11 * r1 + c12 * r2) * inv
+    y2 = (c02 * r0 + c12 * r1 + c22 * r2) * inv
+    qdd[0] = y0
+    qdd[1] = y1 - y0
+    qdd[2] = y2 - y1
+
+
+@njit(nogil=True, error_model="numpy", inline="always")
 def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  # pragma: no cover
     """Joint accelerations ``qdd`` [rad/s^2] for sin/cos ``s, c`` of the absolute angles.
 
@@ -60,6 +102,13 @@ def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  
         for b in range(a + 1):
             work[a, b] = H[a, b] * (ca * c[b] + sa * s[b]) + Ja[a, b]
         work[a, a] += inertia[a]
+    if n == 2 or n == 3:
+        # closed form (the adjugate over the determinant): one division and a short
+        # chain of dependent operations, where LDL^T chains a division per pivot
+        # (n is a constant of the generated loop, so this branch is resolved
+        # when it is compiled)
+        solve_small(n, work, R, qdd)
+        return
     # LDL^T in place: strict lower triangle holds L, work[D] holds 1 / D
     for j in range(n):
         d = work[j, j]
