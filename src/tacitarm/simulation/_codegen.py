@@ -199,7 +199,7 @@ def group(gi, n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, 
 
 # the parallel loop calls the lanes' code as a function: numba's analysis of a
 # parallel loop grows fast with the size of its body (a whole loop inlined
-# there compiled several times slower)
+# there took about twice as long to compile)
 _ENTRY = """
 
 @njit(cache=True, nogil=True, error_model="numpy", parallel={parallel})

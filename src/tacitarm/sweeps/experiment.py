@@ -126,6 +126,7 @@ __all__ = [
     "load_experiment",
     "register_controller",
     "resolve_run",
+    "trust_resolved",
 ]
 
 #: The most runs one experiment may expand to.
