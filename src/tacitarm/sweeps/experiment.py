@@ -132,17 +132,19 @@ __all__ = [
 #: The most runs one experiment may expand to.
 MAX_RUNS = 1_000_000
 #: Wall time of one arm step of one run on one thread [s]: native engine,
-#: semi-implicit Euler, ``record = "cycles"``, 3 joints, measured on the
-#: development machine (2 cores) with batches of 64 to 512 runs: 110-160 ns.
-STEP_COST_S = 130e-9
+#: semi-implicit Euler, ``record = "cycles"``, 3 joints, two runs in lock step,
+#: measured on the development machine (2 cores): 76-88 ns a step and thread in the
+#: 1000-run benchmark, 90 ns fitted to whole sweeps (``tacitarm sweep`` of
+#: ``examples/gain_atlas.toml``, 2028 runs of 70 s: 7.3 s beyond the process start).
+STEP_COST_S = 90e-9
 #: Time per run outside the simulation loop [s]: building and validating it, its tables,
 #: the store's chunk files and its classification; measured end to end with
-#: ``tacitarm sweep`` there (64 runs of 20 s on 1 thread: 25 ms; 384 runs of 70 s on 2
-#: threads: 21 ms per run beyond 130 ns per arm step).
-RUN_OVERHEAD_S = 0.02
-#: Time per sweep besides [s]: loading the compile cache, opening the store (6 runs of
-#: 70 s: 1.2 s in all there).
-FIXED_OVERHEAD_S = 1.0
+#: ``tacitarm sweep`` there: 0.3-0.6 ms for grids of gains, up to 3 ms where some runs
+#: are run again one by one or twice (the load-by-direction atlas).
+RUN_OVERHEAD_S = 1e-3
+#: Time per sweep besides [s]: loading the compile cache, opening the store and
+#: consolidating it (0.2-0.4 s for the smoke sweep there).
+FIXED_OVERHEAD_S = 0.3
 #: Cost of a step relative to :data:`STEP_COST_S`, by integrator, engine and record.
 COST_FACTORS = {"rk4": 3.5, "mujoco": 18.0, "full": 3.0}
 
@@ -1301,11 +1303,11 @@ class Experiment:
     def estimated_seconds(self, threads: int | None = None) -> float:
         """Wall time the runs take on ``threads`` threads [s], from measured costs.
 
-        Each arm step costs :data:`STEP_COST_S` (130 ns, native engine,
+        Each arm step costs :data:`STEP_COST_S` (90 ns, native engine,
         semi-implicit Euler, per-cycle records, measured on a 2-core machine;
         times :data:`COST_FACTORS` for RK4, MuJoCo, full records) and each run
-        :data:`RUN_OVERHEAD_S` (20 ms: building, tables, store, classification)
-        besides, and the sweep :data:`FIXED_OVERHEAD_S` (1 s); the runs share
+        :data:`RUN_OVERHEAD_S` (1 ms: building, tables, store, classification)
+        besides, and the sweep :data:`FIXED_OVERHEAD_S` (0.3 s); the runs share
         the threads. Neither the start of the process (about 1.5 s) nor a first
         compile of a new kind of run (up to a minute, then cached on disk) is
         included.
