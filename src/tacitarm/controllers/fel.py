@@ -259,10 +259,57 @@ def fel_step(n, t, dt, q, qd, p, jac, r, rd, rdd, params, state, fb, ff):
 class WeightLearner(Controller):
     """What the feedback-error learners share: learned basis weights ``weights_`` [N m].
 
-    Subclasses set ``gains`` (with ``n_basis``), ``desired`` (with ``describe()``),
-    ``learning``, ``n_joints`` and ``weights_`` of shape ``(n_basis, n)``, and
-    implement ``kind``, ``basis(t)``, ``compute`` and ``kernel``.
+    Subclasses name the types of their desired trajectory and gains
+    (``_desired_type``, ``_gains_type``: the gains with ``n_joints``,
+    ``n_basis``, ``Kp``, ``Kd``, ``k`` and ``eta``; the desired trajectory with
+    ``n_joints``, ``describe()`` and ``at(t)`` giving the desired angles
+    [rad] and velocities [rad/s] first), and implement ``kind``,
+    ``basis(t)`` and ``kernel``. The constructor checks the arguments and
+    :meth:`compute` is the law of both learners in numpy:
+    ``fb = Kp (q_d - q) + Kd (qd_d - qd) - k J^T (p - r)``,
+    ``ff = W^T phi``, then ``W += eta dt phi fb^T`` when learning.
     """
+
+    _desired_type: type = object
+    _gains_type: type = object
+
+    def __init__(self, desired: Any, gains: Any | None = None, *, learning: bool = True) -> None:
+        want_d, want_g = self._desired_type.__name__, self._gains_type.__name__
+        if not isinstance(desired, self._desired_type):
+            raise v.ParameterError(f"desired must be a {want_d}, got {type(desired).__name__}")
+        if gains is None:
+            gains = self._gains_type()
+        if not isinstance(gains, self._gains_type):
+            raise v.ParameterError(f"gains must be a {want_g} or None, got {type(gains).__name__}")
+        if gains.n_joints != desired.n_joints:
+            raise v.ParameterError(
+                f"gains are for {gains.n_joints} joints (Kp = {list(gains.Kp)}), but the desired "
+                f"trajectory has {desired.n_joints}; give one Kp per joint"
+            )
+        if not isinstance(learning, bool):
+            raise v.ParameterError(f"learning must be True or False, got {learning!r}")
+        self.desired = desired
+        self.gains = gains
+        self.learning = learning
+        self.n_joints = desired.n_joints
+        self.weights_ = np.zeros((gains.n_basis, desired.n_joints))
+
+    def reset(self) -> None:
+        self.weights_ = np.zeros((self.gains.n_basis, self.n_joints))
+
+    def compute(self, obs: Observation) -> ControlOutput:
+        g = self.gains
+        qdes, qddes = self.desired.at(obs.t)[:2]
+        fb = (
+            np.asarray(g.Kp) * (qdes - np.asarray(obs.q))
+            + np.asarray(g.Kd) * (qddes - np.asarray(obs.qd))
+            - g.k * (np.asarray(obs.jacobian).T @ (np.asarray(obs.endpoint) - obs.target))
+        )
+        phi = self.basis(obs.t)
+        ff = phi @ self.weights_
+        if self.learning:
+            self.weights_ = self.weights_ + np.outer((g.eta * obs.dt) * phi, fb)
+        return ControlOutput(fb, ff)
 
     def feedforward_at(self, t) -> np.ndarray:
         """The learned feedforward [N m] at time(s) ``t`` [s], shape ``(..., n)``."""
@@ -327,33 +374,8 @@ class FELController(WeightLearner):
     """
 
     kind = "fel"
-
-    def __init__(
-        self, desired: DesiredTrajectory, gains: FELGains | None = None, *, learning: bool = True
-    ) -> None:
-        if not isinstance(desired, DesiredTrajectory):
-            raise v.ParameterError(
-                f"desired must be a DesiredTrajectory, got {type(desired).__name__}"
-            )
-        if gains is None:
-            gains = FELGains()
-        if not isinstance(gains, FELGains):
-            raise v.ParameterError(f"gains must be a FELGains or None, got {type(gains).__name__}")
-        if gains.n_joints != desired.n_joints:
-            raise v.ParameterError(
-                f"gains are for {gains.n_joints} joints (Kp = {list(gains.Kp)}), but the desired "
-                f"trajectory has {desired.n_joints}; give one Kp per joint"
-            )
-        if not isinstance(learning, bool):
-            raise v.ParameterError(f"learning must be True or False, got {learning!r}")
-        self.desired = desired
-        self.gains = gains
-        self.learning = learning
-        self.n_joints = desired.n_joints
-        self.weights_ = np.zeros((gains.n_basis, desired.n_joints))
-
-    def reset(self) -> None:
-        self.weights_ = np.zeros((self.gains.n_basis, self.n_joints))
+    _desired_type = DesiredTrajectory
+    _gains_type = FELGains
 
     def basis(self, t: float) -> np.ndarray:
         """The basis ``phi`` [-] at ``t`` [s], shape ``(2 H + 1,)`` (the kernel's recurrence)."""
@@ -369,20 +391,6 @@ class FELController(WeightLearner):
             phi[2 * m + 1] = c
             phi[2 * m + 2] = sn
         return phi
-
-    def compute(self, obs: Observation) -> ControlOutput:
-        g = self.gains
-        qdes, qddes = self.desired.at(obs.t)
-        fb = (
-            np.asarray(g.Kp) * (qdes - np.asarray(obs.q))
-            + np.asarray(g.Kd) * (qddes - np.asarray(obs.qd))
-            - g.k * (np.asarray(obs.jacobian).T @ (np.asarray(obs.endpoint) - obs.target))
-        )
-        phi = self.basis(obs.t)
-        ff = phi @ self.weights_
-        if self.learning:
-            self.weights_ = self.weights_ + (g.eta * obs.dt) * np.outer(phi, fb)
-        return ControlOutput(fb, ff)
 
     def kernel(self) -> Kernel:
         """The compiled law :func:`fel_step`; ``state = (weights,)``."""

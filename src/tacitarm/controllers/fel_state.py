@@ -54,7 +54,6 @@ import numpy as np
 from numba import njit
 
 from tacitarm import _validation as v
-from tacitarm.controllers.base import ControlOutput, Observation
 from tacitarm.controllers.fel import WeightLearner
 from tacitarm.kernel import Kernel
 
@@ -311,33 +310,8 @@ class StateFELController(WeightLearner):
     """
 
     kind = "fel_state"
-
-    def __init__(
-        self, desired: DesiredTable, gains: StateFELGains | None = None, *, learning: bool = True
-    ) -> None:
-        if not isinstance(desired, DesiredTable):
-            raise v.ParameterError(f"desired must be a DesiredTable, got {type(desired).__name__}")
-        if gains is None:
-            gains = StateFELGains()
-        if not isinstance(gains, StateFELGains):
-            raise v.ParameterError(
-                f"gains must be a StateFELGains or None, got {type(gains).__name__}"
-            )
-        if gains.n_joints != desired.n_joints:
-            raise v.ParameterError(
-                f"gains are for {gains.n_joints} joints (Kp = {list(gains.Kp)}), but the desired "
-                f"trajectory has {desired.n_joints}; give one Kp per joint"
-            )
-        if not isinstance(learning, bool):
-            raise v.ParameterError(f"learning must be True or False, got {learning!r}")
-        self.desired = desired
-        self.gains = gains
-        self.learning = learning
-        self.n_joints = desired.n_joints
-        self.weights_ = np.zeros((gains.n_basis, desired.n_joints))
-
-    def reset(self) -> None:
-        self.weights_ = np.zeros((self.gains.n_basis, self.n_joints))
+    _desired_type = DesiredTable
+    _gains_type = StateFELGains
 
     def basis(self, t: float) -> np.ndarray:
         """The basis ``phi`` [-] at ``t`` [s], shape ``(m,)`` (the kernel's order)."""
@@ -351,20 +325,6 @@ class StateFELController(WeightLearner):
         cs[1::2] = np.sin(a)
         coupled = (np.cos(qdes[1:])[:, None] * acc[None, :]).ravel()
         return np.concatenate(([1.0], cs, acc, qddes / g.vel_scale, coupled))
-
-    def compute(self, obs: Observation) -> ControlOutput:
-        g = self.gains
-        qdes, qddes, _ = self.desired.at(obs.t)
-        fb = (
-            np.asarray(g.Kp) * (qdes - np.asarray(obs.q))
-            + np.asarray(g.Kd) * (qddes - np.asarray(obs.qd))
-            - g.k * (np.asarray(obs.jacobian).T @ (np.asarray(obs.endpoint) - obs.target))
-        )
-        phi = self.basis(obs.t)
-        ff = phi @ self.weights_
-        if self.learning:
-            self.weights_ = self.weights_ + np.outer((g.eta * obs.dt) * phi, fb)
-        return ControlOutput(fb, ff)
 
     def kernel(self) -> Kernel:
         """The compiled law :func:`state_fel_step`; ``state = (weights,)``."""

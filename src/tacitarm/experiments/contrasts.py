@@ -75,6 +75,42 @@ LEARN_FRACTION = 0.1
 
 
 # --- desired trajectories (outside the controller wall) ---------------------------------
+def ik_rate(
+    lengths: np.ndarray,
+    th: np.ndarray,
+    r: np.ndarray,
+    rd: np.ndarray,
+    neutral: np.ndarray,
+    correction: float,
+    pull: float,
+) -> np.ndarray:
+    """Joint velocities [rad/s] of the kinematic plan (resolved rate with a null-space pull).
+
+    ``J^+ (rd + kappa (r - p)) + alpha (I - J^+ J) (theta0 - theta)`` at the
+    angles ``th`` [rad], for the target ``r`` [m] moving at ``rd`` [m/s], with
+    ``J^+`` the pseudo-inverse of the endpoint Jacobian, ``kappa`` =
+    ``correction`` [1/s] and ``alpha`` = ``pull`` [1/s] towards ``neutral`` [rad].
+    """
+    J = kinematics.jacobian(lengths, th)
+    Jp = J.T @ np.linalg.inv(J @ J.T)
+    e = r - kinematics.endpoint(lengths, th)
+    return Jp @ (rd + correction * e) + pull * (np.eye(th.shape[0]) - Jp @ J) @ (neutral - th)
+
+
+def rk4_step(
+    rate: Callable[[float, np.ndarray], np.ndarray], t: float, q: np.ndarray, h: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """One classical RK4 step of ``dq/dt = rate(t, q)``.
+
+    Returns the rate at ``t`` and ``q`` at ``t + h`` (``h`` [s]).
+    """
+    k1 = rate(t, q)
+    k2 = rate(t + h / 2, q + h / 2 * k1)
+    k3 = rate(t + h / 2, q + h / 2 * k2)
+    k4 = rate(t + h, q + h * k3)
+    return k1, q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
 def ik_desired(
     arm: ArmParams,
     task: LineTask,
@@ -137,14 +173,10 @@ def ik_desired(
     sub = v.integer("substeps", substeps, minimum=1)
     T = task.period
     h = T / (K * sub)
-    eye = np.eye(n)
 
     def rate(t: float, th: np.ndarray) -> np.ndarray:
         r, rd, _ = task.evaluate(t)
-        J = kinematics.jacobian(L, th)
-        Jp = J.T @ np.linalg.inv(J @ J.T)
-        e = r - kinematics.endpoint(L, th)
-        return Jp @ (rd + kappa * e) + alpha * (eye - Jp @ J) @ (q0 - th)
+        return ik_rate(L, th, r, rd, q0, kappa, alpha)
 
     out_q = np.empty((K, n))
     out_qd = np.empty((K, n))
@@ -154,11 +186,7 @@ def ik_desired(
         if row >= 0 and row % sub == 0:
             out_q[row // sub] = q
             out_qd[row // sub] = rate(t, q)
-        k1 = rate(t, q)
-        k2 = rate(t + h / 2, q + h / 2 * k1)
-        k3 = rate(t + h / 2, q + h / 2 * k2)
-        k4 = rate(t + h, q + h * k3)
-        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        _, q = rk4_step(rate, t, q, h)
         t = (step + 1) * h
     return DesiredTrajectory(out_q, out_qd, T, "ik-nullspace")
 

@@ -19,6 +19,7 @@ from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.fel_state import DesiredTable, StateFELController, StateFELGains
+from tacitarm.experiments.contrasts import ik_rate, rk4_step
 from tacitarm.experiments.presets import START_POSTURE, paper_arm
 from tacitarm.tasks.centre_out import CentreOutTask
 
@@ -89,7 +90,6 @@ def ik_plan(
     alpha = v.real("pull [1/s]", pull, positive=True)
     kappa = v.real("correction [1/s]", correction, positive=True)
     K = int(np.ceil(T / h - 1e-9)) + 1
-    eye = np.eye(n)
     lead = kinematics.endpoint(L, q0) - np.array(task.centre)
     hold = task.hold
 
@@ -105,23 +105,14 @@ def ik_plan(
 
     def rate(t: float, th: np.ndarray) -> np.ndarray:
         r, rd = target(t)
-        J = kinematics.jacobian(L, th)
-        Jp = J.T @ np.linalg.inv(J @ J.T)
-        e = r - kinematics.endpoint(L, th)
-        return Jp @ (rd + kappa * e) + alpha * (eye - Jp @ J) @ (q0 - th)
+        return ik_rate(L, th, r, rd, q0, kappa, alpha)
 
     out_q = np.empty((K, n))
     out_qd = np.empty((K, n))
     q = q0.copy()
     for row in range(K):
-        t = row * h
-        k1 = rate(t, q)
         out_q[row] = q
-        out_qd[row] = k1
-        k2 = rate(t + h / 2, q + h / 2 * k1)
-        k3 = rate(t + h / 2, q + h / 2 * k2)
-        k4 = rate(t + h, q + h * k3)
-        q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+        out_qd[row], q = rk4_step(rate, row * h, q, h)
     out_qdd = np.gradient(out_qd, h, axis=0)
     return DesiredTable(out_q, out_qd, out_qdd, h, "ik-nullspace-centre-out")
 
