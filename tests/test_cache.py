@@ -118,3 +118,14 @@ def test_cache_folder_fallbacks(tmp_path, monkeypatch):
             _codegen.cache_dir()
     finally:
         _codegen.cache_dir.cache_clear()
+
+
+def test_the_digest_of_a_kernel_covers_the_intrinsics_it_calls():
+    # the controller kernel calls tacitarm.kernel.fma, a numba intrinsic (not a
+    # compiled function): an edit to its code generator must change the loop's hash
+    from tacitarm.controllers._kernels import task_space_step
+    from tacitarm.simulation._codegen import _source_digest
+
+    _, files = _source_digest(task_space_step)
+    assert str(PACKAGE / "kernel.py") in files
+    assert str(PACKAGE / "controllers" / "_kernels.py") in files

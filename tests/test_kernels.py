@@ -415,3 +415,19 @@ def test_cycles_table_equals_each_runs_metrics():
         np.testing.assert_array_equal(rows.energy_j.to_numpy(), m.energy)
         np.testing.assert_array_equal(rows.var_energy_j.to_numpy(), m.variability["energy"])
         np.testing.assert_array_equal(rows.energy_shoulder_j.to_numpy(), m.energy_joint[:, 0])
+
+
+def test_fma_rounds_once():
+    # 0.1 * 10 rounds to exactly 1.0, so unfused (0.1 * 10) - 1 is 0; fused, the
+    # exact product's excess over 1 survives: 2**-54 (0.1 is 0.1 + 2**-54 / 10)
+    from numba import njit
+
+    from tacitarm.kernel import fma
+
+    @njit
+    def fused(a, b, c):
+        return fma(a, b, c)
+
+    assert 0.1 * 10.0 - 1.0 == 0.0
+    assert fused(0.1, 10.0, -1.0) == 2.0**-54
+    assert fused(3, 2, 1) == 7.0  # integers are converted

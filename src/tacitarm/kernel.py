@@ -66,13 +66,50 @@ The loop runs many simulations in one call. Each entry of ``params`` and
 along a leading run axis, so runs grouped in one call must agree in the
 parts' kernel functions and in the shapes and types of their parameters.
 A parameter may be a float, an int, a bool or a float64 array.
+
+Rounding
+--------
+The loop is compiled without fast-math flags: every operation rounds as
+IEEE 754 says, in the order written, so a run gives the same bits alone, in
+any lane of a batch and in any combination of parts. A kernel that wants a
+fused multiply-add (one rounding, and one instruction on processors that have
+it) writes it out with :func:`fma`; the built-in kernels do so on their hot
+paths.
 """
 
 from __future__ import annotations
 
 from typing import Any, NamedTuple
 
-__all__ = ["Kernel"]
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+__all__ = ["Kernel", "fma"]
+
+
+@intrinsic
+def fma(typingctx, a, b, c):  # pragma: no cover - compiled
+    """``a * b + c`` rounded once (LLVM's ``llvm.fma.f64``), for compiled kernels.
+
+    Arguments are converted to float64. Call it only from numba-compiled code.
+    """
+    if not all(isinstance(x, (types.Float, types.Integer)) for x in (a, b, c)):
+        return None
+    sig = types.float64(a, b, c)
+
+    def codegen(context, builder, signature, args):
+        vals = [
+            context.cast(builder, x, ty, types.float64)
+            for x, ty in zip(args, signature.args, strict=True)
+        ]
+        dbl = ir.DoubleType()
+        fn = builder.module.declare_intrinsic(
+            "llvm.fma", [dbl], ir.FunctionType(dbl, [dbl, dbl, dbl])
+        )
+        return builder.call(fn, vals)
+
+    return sig, codegen
 
 
 class Kernel(NamedTuple):

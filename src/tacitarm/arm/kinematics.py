@@ -19,6 +19,8 @@ import math
 import numpy as np
 from numba import njit
 
+from tacitarm.kernel import fma
+
 __all__ = ["endpoint", "jacobian", "joint_positions", "joint_velocities_to_endpoint"]
 
 
@@ -118,16 +120,16 @@ def sincos(x):  # pragma: no cover - compiled
     """
     if not abs(x) <= SINCOS_REDUCED_MAX:
         return math.sin(x), math.cos(x)
-    k = (x * _TWO_OVER_PI + _SHIFTER) - _SHIFTER  # round to nearest, no call
-    r = ((x - k * _PIO2_1) - k * _PIO2_2) - k * _PIO2_2T
+    k = fma(x, _TWO_OVER_PI, _SHIFTER) - _SHIFTER  # round to nearest, no call
+    r = fma(-k, _PIO2_2T, fma(-k, _PIO2_2, fma(-k, _PIO2_1, x)))
     z = r * r
     w = z * z
-    sr = _S2 + z * (_S3 + z * _S4) + z * w * (_S5 + z * _S6)
-    sn = r + z * r * (_S1 + z * sr)
-    cr = z * (_C1 + z * (_C2 + z * _C3)) + w * w * (_C4 + z * (_C5 + z * _C6))
+    sr = fma(z * w, fma(z, _S6, _S5), fma(z, fma(z, _S4, _S3), _S2))
+    sn = fma(z * r, fma(z, sr, _S1), r)
+    cr = fma(w * w, fma(z, fma(z, _C6, _C5), _C4), z * fma(z, fma(z, _C3, _C2), _C1))
     hz = 0.5 * z
     u = 1.0 - hz
-    cs = u + (((1.0 - u) - hz) + z * cr)
+    cs = u + fma(z, cr, (1.0 - u) - hz)
     quadrant = int(k) & 3
     odd = quadrant & 1
     a = cs if odd else sn
@@ -152,14 +154,14 @@ def endpoint_jacobian_kernel(n, lengths, s, c, p, jac):  # pragma: no cover - co
     jx = 0.0
     jy = 0.0
     for i in range(n - 1, -1, -1):
-        jx += lengths[i] * c[i]
-        jy += lengths[i] * s[i]
+        jx = fma(lengths[i], c[i], jx)
+        jy = fma(lengths[i], s[i], jy)
         jac[0, i] = jx
         jac[1, i] = jy
     px = 0.0
     py = 0.0
     for i in range(n):
-        px += lengths[i] * s[i]
-        py -= lengths[i] * c[i]
+        px = fma(lengths[i], s[i], px)
+        py = fma(-lengths[i], c[i], py)
     p[0] = px
     p[1] = py

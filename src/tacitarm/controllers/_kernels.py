@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from numba import njit
 
+from tacitarm.kernel import fma
+
 
 @njit(nogil=True, error_model="numpy", inline="always")
 def task_space_step(n, t, dt, q, qd, p, jac, r, rd, rdd, params, state, fb, ff):
@@ -24,7 +26,8 @@ def task_space_step(n, t, dt, q, qd, p, jac, r, rd, rdd, params, state, fb, ff):
     dx = p[0] - r[0]
     dy = p[1] - r[1]
     for i in range(n):
-        f = -k * (jac[0, i] * dx + jac[1, i] * dy) - A[i] * (q[i] - neutral[i]) - B[i] * qd[i]
+        e = fma(jac[0, i], dx, jac[1, i] * dy)  # (J^T (p - r))_i
+        f = fma(-k, e, fma(-A[i], q[i] - neutral[i], -(B[i] * qd[i])))
         fb[i] = f
         ff[i] = C[i] * integral[i] if learn else 0.0
-        integral[i] += f * dt
+        integral[i] = fma(f, dt, integral[i])

@@ -57,7 +57,7 @@ from numba import njit
 
 from tacitarm import _validation as v
 from tacitarm.controllers.base import Controller, ControlOutput, Observation
-from tacitarm.kernel import Kernel
+from tacitarm.kernel import Kernel, fma
 
 __all__ = ["DesiredTrajectory", "FELController", "FELGains", "fel_step"]
 
@@ -249,11 +249,11 @@ def fel_step(n, t, dt, q, qd, p, jac, r, rd, rdd, params, state, fb, ff):
         a = 2 * m + 1
         b = a + 1
         for i in range(n):
-            ff[i] += W[a, i] * c + W[b, i] * sn
+            ff[i] += fma(W[a, i], c, W[b, i] * sn)
         if learn:
             for i in range(n):
-                W[a, i] += g * c * fb[i]
-                W[b, i] += g * sn * fb[i]
+                W[a, i] = fma(g * c, fb[i], W[a, i])
+                W[b, i] = fma(g * sn, fb[i], W[b, i])
 
 
 class WeightLearner(Controller):

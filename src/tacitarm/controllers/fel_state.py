@@ -55,7 +55,7 @@ from numba import njit
 
 from tacitarm import _validation as v
 from tacitarm.controllers.fel import WeightLearner
-from tacitarm.kernel import Kernel
+from tacitarm.kernel import Kernel, fma
 
 __all__ = [
     "DesiredTable",
@@ -223,10 +223,10 @@ def _index(t: float, h: float, K: int) -> tuple[int, int, float]:
 def _learn(n, k, ph, W, fb, ff, g, learn):  # pragma: no cover - compiled
     """Add basis function ``k`` of value ``ph`` to ``ff`` and, when learning, update its row."""
     for i in range(n):
-        ff[i] += W[k, i] * ph
+        ff[i] = fma(W[k, i], ph, ff[i])
     if learn:
         for i in range(n):
-            W[k, i] += g * ph * fb[i]
+            W[k, i] = fma(g * ph, fb[i], W[k, i])
 
 
 @njit(nogil=True, error_model="numpy", inline="always")

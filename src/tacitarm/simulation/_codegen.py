@@ -17,14 +17,25 @@ file is generated and compiled, and the old cache can never be picked up.
 
 Floating point
 --------------
-The loop is compiled with one fast-math flag, ``contract``: LLVM may fuse a
-multiply and an add into one FMA instruction (rounded once instead of
-twice). That saved about 12 % of a step (measured back to back on 200 runs
-on one thread) and changes results only in the last bits. The contraction is made in the
-kernels' own code, the same in every generated loop, so a run still gives
-the same bits alone and in any batch, and a zero field, delay or noise the
-same bits as none (tests pin each). The flags that assume no NaN or infinity are not
-used: they would let the compiler delete the divergence check.
+The loop is compiled without fast-math flags, so every operation rounds as
+written and a run gives the same bits alone, in either lane of a batch, and
+with a zero field, delay or noise as without (tests pin each). The built-in
+kernels write their fused multiply-adds out with :func:`tacitarm.kernel.fma`
+(one rounding, one instruction). An earlier loop let LLVM fuse them itself
+(the ``contract`` flag); once the working arrays moved to the stack (below),
+its choices came to differ between the two lanes of a batch, so the fusion
+is now explicit. The flags that assume no NaN or infinity were never used:
+they would let the compiler delete the divergence check.
+
+Working arrays
+--------------
+The state, sines and cosines, Jacobian, torques and engine scratch of each
+lane live on the stack of the compiled function
+(:func:`tacitarm.simulation._loopparts.stack_array`); the state is copied in
+before the loop and back after it. The compiler then keeps them in registers
+across the inlined kernels instead of storing and reloading them between one
+kernel and the next, which made a step about a fifth cheaper (one 70 s run,
+and 1000 runs, back to back on this machine).
 
 Lanes
 -----
@@ -59,15 +70,17 @@ from pathlib import Path
 
 import numba
 import numpy as np
+from numba.core.extending import _Intrinsic
 from numba.core.registry import CPUDispatcher
 
 from tacitarm import _io
 from tacitarm import _validation as v
+from tacitarm.kernel import fma
 
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "10"
+TEMPLATE_VERSION = "11"
 
 RECORD_MODES = ("full", "every", "cycles")
 
@@ -157,6 +170,14 @@ def _source_digest(fn) -> tuple[str, list[str]]:
                 visit(obj)
             elif isinstance(obj, types.ModuleType):
                 visit_module(obj)
+            elif isinstance(obj, _Intrinsic):
+                visit_intrinsic(obj)
+
+    def visit_intrinsic(obj) -> None:
+        # an intrinsic's code generator lives in its module's source
+        path = inspect.getsourcefile(obj._defn)
+        if path and path not in files:
+            files[path] = Path(path).read_bytes()
 
     visit(fn)
     h = hashlib.sha256()
@@ -190,7 +211,7 @@ import numpy as np
 from numba import njit, prange
 
 
-@njit(cache=True, nogil=True, error_model="numpy", fastmath={{"contract"}})
+@njit(cache=True, nogil=True, error_model="numpy")
 def group(gi, n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_joint,
           rec_task, stride, acc, n_seg, status, delay_steps, noise_sigma, noise_counter):
     B = q0.shape[0]
@@ -214,11 +235,17 @@ def run(n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_jo
 
 _SETUP = """\
 b@ = gi * {lanes} + {lane}
-alive@ = b@ < B
+has@ = b@ < B
+alive@ = has@
 if not alive@:
     b@ = gi * {lanes}
-q@ = q0[b@]
-qd@ = qd0[b@]
+qin@ = q0[b@]
+qdin@ = qd0[b@]
+q@ = stack_array({n}, 0)
+qd@ = stack_array({n}, 0)
+for i in range(n):
+    q@[i] = qin@[i]
+    qd@[i] = qdin@[i]
 L@ = lengths[b@]
 st@ = status[b@]
 ep@ = {ep}
@@ -228,20 +255,28 @@ tp@ = {tp}
 ts@ = {ts}
 fp@ = {fp}
 fs@ = {fs}
-s@ = np.empty(n)
-c@ = np.empty(n)
-p@ = np.empty(2)
-r@ = np.zeros(2)
-rd@ = np.zeros(2)
-rdd@ = np.zeros(2)
-jac@ = np.empty((2, n))
-qc@ = np.empty(n)
-qdc@ = np.empty(n)
-fb@ = np.zeros(n)
-ff@ = np.zeros(n)
-tau@ = np.empty(n)
-text@ = np.zeros(n)
-scratch@ = np.empty(({scratch_rows}, n))
+s@ = stack_array({n}, 0)
+c@ = stack_array({n}, 0)
+p@ = stack_array(2, 0)
+r@ = stack_array(2, 0)
+rd@ = stack_array(2, 0)
+rdd@ = stack_array(2, 0)
+jac@ = stack_array(2, {n})
+qc@ = stack_array({n}, 0)
+qdc@ = stack_array({n}, 0)
+fb@ = stack_array({n}, 0)
+ff@ = stack_array({n}, 0)
+tau@ = stack_array({n}, 0)
+text@ = stack_array({n}, 0)
+scratch@ = stack_array({scratch_rows}, {n})
+for a in range(2):
+    r@[a] = 0.0
+    rd@[a] = 0.0
+    rdd@[a] = 0.0
+for i in range(n):
+    fb@[i] = 0.0
+    ff@[i] = 0.0
+    text@[i] = 0.0
 rj@ = rec_joint[b@]
 rt@ = rec_task[b@]
 ac@ = acc[b@]
@@ -249,6 +284,14 @@ if alive@:
     st@[0] = OK
     st@[1] = n_steps
     st@[2] = -1
+"""
+
+# the state goes back to the caller's arrays once the loop ends (or stops)
+_WRITE_BACK = """\
+if has@:
+    for i in range(n):
+        qin@[i] = q@[i]
+        qdin@[i] = qd@[i]
 """
 
 _SENSE_PLAIN_INIT = """\
@@ -275,11 +318,11 @@ hjac@ = np.empty((W@, 2, n))
 hr@ = np.empty((W@, 2))
 hrd@ = np.empty((W@, 2))
 hrdd@ = np.empty((W@, 2))
-pc@ = np.empty(2)
-jacc@ = np.empty((2, n))
-rc@ = np.empty(2)
-rdc@ = np.empty(2)
-rddc@ = np.empty(2)
+pc@ = stack_array(2, 0)
+jacc@ = stack_array(2, {n})
+rc@ = stack_array(2, 0)
+rdc@ = stack_array(2, 0)
+rddc@ = stack_array(2, 0)
 """
 
 # the controller sees what was sensed D steps ago (the first sample before that)
@@ -354,10 +397,10 @@ def _cycles_code(n: int) -> tuple[str, list[str], str]:
         "if seg@ >= 0 and seg@ < n_seg:\n"
         "    x_cnt@ += 1.0\n"
         "    ex@ = p@[0] - r@[0]\n    ey@ = p@[1] - r@[1]\n"
-        "    x_err@ += ex@ * ex@ + ey@ * ey@\n"
+        "    x_err@ += fma(ex@, ex@, ey@ * ey@)\n"
         "    xa@ = q@[0] - x_a0@\n    xb@ = q@[1] - x_b0@\n"
-        "    x_sa@ += xa@\n    x_sb@ += xb@\n    x_saa@ += xa@ * xa@\n"
-        "    x_sbb@ += xb@ * xb@\n    x_sab@ += xa@ * xb@\n"
+        "    x_sa@ += xa@\n    x_sb@ += xb@\n    x_saa@ = fma(xa@, xa@, x_saa@)\n"
+        "    x_sbb@ = fma(xb@, xb@, x_sbb@)\n    x_sab@ = fma(xa@, xb@, x_sab@)\n"
     )
     for i in range(n):
         add += f"    w@ = qd@[{i}]\n    f@ = fb@[{i}]\n    g@ = ff@[{i}]\n    tt@ = f@ + g@\n"
@@ -366,7 +409,7 @@ def _cycles_code(n: int) -> tuple[str, list[str], str]:
                 f"    pw@ = {var} * w@\n"
                 f"    x_{kind}_{i}_abs@ += abs(pw@)\n"
                 f"    x_{kind}_{i}_net@ += pw@\n"
-                f"    x_{kind}_{i}_sq@ += {var} * {var}\n"
+                f"    x_{kind}_{i}_sq@ = fma({var}, {var}, x_{kind}_{i}_sq@)\n"
             )
     final = "if cur@ >= 0 and cur@ < n_seg:\n" + flush(" " * 4)
     return zero, [change, add], final
@@ -401,8 +444,8 @@ def _loop_source(
 ) -> str:
     """The text of the generated loop (see the comment above :data:`_HEADER`)."""
     zero, cyc_steps, cyc_final = _cycles_code(n)
-    init = _SETUP.format(lanes=lanes, lane="{lane}", **setup)
-    init += _SENSE_DELAY_INIT if delay else _SENSE_PLAIN_INIT
+    init = _SETUP.format(lanes=lanes, lane="{lane}", n=n, **setup)
+    init += _SENSE_DELAY_INIT.replace("{n}", str(n)) if delay else _SENSE_PLAIN_INIT
     init += _NOISE_INIT if noise else ""
     init += zero if record == "cycles" else ""
     units = [
@@ -439,6 +482,8 @@ def _loop_source(
             out.append(_lane("if not state_ok(n, j, q@, qd@, max_speed, st@):\n", k, 16))
             out.append(_lane("alive@ = False\n", k, 20))
         out.append(f"            if not ({anyone}):\n                break\n")
+    for k in range(lanes):
+        out.append(_lane(_WRITE_BACK, k, 4))
     if record == "cycles":
         for k in range(lanes):
             out.append(_lane(cyc_final, k, 4))
@@ -541,6 +586,8 @@ def loop_entry(
     namespace = module.__dict__
     namespace.update({k: f for k, f in parts.items() if f is not None})
     namespace["OK"] = _loopparts.OK
+    namespace["stack_array"] = _loopparts.stack_array
+    namespace["fma"] = fma
     code = compile(path.read_text(), str(path), "exec")
     exec(code, namespace)
     sys.modules[modname] = module

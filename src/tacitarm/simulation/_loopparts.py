@@ -3,6 +3,15 @@
 All are compiled with ``inline="always"`` into the generated entry points of
 :mod:`tacitarm.simulation._codegen`; none allocates.
 
+Stack arrays
+------------
+:func:`stack_array` gives the loop its small working arrays (the state, sines
+and cosines, the Jacobian, the torques, the engine's scratch) on the stack of
+the compiled function rather than on the heap. The compiler then knows that
+they overlap nothing else, keeps their elements in registers across the
+inlined kernels, and drops the stores and reloads between one kernel and the
+next: about a fifth of a step on this machine (back to back, one run of 70 s).
+
 In-loop metrics
 ---------------
 ``acc[k]`` accumulates segment ``k`` (a reaching cycle or a trial) in
@@ -22,13 +31,53 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 OK = 0
 NONFINITE = 1
 TOO_FAST = 2
 
 N_HEAD = 9
+
+
+@intrinsic
+def stack_array(typingctx, rows, cols):  # pragma: no cover - compiled
+    """A C-contiguous float64 array on the stack of the calling compiled function.
+
+    ``stack_array(r, 0)`` has shape ``(r,)``, ``stack_array(r, c)`` shape
+    ``(r, c)``; both sizes must be integer literals (the generated loop writes
+    them out). Its elements are uninitialised. It lives as long as the function
+    that made it (here: the whole loop) and has no reference count, so it must
+    not outlive that function: the loop passes it only to the kernels it calls.
+    """
+    if not (isinstance(rows, types.IntegerLiteral) and isinstance(cols, types.IntegerLiteral)):
+        return None
+    r, c = int(rows.literal_value), int(cols.literal_value)
+    if r < 1 or c < 0:
+        return None
+    dims = (r,) if c == 0 else (r, c)
+    arrty = types.Array(types.float64, len(dims), "C")
+    steps = (8,) if c == 0 else (8 * c, 8)
+
+    def codegen(context, builder, signature, args):
+        intp = context.get_value_type(types.intp)
+        data = cgutils.alloca_once(
+            builder, context.get_data_type(types.float64), size=r * max(c, 1)
+        )
+        arr = context.make_array(arrty)(context, builder)
+        context.populate_array(
+            arr,
+            data=data,
+            shape=cgutils.pack_array(builder, [intp(d) for d in dims], ty=intp),
+            strides=cgutils.pack_array(builder, [intp(x) for x in steps], ty=intp),
+            itemsize=intp(8),
+            meminfo=None,
+        )
+        return arr._getvalue()
+
+    return arrty(rows, cols), codegen
 
 
 def n_slots(n: int) -> int:

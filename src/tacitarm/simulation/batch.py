@@ -239,6 +239,8 @@ def _stack(values: list[Any], what: str) -> np.ndarray:
     if isinstance(first, (float, np.floating)):
         return np.array(values, dtype=np.float64)
     arrs = [np.asarray(x, dtype=np.float64) for x in values]
+    if len(arrs) == 1:  # a run alone: a copy with a leading axis (np.stack costs 10 times more)
+        return np.array(arrs[0])[None]
     if any(a.shape != arrs[0].shape for a in arrs):
         raise v.ParameterError(f"{what}: parameter shapes differ within a group")
     return np.ascontiguousarray(np.stack(arrs))

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from tacitarm import _io
 from tacitarm import _validation as v
@@ -270,6 +271,42 @@ class SimulationDiverged(RuntimeError):
         )
 
 
+@njit(cache=True, nogil=True)
+def _travel(q, q0, every):  # pragma: no cover - compiled
+    """Largest excursion [rad] of each joint from ``q0``: rows ``0, every, ...`` and the last."""
+    rows, n = q.shape
+    out = np.zeros(n)
+    if rows == 0:
+        return out
+    for j in range(0, rows + every, every):
+        r = min(j, rows - 1)
+        for i in range(n):
+            d = abs(q[r, i] - q0[i])
+            if d > out[i]:
+                out[i] = d
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _segment_sums(endpoint, target, tau_fb, tau_ff, qd, lo, hi):  # pragma: no cover - compiled
+    """Rows ``[lo, hi)``: sum and largest of the squared endpoint error [m^2], and
+    ``sum |(tau_fb + tau_ff) qd|`` [W] (the energy per step over ``dt``)."""
+    sq = 0.0
+    far = 0.0
+    work = 0.0
+    n = qd.shape[1]
+    for r in range(lo, hi):
+        ex = endpoint[r, 0] - target[r, 0]
+        ey = endpoint[r, 1] - target[r, 1]
+        e2 = ex * ex + ey * ey
+        sq += e2
+        if e2 > far:
+            far = e2
+        for i in range(n):
+            work += abs((tau_fb[r, i] + tau_ff[r, i]) * qd[r, i])
+    return sq, far, work
+
+
 def assess(result: SimulationResult) -> SimulationResult:
     """Return ``result`` with :attr:`~SimulationResult.health` filled in.
 
@@ -295,13 +332,7 @@ def assess(result: SimulationResult) -> SimulationResult:
     if result.q.shape[0] > 0:
         # every 8th row and the last (a health check, not a measurement: a joint moves
         # far less than a turn in 8 steps, and this keeps the check cheap)
-        q = np.vstack([result.q[::8], result.q[-1:]])
-        travel = np.array(
-            [
-                max(q[:, i].max() - result.q0[i], result.q0[i] - q[:, i].min())
-                for i in range(q.shape[1])
-            ]
-        )
+        travel = _travel(result.q, np.asarray(result.q0, dtype=float), 8)
         worst = int(np.argmax(travel))
         if travel[worst] > 2.0 * math.pi:
             health["spinning"] = (
@@ -314,23 +345,25 @@ def assess(result: SimulationResult) -> SimulationResult:
         bounds = segment_rows(result)
     except v.ParameterError:
         bounds = np.empty((0, 2), dtype=np.int64)
+    sums = {}
+    for lo, hi in bounds[-3:] if bounds.shape[0] else ():
+        sums[(int(lo), int(hi))] = _segment_sums(
+            result.endpoint, result.target, result.tau_fb, result.tau_ff, result.qd, lo, hi
+        )
     if bounds.shape[0] >= 1:
         a, b = bounds[-1]
-        dist = np.linalg.norm(result.endpoint[a:b] - result.target[a:b], axis=1)
+        far = math.sqrt(sums[(int(a), int(b))][1])
         extent = result.task.extent()
-        if dist.size and float(dist.max()) > extent:
+        if far > extent:
             health["strayed"] = (
-                f"in the last {result.task.segment_kind} the endpoint strayed {dist.max():.3g} m "
+                f"in the last {result.task.segment_kind} the endpoint strayed {far:.3g} m "
                 f"from the target, more than the task's extent of {extent:.3g} m"
             )
     if result.task.segment_kind == "cycle" and bounds.shape[0] >= 3:
         last = []
         for lo, hi in bounds[-3:]:
-            e = result.endpoint[lo:hi] - result.target[lo:hi]
-            power = (result.tau_fb[lo:hi] + result.tau_ff[lo:hi]) * result.qd[lo:hi]
-            last.append(
-                (math.sqrt(float(np.mean(np.sum(e * e, axis=1)))), float(np.abs(power).sum()))
-            )
+            sq, _, work = sums[(int(lo), int(hi))]
+            last.append((math.sqrt(sq / max(int(hi - lo), 1)), work))
         (_, w0), (e1, w1), (e2, w2) = last
         problems = []
         d_err = (e2 - e1) / e1 if e1 > 0 else 0.0

@@ -156,7 +156,9 @@ def check_step_stability(
     The check looks at the start posture and at
     :data:`N_CHECK_POSTURES` postures drawn uniformly over the joint space
     (seed 0), refuses a step unstable at any of them, and warns when the step
-    is within a factor 2 of that limit (:data:`CAUTION_MARGIN`). It neglects
+    is within a factor 2 of that limit (:data:`CAUTION_MARGIN`). A run whose
+    trace bound (see :func:`_margin_bound`) is below that margin at every
+    posture is cleared without computing eigenvalues. It neglects
     gravity, velocity terms and the slow learned integral, so a run that
     passes can still diverge (then :class:`SimulationDiverged` says when).
     This is a model-based check, done by the simulation loop, which owns
@@ -166,9 +168,11 @@ def check_step_stability(
         return
     g = controller.gains
     q0 = tuple(float(x) for x in q0)
-    margin, omega, rate, qs = _margins(
-        arm, q0, float(dt), integrator, np.array([g.k]), np.array([g.A]), np.array([g.B])
-    )
+    gains = (np.array([g.k]), np.array([g.A]), np.array([g.B]))
+    # the bound is never below the exact margin: a run it clears needs no eigenvalues
+    if _margin_bound(arm, q0, float(dt), integrator, *gains).max() < CAUTION_MARGIN:
+        return
+    margin, omega, rate, qs = _margins(arm, q0, float(dt), integrator, *gains)
     _judge(margin[0], omega[0], rate[0], qs, float(dt), integrator, warn=True)
 
 
@@ -218,12 +222,18 @@ def _margin_bound(arm, q0, dt, integrator, k, A, B):
     and the margin grows with both. With ``K = k J^T J + diag(A)`` the trace is
     ``k sum(J^T J * M^-1) + A . diag(M^-1)``, linear in the gains.
     """
-    _, Linv, JtJ = _postures_and_inverse_mass(arm, q0)
-    Minv = np.swapaxes(Linv, 1, 2) @ Linv  # (P, n, n)
-    diag = np.diagonal(Minv, axis1=1, axis2=2)  # (P, n)
-    tr_k = k[:, None] * (JtJ * Minv).sum(axis=(1, 2))[None] + A @ diag.T
+    tr_jj, diag = _trace_terms(arm, q0)
+    tr_k = k[:, None] * tr_jj[None] + A @ diag.T
     tr_d = B @ diag.T
     return _margin_of(dt, integrator, tr_k, tr_d)
+
+
+@functools.lru_cache(maxsize=256)
+def _trace_terms(arm: ArmParams, q0: tuple[float, ...]):
+    """``sum(J^T J * M^-1)`` ``(P,)`` and ``diag(M^-1)`` ``(P, n)`` at the checked postures."""
+    _, Linv, JtJ = _postures_and_inverse_mass(arm, q0)
+    Minv = np.swapaxes(Linv, 1, 2) @ Linv  # (P, n, n)
+    return (JtJ * Minv).sum(axis=(1, 2)), np.diagonal(Minv, axis1=1, axis2=2).copy()
 
 
 def _margins(arm, q0, dt, integrator, k, A, B):
@@ -272,6 +282,13 @@ def _judge(margin, omega, rate, qs, dt, integrator, *, warn: bool) -> None:
         )
 
 
+def _times(rows: int, step: float) -> np.ndarray:
+    """``j * step`` [s] for ``j < rows``, in one array."""
+    t = np.arange(rows, dtype=float)
+    t *= step
+    return t
+
+
 def make_result(p, stride: int = 1) -> SimulationResult:
     """The :class:`SimulationResult` of one prepared and executed run."""
     run = p.run
@@ -289,7 +306,7 @@ def make_result(p, stride: int = 1) -> SimulationResult:
         "seed": int(run.seed),
     }
     return SimulationResult(
-        t=np.multiply(np.arange(rows, dtype=float), run.dt * stride, out=np.empty(rows)),
+        t=_times(rows, run.dt * stride),
         **s,
         final_q=np.asarray(p.q, dtype=float),
         final_qd=np.asarray(p.qd, dtype=float),

@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit
 
 from tacitarm import _validation as v
-from tacitarm.kernel import Kernel
+from tacitarm.kernel import Kernel, fma
 from tacitarm.tasks.base import Task, register_task
 
 __all__ = ["LineTask", "multidirectional"]
@@ -49,13 +49,13 @@ def line_target(j, t, params, state, r, rd, rdd):
     else:
         s0 = osc[0]
         c0 = osc[1]
-        osc[0] = s0 * osc[3] + c0 * osc[2]
-        osc[1] = c0 * osc[3] - s0 * osc[2]
+        osc[0] = fma(s0, osc[3], c0 * osc[2])
+        osc[1] = fma(c0, osc[3], -(s0 * osc[2]))
     sn = osc[0]
     cs = osc[1]
     w2 = omega * omega
     for a in range(2):
-        r[a] = mid[a] + sn * amp[a]
+        r[a] = fma(sn, amp[a], mid[a])
         rd[a] = omega * cs * amp[a]
         rdd[a] = -w2 * sn * amp[a]
     if j == 0:

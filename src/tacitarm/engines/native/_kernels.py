@@ -24,6 +24,7 @@ from __future__ import annotations
 from numba import njit
 
 from tacitarm.arm.kinematics import trig_kernel
+from tacitarm.kernel import fma
 
 SEMI_IMPLICIT_EULER = 0
 RK4 = 1
@@ -46,9 +47,9 @@ def solve_small(n, work, R, qdd):  # pragma: no cover - compiled
     m10 = work[1, 0]
     m11 = work[1, 1]
     if n == 2:
-        inv = 1.0 / (m00 * m11 - m10 * m10)
-        y0 = (m11 * r0 - m10 * r1) * inv
-        y1 = (m00 * r1 - m10 * r0) * inv
+        inv = 1.0 / fma(m00, m11, -(m10 * m10))
+        y0 = fma(m11, r0, -(m10 * r1)) * inv
+        y1 = fma(m00, r1, -(m10 * r0)) * inv
         qdd[0] = y0
         qdd[1] = y1 - y0
         return
@@ -56,16 +57,16 @@ def solve_small(n, work, R, qdd):  # pragma: no cover - compiled
     m20 = work[2, 0]
     m21 = work[2, 1]
     m22 = work[2, 2]
-    c00 = m11 * m22 - m21 * m21
-    c01 = m20 * m21 - m10 * m22
-    c02 = m10 * m21 - m11 * m20
-    c11 = m00 * m22 - m20 * m20
-    c12 = m10 * m20 - m00 * m21
-    c22 = m00 * m11 - m10 * m10
-    inv = 1.0 / (m00 * c00 + m10 * c01 + m20 * c02)
-    y0 = (c00 * r0 + c01 * r1 + c02 * r2) * inv
-    y1 = (c01 * r0 + c11 * r1 + c12 * r2) * inv
-    y2 = (c02 * r0 + c12 * r1 + c22 * r2) * inv
+    c00 = fma(m11, m22, -(m21 * m21))
+    c01 = fma(m20, m21, -(m10 * m22))
+    c02 = fma(m10, m21, -(m11 * m20))
+    c11 = fma(m00, m22, -(m20 * m20))
+    c12 = fma(m10, m20, -(m00 * m21))
+    c22 = fma(m00, m11, -(m10 * m10))
+    inv = 1.0 / fma(m00, c00, fma(m10, c01, m20 * c02))
+    y0 = fma(c00, r0, fma(c01, r1, c02 * r2)) * inv
+    y1 = fma(c01, r0, fma(c11, r1, c12 * r2)) * inv
+    y2 = fma(c02, r0, fma(c12, r1, c22 * r2)) * inv
     qdd[0] = y0
     qdd[1] = y1 - y0
     qdd[2] = y2 - y1
@@ -77,8 +78,10 @@ def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  
 
     ``work`` is scratch of shape ``(n + 3, n)``: rows ``0..n-1`` hold the
     matrix and its factor, row ``n`` the right-hand side, row ``n + 1`` the
-    absolute velocities and row ``n + 2`` the reciprocal pivots. The system is
-    solved by an LDL^T factorisation with one division per pivot.
+    absolute velocities and row ``n + 2`` the velocity-product terms, then the
+    reciprocal pivots. For n = 2 and 3 the system is solved in closed form
+    (:func:`solve_small`), beyond by an LDL^T factorisation with one division
+    per pivot.
     """
     R = n
     W = n + 1
@@ -87,21 +90,26 @@ def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  
     for a in range(n):
         acc += qd[a]
         work[W, a] = acc
+        work[D, a] = 0.0
+    # each pair a > b once: sin(phi_a - phi_b) enters the velocity-product terms of
+    # both (with opposite signs; H is symmetric) and cos(phi_a - phi_b) the mass matrix
     for a in range(n):
         sa = s[a]
         ca = c[a]
-        # generalised force, velocity-product and gravity terms
-        qa = tau[a] - bd[a] * qd[a]
-        if a + 1 < n:
-            qa -= tau[a + 1] - bd[a + 1] * qd[a + 1]
-        cor = 0.0
-        for b in range(n):
+        wa = work[W, a]
+        for b in range(a):
+            hs = H[a, b] * fma(sa, c[b], -(ca * s[b]))
             wb = work[W, b]
-            cor += H[a, b] * (sa * c[b] - ca * s[b]) * wb * wb
-        work[R, a] = qa - cor - gravity * G[a] * sa
-        for b in range(a + 1):
-            work[a, b] = H[a, b] * (ca * c[b] + sa * s[b]) + Ja[a, b]
-        work[a, a] += inertia[a]
+            work[D, a] = fma(hs, wb * wb, work[D, a])
+            work[D, b] = fma(-hs, wa * wa, work[D, b])
+            work[a, b] = fma(H[a, b], fma(ca, c[b], sa * s[b]), Ja[a, b])
+        work[a, a] = H[a, a] + inertia[a] + Ja[a, a]  # cos(phi_a - phi_a) = 1 exactly
+    for a in range(n):
+        # generalised force minus the velocity-product and gravity terms
+        qa = fma(-bd[a], qd[a], tau[a])
+        if a + 1 < n:
+            qa -= fma(-bd[a + 1], qd[a + 1], tau[a + 1])
+        work[R, a] = fma(-(gravity * G[a]), s[a], qa - work[D, a])
     if n == 2 or n == 3:
         # closed form (the adjugate over the determinant): one division and a short
         # chain of dependent operations, where LDL^T chains a division per pivot
@@ -113,24 +121,24 @@ def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  
     for j in range(n):
         d = work[j, j]
         for k in range(j):
-            d -= work[j, k] * work[j, k] * work[D, k]
+            d = fma(-(work[j, k] * work[j, k]), work[D, k], d)
         inv = 1.0 / d
         work[D, j] = inv
         for i in range(j + 1, n):
             x = work[i, j]
             for k in range(j):
-                x -= work[i, k] * work[j, k] * work[D, k]
+                x = fma(-(work[i, k] * work[j, k]), work[D, k], x)
             work[i, j] = x
     # here work[i, j] (i > j) holds L_ij * D_j; solve L D L^T y = rhs
     for i in range(n):
         x = work[R, i]
         for k in range(i):
-            x -= work[i, k] * work[D, k] * work[R, k]
+            x = fma(-(work[i, k] * work[D, k]), work[R, k], x)
         work[R, i] = x
     for i in range(n - 1, -1, -1):
         x = work[R, i] * work[D, i]
         for k in range(i + 1, n):
-            x -= work[k, i] * work[D, i] * work[R, k]
+            x = fma(-(work[k, i] * work[D, i]), work[R, k], x)
         work[R, i] = x
     prev = 0.0
     for i in range(n):
@@ -151,8 +159,8 @@ def step_kernel(
         a = scratch[0]
         accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, a)
         for i in range(n):
-            qd[i] += dt * a[i]
-            q[i] += dt * qd[i]
+            qd[i] = fma(dt, a[i], qd[i])
+            q[i] = fma(dt, qd[i], q[i])
         return
     # classical RK4 with the torque held over the step
     k1v = scratch[0]
@@ -167,25 +175,25 @@ def step_kernel(
     h = 0.5 * dt
     accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, k1v)
     for i in range(n):
-        qs[i] = q[i] + h * qd[i]
-        vs2[i] = qd[i] + h * k1v[i]
+        qs[i] = fma(h, qd[i], q[i])
+        vs2[i] = fma(h, k1v[i], qd[i])
     trig_kernel(n, qs, s, c)
     accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs2, tau, work, k2v)
     for i in range(n):
-        qs[i] = q[i] + h * vs2[i]
-        vs3[i] = qd[i] + h * k2v[i]
+        qs[i] = fma(h, vs2[i], q[i])
+        vs3[i] = fma(h, k2v[i], qd[i])
     trig_kernel(n, qs, s, c)
     accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs3, tau, work, k3v)
     for i in range(n):
-        qs[i] = q[i] + dt * vs3[i]
-        vs4[i] = qd[i] + dt * k3v[i]
+        qs[i] = fma(dt, vs3[i], q[i])
+        vs4[i] = fma(dt, k3v[i], qd[i])
     trig_kernel(n, qs, s, c)
     accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs4, tau, work, k4v)
     sixth = dt / 6.0
     for i in range(n):
-        q[i] += sixth * (qd[i] + 2.0 * vs2[i] + 2.0 * vs3[i] + vs4[i])
-        a[i] = k1v[i] + 2.0 * k2v[i] + 2.0 * k3v[i] + k4v[i]
-        qd[i] += sixth * a[i]
+        q[i] = fma(sixth, fma(2.0, vs2[i] + vs3[i], qd[i] + vs4[i]), q[i])
+        a[i] = fma(2.0, k2v[i] + k3v[i], k1v[i] + k4v[i])
+        qd[i] = fma(sixth, a[i], qd[i])
 
 
 # --- the engine kernels of the contract (tacitarm.kernel) ---------------------------------
@@ -204,8 +212,8 @@ def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
     a = scratch[0]
     accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, scratch[1:], a)
     for i in range(n):
-        qd[i] += dt * a[i]
-        q[i] += dt * qd[i]
+        qd[i] = fma(dt, a[i], qd[i])
+        q[i] = fma(dt, qd[i], q[i])
 
 
 @njit(nogil=True, error_model="numpy", inline="always")
