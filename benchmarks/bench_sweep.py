@@ -1,6 +1,6 @@
 """Benchmark of sweeps: the store's and the scheduler's overhead against the simulation.
 
-    python benchmarks/bench_sweep.py [--k 16] [--c 16] [--duration 70] [--chunk 32]
+    python benchmarks/bench_sweep.py [--k 16] [--c 16] [--duration 70] [--chunk N]
 
 A gain sweep (k from 5 to 80 N/m by C from 0.02 to 0.6 1/s, the paper's
 tacit controller at 0.5 kg, ``--duration`` s runs at 1 ms) is run:
@@ -51,14 +51,17 @@ def main() -> None:
     ap.add_argument("--k", type=int, default=16, help="k values (default 16)")
     ap.add_argument("--c", type=int, default=16, help="C values (default 16)")
     ap.add_argument("--duration", type=float, default=70.0, help="run length [s] (default 70)")
-    ap.add_argument("--chunk", type=int, default=32, help="runs per chunk (default 32)")
+    ap.add_argument(
+        "--chunk", type=int, default=None, help="runs per chunk (default: the sweep's default)"
+    )
     args = ap.parse_args()
     exp = experiment(args.k, args.c, args.duration)
     tiny = experiment(1, 2, 2.0)  # two runs: the loop of a batch (lanes), as in the chunks
     n = len(exp)
     work = Path(tempfile.mkdtemp(prefix="bench-sweep-"))
     try:
-        simulate_batch([build_run(s) for s in tiny.specs()], record="cycles")  # compile
+        for threads in (2, 1):  # compile the parallel loop and the one-thread loop
+            simulate_batch([build_run(s) for s in tiny.specs()], record="cycles", threads=threads)
         run_sweep(tiny, work / "warm-up", progress=False)  # first imports (pyarrow), once
         runs = [build_run(s) for s in exp.specs()]
         t0 = time.perf_counter()
@@ -85,7 +88,8 @@ def main() -> None:
         )
         print(
             f"sweep of {n} runs of {args.duration:g} s at 1 ms (tacit, 0.5 kg, k x C grid), "
-            f"chunks of {args.chunk}, {os.cpu_count()} CPUs"
+            f"chunks of {rows[0][2].chunk_size}"
+            f"{'' if args.chunk else ' (the default)'}, {os.cpu_count()} CPUs"
         )
         print(f"simulate_batch alone, 2 threads: {sim:.2f} s, {1e3 * sim / n:.2f} ms per run")
         head = (

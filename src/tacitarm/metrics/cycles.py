@@ -194,6 +194,36 @@ def _energy_from(acc: np.ndarray, kind: int, n: int, dt: float, reading: str) ->
     return sq  # torque_squared
 
 
+def _row_sums(x: np.ndarray) -> np.ndarray:
+    """``x.sum(axis=1)`` for a few columns, one column at a time (the same sums, in
+    the same order, without numpy's per-row cost of reducing a short axis)."""
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        out += x[:, j]
+    return out
+
+
+def reading_energies(
+    acc: np.ndarray, dt: float, energy: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Energy per segment of the applied, FF and FB torques in one reading, from the sums.
+
+    The energy columns of :func:`metrics_from_accumulators` alone:
+    ``(energy, energy_ff, energy_fb)``, each of shape ``(K,)`` [J] (or
+    [N^2 m^2 s] for ``torque_squared``).
+    """
+    from tacitarm.simulation._loopparts import N_HEAD
+
+    energy = v.choice("energy reading", energy, ENERGY_READINGS)
+    acc = np.asarray(acc, dtype=float)
+    n = (acc.shape[1] - N_HEAD) // 9
+    return (
+        _row_sums(_energy_from(acc, 0, n, dt, energy)),
+        _row_sums(_energy_from(acc, 2, n, dt, energy)),
+        _row_sums(_energy_from(acc, 1, n, dt, energy)),
+    )
+
+
 def metrics_from_accumulators(
     acc: np.ndarray, t_end: np.ndarray, dt: float, energy: str = "abs_work"
 ) -> CycleMetrics:
@@ -219,9 +249,9 @@ def metrics_from_accumulators(
     with np.errstate(invalid="ignore", divide="ignore"):
         error_rms = np.sqrt(acc[:, 1] / count)
         e_joint = _energy_from(acc, 0, n, dt, energy)
-        e_fb = _energy_from(acc, 1, n, dt, energy).sum(axis=1)
-        e_ff = _energy_from(acc, 2, n, dt, energy).sum(axis=1)
-        e_tot = e_joint.sum(axis=1)
+        e_fb = _row_sums(_energy_from(acc, 1, n, dt, energy))
+        e_ff = _row_sums(_energy_from(acc, 2, n, dt, energy))
+        e_tot = _row_sums(e_joint)
         share_ff = np.where(e_tot > 0, e_ff / e_tot, np.nan)
         share_fb = np.where(e_tot > 0, e_fb / e_tot, np.nan)
         sa, sb, saa, sbb, sab = (acc[:, k] for k in range(4, 9))

@@ -627,6 +627,7 @@ class BatchResult:
             ENERGY_READINGS,
             accumulators,
             metrics_from_accumulators,
+            reading_energies,
             segment_rows,
         )
 
@@ -683,14 +684,13 @@ class BatchResult:
             cols["var_energy_ff_j"] = var(base.energy_ff)
             cols["var_energy_fb_j"] = var(base.energy_fb)
             for reading in ENERGY_READINGS:
-                m = (
-                    base
-                    if reading == "abs_work"
-                    else metrics_from_accumulators(acc, t_end_all, dt, reading)
-                )
-                cols[reading] = m.energy
-                cols[f"{reading}_ff"] = m.energy_ff
-                cols[f"{reading}_fb"] = m.energy_fb
+                if reading == "abs_work":
+                    e, e_ff, e_fb = base.energy, base.energy_ff, base.energy_fb
+                else:
+                    e, e_ff, e_fb = reading_energies(acc, dt, reading)
+                cols[reading] = e
+                cols[f"{reading}_ff"] = e_ff
+                cols[f"{reading}_fb"] = e_fb
             frames.append(cols)
         return merge_cycle_columns(frames)
 

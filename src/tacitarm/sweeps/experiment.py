@@ -865,13 +865,18 @@ def resolve_run(table: Mapping[str, Any], where: str = "run") -> dict[str, Any]:
 
 
 # --- building a Run ------------------------------------------------------------------------
-def build_run(spec: Mapping[str, Any]):
+def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
     """A :class:`tacitarm.Run` from one run table (for example one of :meth:`Experiment.specs`).
 
     Parameters
     ----------
     spec : mapping
         A run table; missing keys take their defaults (:func:`resolve_run`).
+    resolved : bool
+        ``spec`` is a table resolved by this package version (one of
+        :meth:`Experiment.specs`, as a sweep passes them): it is used as it
+        is, without :func:`resolve_run`. The arm, task, gains and field
+        objects still check their own values.
 
     Returns
     -------
@@ -881,7 +886,7 @@ def build_run(spec: Mapping[str, Any]):
     """
     from tacitarm.simulation.batch import Run
 
-    s = resolve_run(spec)
+    s = spec if resolved else resolve_run(spec)
     controller = _CONTROLLERS[s["controller"]].factory(_gains_object(s))
     return Run(
         arm=_arm_cached(_arm_part(s)),

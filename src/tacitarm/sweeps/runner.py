@@ -20,6 +20,7 @@ a step too large for its gains) is stored with status and class
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import math
 import os
@@ -37,8 +38,12 @@ __all__ = ["ChunkResult", "SweepSummary", "compute_chunk", "run_sweep"]
 
 log = logging.getLogger(__name__)
 
-#: Default number of runs per chunk: about 16 chunks, between 8 and 256 runs each.
-MIN_CHUNK, MAX_CHUNK, TARGET_CHUNKS = 8, 256, 16
+#: Default number of runs per chunk: about 16 chunks, between 64 and 256 runs each. Each
+#: chunk costs the store about 4 ms beyond its runs (its two files, the batch's set-up,
+#: the tables): in chunks of 32 the store took 0.31 to 0.38 ms per run of the paper's
+#: 70 s on 2 threads, in chunks of 128 0.24 ms (benchmarks/bench_sweep.py). A chunk of
+#: 64 such runs is about 0.2 s of work, so progress and a resume after a kill lose little.
+MIN_CHUNK, MAX_CHUNK, TARGET_CHUNKS = 64, 256, 16
 #: Seconds between two plain progress lines when stderr is not a terminal.
 LINE_INTERVAL_S = 5.0
 
@@ -49,7 +54,7 @@ _SIM_LOCK = threading.Lock()
 
 
 def default_chunk_size(total: int) -> int:
-    """Runs per chunk for a sweep of ``total`` runs: ``ceil(total / 16)`` within [8, 256]."""
+    """Runs per chunk for a sweep of ``total`` runs: ``ceil(total / 16)`` within [64, 256]."""
     return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(max(total, 1) / TARGET_CHUNKS)))
 
 
@@ -144,9 +149,13 @@ def compute_chunk(
     if len(run_ids) != len(specs):
         raise ParameterError(f"run_ids has {len(run_ids)} entries, specs {len(specs)}")
     if resolved:
-        from tacitarm.sweeps.experiment import trust_resolved
+        from tacitarm.sweeps import experiment as ex
 
-        trust_resolved(specs)
+        if build_run is ex.build_run:
+            # the package's own builder takes the tables as they are (no memo lookup)
+            build_run = functools.partial(ex.build_run, resolved=True)
+        else:  # another builder may resolve them: it finds them checked
+            ex.trust_resolved(specs)
     built: list[Any] = []
     errors: dict[int, str] = {}
     for k, spec in enumerate(specs):
@@ -747,7 +756,8 @@ def run_sweep(
             if pending:
                 if workers is None and scheduler is None:
                     for c, ids, chunk_specs in tasks():
-                        store(compute_chunk(c, list(ids), chunk_specs, build, threads))
+                        # the tables come from experiment.specs(), resolved in this process
+                        store(compute_chunk(c, list(ids), chunk_specs, build, threads, True))
                 else:
                     from tacitarm.sweeps import distributed
 
