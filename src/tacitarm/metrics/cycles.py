@@ -203,6 +203,15 @@ def _row_sums(x: np.ndarray) -> np.ndarray:
     return out
 
 
+def _energies(acc: np.ndarray, n: int, dt: float, reading: str):
+    """Per segment: energy per joint ``(K, n)``, and the FF and FB energies ``(K,)``."""
+    return (
+        _energy_from(acc, 0, n, dt, reading),
+        _row_sums(_energy_from(acc, 2, n, dt, reading)),
+        _row_sums(_energy_from(acc, 1, n, dt, reading)),
+    )
+
+
 def reading_energies(
     acc: np.ndarray, dt: float, energy: str
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -216,12 +225,8 @@ def reading_energies(
 
     energy = v.choice("energy reading", energy, ENERGY_READINGS)
     acc = np.asarray(acc, dtype=float)
-    n = (acc.shape[1] - N_HEAD) // 9
-    return (
-        _row_sums(_energy_from(acc, 0, n, dt, energy)),
-        _row_sums(_energy_from(acc, 2, n, dt, energy)),
-        _row_sums(_energy_from(acc, 1, n, dt, energy)),
-    )
+    e_joint, e_ff, e_fb = _energies(acc, (acc.shape[1] - N_HEAD) // 9, dt, energy)
+    return _row_sums(e_joint), e_ff, e_fb
 
 
 def metrics_from_accumulators(
@@ -248,9 +253,7 @@ def metrics_from_accumulators(
     count = acc[:, 0]
     with np.errstate(invalid="ignore", divide="ignore"):
         error_rms = np.sqrt(acc[:, 1] / count)
-        e_joint = _energy_from(acc, 0, n, dt, energy)
-        e_fb = _row_sums(_energy_from(acc, 1, n, dt, energy))
-        e_ff = _row_sums(_energy_from(acc, 2, n, dt, energy))
+        e_joint, e_ff, e_fb = _energies(acc, n, dt, energy)
         e_tot = _row_sums(e_joint)
         share_ff = np.where(e_tot > 0, e_ff / e_tot, np.nan)
         share_fb = np.where(e_tot > 0, e_fb / e_tot, np.nan)

@@ -233,7 +233,10 @@ def _trace_terms(arm: ArmParams, q0: tuple[float, ...]):
     """``sum(J^T J * M^-1)`` ``(P,)`` and ``diag(M^-1)`` ``(P, n)`` at the checked postures."""
     _, Linv, JtJ = _postures_and_inverse_mass(arm, q0)
     Minv = np.swapaxes(Linv, 1, 2) @ Linv  # (P, n, n)
-    return (JtJ * Minv).sum(axis=(1, 2)), np.diagonal(Minv, axis1=1, axis2=2).copy()
+    terms = (JtJ * Minv).sum(axis=(1, 2)), np.diagonal(Minv, axis1=1, axis2=2).copy()
+    for arr in terms:  # cached: shared by every later call
+        arr.setflags(write=False)
+    return terms
 
 
 def _margins(arm, q0, dt, integrator, k, A, B):
