@@ -442,10 +442,33 @@ def test_estimated_seconds():
         one, steps * ex.STEP_COST_S + 2028 * ex.RUN_OVERHEAD_S + ex.FIXED_OVERHEAD_S
     )
     assert two < one
-    rk4 = load_experiment('[run]\nintegrator = "rk4"\n')
-    assert rk4.estimated_seconds(1) > load_experiment("").estimated_seconds(1)
+    plain = load_experiment("").estimated_seconds(1)
+    rk4 = load_experiment('[run]\nintegrator = "rk4"\n').estimated_seconds(1)
+    mj = load_experiment('[run]\nengine = "mujoco"\n').estimated_seconds(1)
+    mj_rk4 = load_experiment('[run]\nengine = "mujoco"\nintegrator = "rk4"\n')
+    assert plain < rk4 < mj < mj_rk4.estimated_seconds(1)
+    # every engine and integrator has its measured factor
+    from tacitarm.engines import ENGINE_NAMES
+    from tacitarm.simulation.batch import INTEGRATORS
+
+    assert set(ex.COST_FACTORS) == {(e, i) for e in ENGINE_NAMES for i in INTEGRATORS}
     with pytest.raises(ParameterError, match="threads"):
         e.estimated_seconds(0)
+
+
+def test_sweep_refuses_a_record_it_would_not_keep(tmp_path):
+    from tacitarm.sweeps import run_sweep
+
+    e = load_experiment(
+        '[run]\nrecord = "full"\nduration_s = 2.0\n[sweep]\nload_kg = [0.0, 0.5]\n'
+    )
+    msg = r"run\.record: a sweep stores per-cycle tables .* got 'full'"
+    with pytest.raises(ParameterError, match=msg):
+        ex.check_sweep(e.specs())
+    with pytest.raises(ParameterError, match=msg):
+        run_sweep(e, tmp_path / "s", progress=False)
+    assert not (tmp_path / "s").exists()  # refused before anything is written
+    ex.check_sweep(load_experiment('[run]\nrecord = "cycles"\n').specs())
 
 
 # --- the examples ------------------------------------------------------------------------------

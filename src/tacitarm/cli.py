@@ -1143,7 +1143,10 @@ def _values_text(values: list[Any]) -> str:
 
 
 def _dry_run(exp, args) -> int:
+    from tacitarm.sweeps.experiment import check_sweep
+
     specs = exp.specs()
+    check_sweep(specs)  # what the sweep would refuse, the dry run refuses too
     durations = sorted({s["duration_s"] for s in specs})
     steps = exp.total_steps()
     threads = args.threads
@@ -1178,9 +1181,9 @@ def _dry_run(exp, args) -> int:
     secs = exp.estimated_seconds(threads)
     print(
         f"estimated time: {secs:.3g} s on {threads} thread{'s' * (threads != 1)} here "
-        f"({STEP_COST_S * 1e9:.0f} ns per arm step and thread, {RUN_OVERHEAD_S * 1e3:.0f} ms "
-        f"per run and {FIXED_OVERHEAD_S:g} s per sweep, as measured on a 2-core machine; a "
-        "first compile is not included)"
+        f"({STEP_COST_S * 1e9:.0f} ns per arm step and thread, {RUN_OVERHEAD_S * 1e3:.2g} ms "
+        f"per run and {FIXED_OVERHEAD_S:g} s per sweep, as measured on a 2-core machine; the "
+        "process start and a first compile are not included)"
     )
     if args.out is not None and Path(args.out).is_dir():
         _, store = _import_sweeps("sweep --dry-run --out")

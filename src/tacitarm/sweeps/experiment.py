@@ -122,6 +122,7 @@ __all__ = [
     "ControllerKind",
     "Experiment",
     "build_run",
+    "check_sweep",
     "controller_kinds",
     "load_experiment",
     "register_controller",
@@ -132,21 +133,30 @@ __all__ = [
 #: The most runs one experiment may expand to.
 MAX_RUNS = 1_000_000
 #: Wall time of one arm step of one run on one thread [s]: native engine,
-#: semi-implicit Euler, ``record = "cycles"``, 3 joints, two runs in lock step,
-#: measured on the development machine (2 cores): 76-88 ns a step and thread in the
-#: 1000-run benchmark, 90 ns fitted to whole sweeps (``tacitarm sweep`` of
-#: ``examples/gain_atlas.toml``, 2028 runs of 70 s: 7.3 s beyond the process start).
-STEP_COST_S = 90e-9
-#: Time per run outside the simulation loop [s]: building and validating it, its tables,
-#: the store's chunk files and its classification; measured end to end with
-#: ``tacitarm sweep`` there: 0.3-0.6 ms for grids of gains, up to 3 ms where some runs
-#: are run again one by one or twice (the load-by-direction atlas).
-RUN_OVERHEAD_S = 1e-3
-#: Time per sweep besides [s]: loading the compile cache, opening the store and
-#: consolidating it (0.2-0.4 s for the smoke sweep there).
-FIXED_OVERHEAD_S = 0.3
-#: Cost of a step relative to :data:`STEP_COST_S`, by integrator, engine and record.
-COST_FACTORS = {"rk4": 3.5, "mujoco": 18.0, "full": 3.0}
+#: semi-implicit Euler, per-cycle records, 3 joints, two runs in lock step, measured
+#: on the development machine (2 cores, whose speed drifts by a fifth within the
+#: hour): 67-81 ns a step and thread in ``simulate_batch`` of the gain and
+#: load-by-direction atlases' runs, 76 ns fitted to whole sweeps (``tacitarm sweep``
+#: of ``examples/gain_atlas.toml``, 2028 runs of 70 s: 6.0-6.5 s in ``run_sweep``).
+STEP_COST_S = 76e-9
+#: Time per run outside the simulation loop [s]: building it, its tables, its
+#: classification and the store's chunk files and consolidation; 0.17-0.23 ms measured
+#: there (``benchmarks/bench_sweep.py``).
+RUN_OVERHEAD_S = 0.25e-3
+#: Time per sweep besides [s]: the first batch of a process loads its compiled loop
+#: from the cache and the first table imports pandas (through pyarrow), then the store
+#: is opened and consolidated; 0.5-0.6 s for ``examples/table1.toml`` (6 runs) there.
+FIXED_OVERHEAD_S = 0.5
+#: Cost of a step relative to :data:`STEP_COST_S`, by (engine, integrator), measured
+#: there on 64 runs of 70 s (native) and 4 runs of 20 s (MuJoCo), 2 threads: native
+#: RK4 2.9-3.0; MuJoCo (``mj_step`` from the compiled loop) 34-41 with the
+#: semi-implicit Euler step and 130-140 with RK4.
+COST_FACTORS = {
+    ("native", "semi_implicit_euler"): 1.0,
+    ("native", "rk4"): 3.0,
+    ("mujoco", "semi_implicit_euler"): 35.0,
+    ("mujoco", "rk4"): 130.0,
+}
 
 _MISSING = object()
 _SPEC_KEYS = ("linspace", "geomspace", "logspace", "range", "values")
@@ -864,6 +874,33 @@ def resolve_run(table: Mapping[str, Any], where: str = "run") -> dict[str, Any]:
     return json.loads(_resolve_cached(text, where), object_pairs_hook=dict)
 
 
+def check_sweep(specs: Sequence[Mapping[str, Any]]) -> None:
+    """Refuse run tables that a sweep would not run as they ask.
+
+    A sweep stores per-cycle tables (``runs.parquet``, ``cycles.parquet``):
+    its runs are simulated with ``record = "cycles"``, so a file asking for
+    another record is refused, not run with a record it did not ask for.
+
+    Parameters
+    ----------
+    specs : sequence of mapping
+        The resolved run tables (:meth:`Experiment.specs`).
+
+    Raises
+    ------
+    ParameterError
+        Naming ``run.record``, its value and what is allowed.
+    """
+    for spec in specs:
+        record = spec.get("record", "cycles")
+        if record != "cycles":
+            raise ParameterError(
+                f"run.record: a sweep stores per-cycle tables and runs with record = "
+                f'"cycles", got {_fmt(record)}; leave record out of a sweep\'s file, or '
+                "run one run with its full record with 'tacitarm run FILE.toml --save FILE.npz'"
+            )
+
+
 # --- building a Run ------------------------------------------------------------------------
 def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
     """A :class:`tacitarm.Run` from one run table (for example one of :meth:`Experiment.specs`).
@@ -1308,14 +1345,16 @@ class Experiment:
     def estimated_seconds(self, threads: int | None = None) -> float:
         """Wall time the runs take on ``threads`` threads [s], from measured costs.
 
-        Each arm step costs :data:`STEP_COST_S` (90 ns, native engine,
+        Each arm step costs :data:`STEP_COST_S` (76 ns, native engine,
         semi-implicit Euler, per-cycle records, measured on a 2-core machine;
-        times :data:`COST_FACTORS` for RK4, MuJoCo, full records) and each run
-        :data:`RUN_OVERHEAD_S` (1 ms: building, tables, store, classification)
-        besides, and the sweep :data:`FIXED_OVERHEAD_S` (0.3 s); the runs share
-        the threads. Neither the start of the process (about 1.5 s) nor a first
-        compile of a new kind of run (up to a minute, then cached on disk) is
-        included.
+        times :data:`COST_FACTORS` for RK4 and MuJoCo) and each run
+        :data:`RUN_OVERHEAD_S` (0.25 ms: building, tables, classification,
+        store) besides, and the sweep :data:`FIXED_OVERHEAD_S` (0.5 s); the
+        runs share the threads. Neither the start of the process (about 1 s)
+        nor a first compile of a new kind of run (up to a minute, then cached
+        on disk) is included. Runs whose cost depends on their course (an arm
+        flung out of reach, a diverging run stopped early) make the true time
+        differ: the load-by-direction atlas took a fifth longer than estimated.
 
         Parameters
         ----------
@@ -1328,10 +1367,7 @@ class Experiment:
         total = 0.0
         longest = 0.0
         for s in self.specs():
-            f = 1.0
-            f *= COST_FACTORS["rk4"] if s["integrator"] == "rk4" else 1.0
-            f *= COST_FACTORS["mujoco"] if s["engine"] == "mujoco" else 1.0
-            f *= COST_FACTORS["full"] if s["record"] != "cycles" else 1.0
+            f = COST_FACTORS[(s["engine"], s["integrator"])]
             c = f * STEP_COST_S * round(s["duration_s"] / s["dt_s"])
             total += c
             longest = max(longest, c)

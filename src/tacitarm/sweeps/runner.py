@@ -703,11 +703,14 @@ def run_sweep(
             f"got workers={workers!r} and scheduler={scheduler!r}"
         )
     t0 = time.perf_counter()
+    specs = list(experiment.specs())
+    from tacitarm.sweeps.experiment import check_sweep
+
+    check_sweep(specs)  # before anything is written
     root = Path(out_dir)
     if root.exists() and not root.is_dir():
         raise st.StoreError(f"out_dir {str(root)!r} exists and is not a folder")
     root.mkdir(parents=True, exist_ok=True)
-    specs = list(experiment.specs())
     total = len(specs)
     version = tacitarm.__version__
     document = _experiment_document(experiment)
