@@ -3,6 +3,8 @@
 import numpy as np
 import pandas as pd
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tacitarm import ParameterError, Run, simulate_batch
 from tacitarm.experiments.presets import (
@@ -129,3 +131,22 @@ def test_bad_inputs_name_what_was_given():
         classify_run(pd.DataFrame(), {"status": "weird"})
     with pytest.raises(ParameterError, match="status must be a mapping"):
         classify_run(pd.DataFrame(), "ok")
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(
+        st.floats(min_value=-1e300, max_value=1e300, allow_nan=False, allow_infinity=False),
+        min_size=2,
+        max_size=8,
+    )
+)
+def test_worst_relative_change_is_numpys_bit_for_bit(values):
+    # the rules take the largest relative change of the last cycles in plain Python;
+    # numpy's formula (as the rules were first written) gives the same float
+    from tacitarm.sweeps.classify import _worst_rel_change
+
+    x = np.array(values)
+    with np.errstate(over="ignore"):
+        ref = float((np.abs(np.diff(x)) / np.maximum(np.abs(x[1:]), 1e-300)).max())
+    assert _worst_rel_change(values) == ref  # both inf where a difference overflows

@@ -40,6 +40,7 @@ A run with fewer than :data:`MIN_CYCLES` whole cycles is ``unsettled``
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Mapping
 from typing import Any
@@ -95,10 +96,12 @@ def _ordered(cycles: Any) -> tuple[np.ndarray, np.ndarray]:
     return err, energy
 
 
-def _rel_changes(x: np.ndarray) -> np.ndarray:
-    d = np.abs(np.diff(x))
-    scale = np.maximum(np.abs(x[1:]), 1e-300)
-    return d / scale
+def _worst_rel_change(x: list[float]) -> float:
+    """Largest relative change ``|x[i+1] - x[i]| / max(|x[i+1]|, 1e-300)`` [-].
+
+    ``x`` holds at least two finite values.
+    """
+    return max(abs(b - a) / max(abs(b), 1e-300) for a, b in itertools.pairwise(x))
 
 
 def classify_run(
@@ -204,7 +207,7 @@ def classify_arrays(
     K = err.shape[0]
     if K == 0:
         return "diverged", "no whole cycle was completed"
-    if not (np.all(np.isfinite(err)) and np.all(np.isfinite(energy))):
+    if not (np.isfinite(err).all() and np.isfinite(energy).all()):
         bad = int(np.flatnonzero(~(np.isfinite(err) & np.isfinite(energy)))[0]) + 1
         return "diverged", f"cycle {bad}'s error or energy is not finite"
     if err[-1] > extent:
@@ -236,16 +239,18 @@ def classify_arrays(
     if K < MIN_CYCLES:
         return "unsettled", f"only {K} whole cycle(s), fewer than {MIN_CYCLES}: too short to judge"
     w = min(WINDOW, K - 1)
-    ce = _rel_changes(err[-(w + 1) :])
-    cw = _rel_changes(energy[-(w + 1) :])
-    worst_e, worst_w = float(ce.max()), float(cw.max())
+    # the last w + 1 cycles as Python floats: the same IEEE operations as numpy's
+    # (a test ties them), without numpy's cost per call on a handful of values
+    tail_e = err[-(w + 1) :].tolist()
+    worst_e = _worst_rel_change(tail_e)
+    worst_w = _worst_rel_change(energy[-(w + 1) :].tolist())
     if worst_e < CONVERGED_TOL and worst_w < CONVERGED_TOL:
         return (
             "converged",
             f"over the last {w} cycles the error changed by at most {100 * worst_e:.2g} % and "
             f"the energy by {100 * worst_w:.2g} % per cycle (< {100 * CONVERGED_TOL:g} %)",
         )
-    if np.all(np.diff(err[-(w + 1) :]) < 0.0):
+    if all(b - a < 0.0 for a, b in itertools.pairwise(tail_e)):
         return (
             "slow",
             f"still improving: the error fell in each of the last {w} cycles, to "

@@ -480,8 +480,9 @@ class SweepSummary:
     write_s : float
         Time the writing process spent storing chunks and consolidating [s].
     setup_s : float
-        With Dask: time to start or reach the cluster, check versions and
-        warm the workers, before the first chunk was sent [s].
+        With Dask: time to import ``dask.distributed`` (the first time in a
+        process), start or reach the cluster, check versions and warm the
+        workers, before the first chunk was sent [s].
     teardown_s : float
         With Dask: time to close the client (and the ``LocalCluster``) [s].
     where : str
@@ -762,8 +763,10 @@ def run_sweep(
                         # the tables come from experiment.specs(), resolved in this process
                         store(compute_chunk(c, list(ids), chunk_specs, build, threads, True))
                 else:
-                    from tacitarm.sweeps import distributed
+                    t_import = time.perf_counter()
+                    from tacitarm.sweeps import distributed  # imports dask.distributed
 
+                    import_s = time.perf_counter() - t_import
                     where, setup_s, teardown_s = distributed.run_chunks(
                         tasks(),
                         store,
@@ -775,6 +778,7 @@ def run_sweep(
                         retries=retries,
                         key_prefix=f"tacitarm-{manifest['digest'][:12]}",
                     )
+                    setup_s += import_s  # the first import in a process: set-up too
         finally:
             bar.close()
         if not manifest.get("complete"):
