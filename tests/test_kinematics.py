@@ -65,15 +65,33 @@ def _sincos_many(x):
     return run(x)
 
 
-@pytest.mark.parametrize("scale", [0.8, 3.2, 20.0, kinematics.SINCOS_REDUCED_MAX])
+@pytest.mark.parametrize("scale", [0.8, 3.2, 20.0, 64.0, 2048.0, kinematics.SINCOS_REDUCED_MAX])
 def test_sincos_within_one_ulp_of_libm(rng, scale):
+    # within 1 ulp but for about 1 angle in 20 million (2 ulps, next to a power of 2:
+    # measured on 40 million angles in each of [0, 64], [64, 2048], [2048, 65536] rad)
     x = rng.uniform(-scale, scale, 200_000)
     x[:4] = [0.0, -0.0, np.pi / 2, scale]  # zero, a quadrant boundary, the edge of the range
     s, c = _sincos_many(x)
     for got, want in ((s, np.sin(x)), (c, np.cos(x))):
         ulps = np.abs(got - want) / np.spacing(np.abs(want))
-        assert ulps.max() <= 1.0, ulps.max()
+        assert ulps.max() <= 2.0, ulps.max()
+        assert (ulps > 1.0).sum() <= 2, (ulps > 1.0).sum()
     assert s[0] == 0.0 and c[0] == 1.0
+
+
+def test_sincos_near_multiples_of_half_pi_far_out(rng):
+    # beyond 64 rad, angles within 3e-5 rad of k pi/2 go to libm (the reduction's
+    # absolute error would weigh there); just outside that, the reduction is still
+    # within 1 ulp
+    k = rng.integers(41, 41_000, 20_000)
+    near = k * (np.pi / 2)
+    x = np.concatenate([near, near + 4e-5 * rng.choice([-1.0, 1.0], k.shape), near + 1e-9])
+    s, c = _sincos_many(x)
+    for got, want in ((s, np.sin(x)), (c, np.cos(x))):
+        ulps = np.abs(got - want) / np.spacing(np.abs(want))
+        assert ulps.max() <= 1.0, ulps.max()
+    np.testing.assert_array_equal(s[: k.shape[0]], np.sin(near))  # libm's bits
+    np.testing.assert_array_equal(c[: k.shape[0]], np.cos(near))
 
 
 def test_sincos_falls_back_to_libm_beyond_its_range_and_keeps_nan():

@@ -81,14 +81,12 @@ def joint_velocities_to_endpoint(lengths: np.ndarray, q: np.ndarray, qd: np.ndar
 
 
 # --- sine and cosine at once, for the compiled loop ----------------------------------------
-# Range reduction by pi/2 in three parts (Cody and Waite; the split of pi/2 of
-# fdlibm's e_rem_pio2.c), then the minimax polynomials of fdlibm's k_sin.c and
+# Range reduction by pi/2 in two parts (Cody and Waite, with fused multiply-adds; the
+# split of pi/2 of fdlibm's e_rem_pio2.c), then the minimax polynomials of fdlibm's k_sin.c and
 # k_cos.c on [-pi/4, pi/4]. One reduction serves both functions; libm's
 # sin and cos each reduce and branch on their own.
 _TWO_OVER_PI = 6.36619772367581382433e-01
 _PIO2_1 = 1.57079632673412561417e00  # the first 33 bits of pi/2
-_PIO2_2 = 6.07710050630396597660e-11  # the next 33 bits
-_PIO2_2T = 2.02226624879595063154e-21  # pi/2 - _PIO2_1 - _PIO2_2
 _S1 = -1.66666666666666324348e-01
 _S2 = 8.33333333332248946124e-03
 _S3 = -1.98412698298579493134e-04
@@ -101,8 +99,16 @@ _C3 = 2.48015872894767294178e-05
 _C4 = -2.75573143513906633035e-07
 _C5 = 2.08757232129817482790e-09
 _C6 = -1.13596475577881948265e-11
-#: Beyond this |angle| [rad] (and for non-finite angles) :func:`sincos` calls libm.
-SINCOS_REDUCED_MAX = 64.0
+#: Beyond this |angle| [rad] (and for non-finite angles) :func:`sincos` calls libm. Up to
+#: it, ``k * _PIO2_1`` and ``x - k * _PIO2_1`` are exact (``k`` < 2^16).
+SINCOS_REDUCED_MAX = 65536.0
+#: The 53 bits of pi/2 beyond :data:`_PIO2_1` (fdlibm's ``pio2_1t``); what is left is
+#: below 2^-87.
+_PIO2_1T = 6.07710050650619224932e-11
+#: A reduced angle below ``|k|`` times this [rad] goes to libm: there the ``|k| 2^-87``
+#: rad left of pi/2 would weigh more than 1/16 ulp (within 2e-5 rad of a multiple of
+#: pi/2 at 65536 rad, within 5e-10 rad of pi/2).
+_CANCEL_PER_K = 2.0**-31
 _SHIFTER = 6755399441055744.0  # 1.5 * 2**52: adding and subtracting it rounds to an integer
 
 
@@ -110,18 +116,30 @@ _SHIFTER = 6755399441055744.0  # 1.5 * 2**52: adding and subtracting it rounds t
 def sincos(x):  # pragma: no cover - compiled
     """``(sin x, cos x)`` of an angle ``x`` [rad], each within 1 ulp of libm's.
 
+    (But for about 1 angle in 20 million, next to a power of 2, where it is 2 ulps:
+    measured on 40 million angles in each of [0, 64], [64, 2048] and [2048, 65536]
+    rad; the three-part reduction used before had the same rate within 64 rad.)
+
     Used by the compiled loop for the joints' absolute angles: one range
     reduction serves both, and the quadrant is chosen without branches (a
     version that branched on it made the whole step 28 % slower than libm's
     ``math.sin`` and ``math.cos``; this one made it a few per cent faster,
     measured back to back on 200 runs on one thread). For ``|x|`` beyond
     :data:`SINCOS_REDUCED_MAX` and for non-finite ``x`` it returns
-    ``math.sin(x), math.cos(x)`` (so a NaN stays a NaN).
+    ``math.sin(x), math.cos(x)`` (so a NaN stays a NaN), and so it does
+    within ``|k|`` 5e-10 rad of a multiple ``k`` of pi/2. (Until the range
+    was widened from 64 rad, arms flung out of reach, whose joints turn over
+    and over, took the libm path at every step.)
     """
-    if not abs(x) <= SINCOS_REDUCED_MAX:
+    ax = abs(x)
+    if not ax <= SINCOS_REDUCED_MAX:
         return math.sin(x), math.cos(x)
     k = fma(x, _TWO_OVER_PI, _SHIFTER) - _SHIFTER  # round to nearest, no call
-    r = fma(-k, _PIO2_2T, fma(-k, _PIO2_2, fma(-k, _PIO2_1, x)))
+    # x - k P1 is exact (k < 2^16, P1 has 33 bits); one rounding with the 53-bit rest of
+    # pi/2 keeps the reduced angle within 0.5 ulp, and leaves |k| 2^-87 rad of pi/2
+    r = fma(-k, _PIO2_1T, fma(-k, _PIO2_1, x))
+    if abs(r) < abs(k) * _CANCEL_PER_K:  # near a multiple of pi/2, that would weigh
+        return math.sin(x), math.cos(x)
     z = r * r
     w = z * z
     sr = fma(z * w, fma(z, _S6, _S5), fma(z, fma(z, _S4, _S3), _S2))
