@@ -102,3 +102,29 @@ def test_plot_functions_take_ax_and_return_what_they_drew():
     with pytest.raises(ParameterError, match="classes must be among"):
         class_map(x, y, np.array([["nope"] * 3] * 3), ax=axes[1])
     plt.close(fig)
+
+
+def test_floquet_findings_call_only_radii_below_one_stable():
+    # a slow run beside a closed orbit of radius > 1 is not "stable but slow"
+    from tacitarm.experiments.atlas import _floquet_text
+
+    t = pd.DataFrame(
+        {
+            "floquet": [True] * 4,
+            "orbit": [True, True, True, False],
+            "rho": [0.8, 0.95, 2.35, np.nan],
+            "class": ["converged", "slow", "slow", "unsettled"],
+            "n_cycles": [35] * 4,
+            "h_agreement": [1e-8, 1e-8, 1e-8, np.nan],
+            "gains.k": [20.0] * 4,
+            "gains.C": [0.15] * 4,
+            "load_kg": [0.0, 0.5, 1.0, 1.0],
+        }
+    )
+    lines, html_text = _floquet_text("gain atlas", t, ("gains.k", "gains.C", "load_kg"))
+    text = "\n".join(lines)
+    assert "agrees with the class in 3 of 4" in text  # the stable slow run disagrees
+    assert "1 slow runs have a stable orbit (radii 0.95 to 0.95)" in text
+    assert "1 slow runs have a closed but unstable orbit (radii 2.35 to 2.35)" in text
+    assert "stable but slow" not in text.split("unstable orbit")[1]
+    assert "<table" in html_text

@@ -716,12 +716,20 @@ def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
             )
         slow = sub[(sub["class"] == "slow") & sub["orbit"]]
         n_cyc = int(np.nanmax(sub["n_cycles"])) if len(sub) else 0
-        if len(slow):
+        stable, unstable = slow[slow["rho"] < 1.0], slow[slow["rho"] >= 1.0]
+        if len(stable):
             lines.append(
-                f"{name}: slow runs whose orbit closed have radii {slow['rho'].min():.3g} to "
-                f"{slow['rho'].max():.3g}: stable but slow, the run is too short "
-                f"(radius^{n_cyc} = {slow['rho'].max() ** n_cyc:.2g} at the largest, over the "
-                f"run's {n_cyc} cycles)"
+                f"{name}: {len(stable)} slow runs have a stable orbit (radii "
+                f"{stable['rho'].min():.3g} to {stable['rho'].max():.3g}): stable but slow, the "
+                f"run is too short (radius^{n_cyc} = {stable['rho'].max() ** n_cyc:.2g} at the "
+                f"largest, over the run's {n_cyc} cycles)"
+            )
+        if len(unstable):
+            lines.append(
+                f"{name}: {len(unstable)} slow runs have a closed but unstable orbit (radii "
+                f"{unstable['rho'].min():.3g} to {unstable['rho'].max():.3g}): their error "
+                "still falls, so they are not near that orbit; where they are going is not "
+                "checked"
             )
     mism = "".join(f"<li>{html.escape(_describe_row(r, axes))}</li>" for r in wrong[:40])
     more = f"<p>... and {len(wrong) - 40} more</p>" if len(wrong) > 40 else ""
