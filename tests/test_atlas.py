@@ -124,7 +124,7 @@ def test_floquet_findings_call_only_radii_below_one_stable():
     lines, html_text = _floquet_text("gain atlas", t, ("gains.k", "gains.C", "load_kg"))
     text = "\n".join(lines)
     assert "agrees with the class in 3 of 4" in text  # the stable slow run disagrees
-    assert "1 slow runs have a stable orbit (radii 0.95 to 0.95)" in text
-    assert "1 slow runs have a closed but unstable orbit (radii 2.35 to 2.35)" in text
+    assert "1 slow run has a stable orbit (radii 0.95 to 0.95)" in text
+    assert "1 slow run has a closed but unstable orbit (radii 2.35 to 2.35)" in text
     assert "stable but slow" not in text.split("unstable orbit")[1]
     assert "<table" in html_text

@@ -149,4 +149,4 @@ def test_worst_relative_change_is_numpys_bit_for_bit(values):
     x = np.array(values)
     with np.errstate(over="ignore"):
         ref = float((np.abs(np.diff(x)) / np.maximum(np.abs(x[1:]), 1e-300)).max())
-    assert _worst_rel_change(values) == ref  # both inf where a difference overflows
+    assert _worst_rel_change(values) == ref  # inf where a later value is 0 (1e-300)

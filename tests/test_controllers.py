@@ -234,3 +234,26 @@ def test_gains_accept_diagonal_matrix_and_reject_full():
     assert g.A == (0.0, 0.0, 0.05)
     with pytest.raises(tacitarm.ParameterError, match="A"):
         TaskSpaceGains(neutral=(0, 0, 0), A=np.ones((3, 3)))
+
+
+@pytest.mark.parametrize(
+    "value",
+    [[1, -1, 2], (1.0, float("nan"), 2.0), [0.0, float("inf"), 0.0], [1.0, 2.0], [[1.0, 2.0]]],
+)
+def test_a_bad_per_joint_gain_list_gets_the_numpy_path_message(value):
+    # the plain-list fast path of diagonal() returns only lists that pass; one that
+    # fails gets the message of the general path, which prints the array it built
+    import numpy as np
+
+    from tacitarm import _validation as v
+
+    with pytest.raises(v.ParameterError) as fast:
+        v.diagonal("gains.A", value, 3)
+    try:
+        arr = np.asarray(value, dtype=float)
+    except ValueError:
+        arr = None
+    with pytest.raises(v.ParameterError) as general:
+        v.diagonal("gains.A", arr if arr is not None and arr.ndim == 1 else value, 3)
+    assert str(fast.value) == str(general.value)
+    assert v.diagonal("gains.A", [0.0, 1, 2.5], 3) == (0.0, 1.0, 2.5)

@@ -1,3 +1,5 @@
+import math
+
 import numpy as np
 import pytest
 
@@ -79,19 +81,50 @@ def test_sincos_within_one_ulp_of_libm(rng, scale):
     assert s[0] == 0.0 and c[0] == 1.0
 
 
-def test_sincos_near_multiples_of_half_pi_far_out(rng):
-    # beyond 64 rad, angles within 3e-5 rad of k pi/2 go to libm (the reduction's
-    # absolute error would weigh there); just outside that, the reduction is still
-    # within 1 ulp
-    k = rng.integers(41, 41_000, 20_000)
-    near = k * (np.pi / 2)
-    x = np.concatenate([near, near + 4e-5 * rng.choice([-1.0, 1.0], k.shape), near + 1e-9])
+def _libm_many(x):
+    from numba import njit
+
+    @njit
+    def run(x):  # libm's own sin and cos, called from compiled code as the loop would
+        s = np.empty_like(x)
+        c = np.empty_like(x)
+        for i in range(x.shape[0]):
+            s[i], c[i] = math.sin(x[i]), math.cos(x[i])
+        return s, c
+
+    return run(x)
+
+
+def test_sincos_near_multiples_of_half_pi(rng):
+    # an angle within |k| 2^-31 rad of k pi/2 goes to libm (there the |k| 2^-87 rad
+    # left of pi/2 would weigh); just outside, the reduction is within 1 ulp
+    k = rng.integers(1, 41_700, 20_000)
+    cut = k * kinematics._CANCEL_PER_K
+    near = k * (np.pi / 2)  # the double nearest k pi/2: within the cut-off
+    side = rng.choice([-1.0, 1.0], k.shape)
+    inside = near + side * cut * (1.0 - 2.0**-20) * rng.random(k.shape)
+    outside = near + side * cut * (1.0 + 2.0**-20 + rng.random(k.shape))
+    x = np.concatenate([near, inside, outside])
     s, c = _sincos_many(x)
-    for got, want in ((s, np.sin(x)), (c, np.cos(x))):
+    ls, lc = _libm_many(x)
+    m = 2 * k.shape[0]
+    np.testing.assert_array_equal(s[:m], ls[:m])  # libm's bits inside the cut-off
+    np.testing.assert_array_equal(c[:m], lc[:m])
+    for got, want in ((s[m:], ls[m:]), (c[m:], lc[m:])):
         ulps = np.abs(got - want) / np.spacing(np.abs(want))
         assert ulps.max() <= 1.0, ulps.max()
-    np.testing.assert_array_equal(s[: k.shape[0]], np.sin(near))  # libm's bits
-    np.testing.assert_array_equal(c[: k.shape[0]], np.cos(near))
+        assert (ulps > 0).mean() > 0.01  # the reduced path, not libm, computed them
+
+
+def test_sincos_takes_the_reduced_path_up_to_its_range(rng):
+    # would pass the ulp tests if it called libm everywhere: the reduced path gives
+    # other bits than libm for about 15 % of angles, anywhere in its range
+    for lo, hi in ((0.0, 0.8), (0.8, 64.0), (64.0, 2048.0), (2048.0, 65536.0)):
+        x = rng.uniform(lo, hi, 50_000)
+        s, c = _sincos_many(x)
+        ls, lc = _libm_many(x)
+        assert 0.01 < np.mean(s != ls) < 0.5, (lo, hi, np.mean(s != ls))
+        assert 0.01 < np.mean(c != lc) < 0.5, (lo, hi, np.mean(c != lc))
 
 
 def test_sincos_falls_back_to_libm_beyond_its_range_and_keeps_nan():

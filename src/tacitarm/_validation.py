@@ -114,9 +114,11 @@ def diagonal(field: str, value: Any, n: int, *, nonnegative: bool = True) -> tup
         if math.isfinite(x) and (x >= 0.0 or not nonnegative):
             return (x,) * n
     elif isinstance(value, (tuple, list)) and all(type(x) in (float, int) for x in value):
-        # fast path for a plain per-joint list (as a resolved run table holds): the checks
-        # of vector(), whose own fast path takes it; a nested list is not plain numbers
-        return vector(field, value, length=n, nonnegative=nonnegative)
+        # fast path for a plain per-joint list (as a resolved run table holds); a list that
+        # fails a check goes the slow way, which words the message
+        out = tuple(float(x) for x in value)
+        if len(out) == n and all(math.isfinite(x) and (x >= 0.0 or not nonnegative) for x in out):
+            return out
     arr = np.asarray(value, dtype=float) if not isinstance(value, str) else None
     if arr is None:
         raise ParameterError(f"{field} must be a number or a sequence, got {_fmt(value)}")

@@ -129,7 +129,8 @@ def sincos(x):  # pragma: no cover - compiled
     ``math.sin(x), math.cos(x)`` (so a NaN stays a NaN), and so it does
     within ``|k|`` 5e-10 rad of a multiple ``k`` of pi/2. (Until the range
     was widened from 64 rad, arms flung out of reach, whose joints turn over
-    and over, took the libm path at every step.)
+    and over, took the libm path at every step.) ``sincos(-0.0)`` gives
+    ``(+0.0, 1.0)``, where libm's sine keeps the sign of zero.
     """
     ax = abs(x)
     if not ax <= SINCOS_REDUCED_MAX:

@@ -691,6 +691,10 @@ def _ul(items: Sequence[str]) -> str:
     return "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in items) + "</ul>"
 
 
+def _runs(n: int, one: str, many: str) -> str:
+    return f"{n} {one if n == 1 else many}"
+
+
 def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
     agree, total, wrong = _agreement(table)
     sub = table[table["floquet"]]
@@ -717,19 +721,26 @@ def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
         slow = sub[(sub["class"] == "slow") & sub["orbit"]]
         n_cyc = int(np.nanmax(sub["n_cycles"])) if len(sub) else 0
         stable, unstable = slow[slow["rho"] < 1.0], slow[slow["rho"] >= 1.0]
+        unknown = len(slow) - len(stable) - len(unstable)  # a closed orbit without a radius
         if len(stable):
             lines.append(
-                f"{name}: {len(stable)} slow runs have a stable orbit (radii "
-                f"{stable['rho'].min():.3g} to {stable['rho'].max():.3g}): stable but slow, the "
-                f"run is too short (radius^{n_cyc} = {stable['rho'].max() ** n_cyc:.2g} at the "
-                f"largest, over the run's {n_cyc} cycles)"
+                f"{name}: {_runs(len(stable), 'slow run has', 'slow runs have')} a stable "
+                f"orbit (radii {stable['rho'].min():.3g} to {stable['rho'].max():.3g}): "
+                f"stable but slow, the run is too short (radius^{n_cyc} = "
+                f"{stable['rho'].max() ** n_cyc:.2g} at the largest, over the run's {n_cyc} "
+                "cycles)"
             )
         if len(unstable):
             lines.append(
-                f"{name}: {len(unstable)} slow runs have a closed but unstable orbit (radii "
-                f"{unstable['rho'].min():.3g} to {unstable['rho'].max():.3g}): their error "
-                "still falls, so they are not near that orbit; where they are going is not "
-                "checked"
+                f"{name}: {_runs(len(unstable), 'slow run has', 'slow runs have')} a closed "
+                f"but unstable orbit (radii {unstable['rho'].min():.3g} to "
+                f"{unstable['rho'].max():.3g}): their error still falls, so they are not "
+                "necessarily heading for that orbit; where they go is not checked"
+            )
+        if unknown:
+            lines.append(
+                f"{name}: {_runs(unknown, 'slow run has', 'slow runs have')} a closed orbit "
+                "whose radius could not be computed"
             )
     mism = "".join(f"<li>{html.escape(_describe_row(r, axes))}</li>" for r in wrong[:40])
     more = f"<p>... and {len(wrong) - 40} more</p>" if len(wrong) > 40 else ""

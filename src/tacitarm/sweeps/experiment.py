@@ -135,12 +135,12 @@ MAX_RUNS = 1_000_000
 #: Wall time of one arm step of one run on one thread [s]: native engine,
 #: semi-implicit Euler, per-cycle records, 3 joints, two runs in lock step, measured
 #: on the development machine (2 cores, whose speed drifts by a fifth within the
-#: hour): 67-81 ns a step and thread in ``simulate_batch`` of the gain and
+#: hour): 67-91 ns a step and thread in ``simulate_batch`` of the gain and
 #: load-by-direction atlases' runs, 76 ns fitted to whole sweeps (``tacitarm sweep``
-#: of ``examples/gain_atlas.toml``, 2028 runs of 70 s: 6.0-6.5 s in ``run_sweep``).
+#: of ``examples/gain_atlas.toml``, 2028 runs of 70 s: 6.0-8.7 s in ``run_sweep``).
 STEP_COST_S = 76e-9
 #: Time per run outside the simulation loop [s]: building it, its tables, its
-#: classification and the store's chunk files and consolidation; 0.17-0.23 ms measured
+#: classification and the store's chunk files and consolidation; 0.18-0.29 ms measured
 #: there (``benchmarks/bench_sweep.py``).
 RUN_OVERHEAD_S = 0.25e-3
 #: Time per sweep besides [s]: the first batch of a process loads its compiled loop
@@ -896,8 +896,9 @@ def check_sweep(specs: Sequence[Mapping[str, Any]]) -> None:
         if record != "cycles":
             raise ParameterError(
                 f"run.record: a sweep stores per-cycle tables and runs with record = "
-                f'"cycles", got {_fmt(record)}; leave record out of a sweep\'s file, or '
-                "run one run with its full record with 'tacitarm run FILE.toml --save FILE.npz'"
+                f'"cycles", got {_fmt(record)}; leave record out of a sweep\'s file, or take '
+                "the [sweep] table out and run one run with 'tacitarm run FILE.toml --save "
+                "FILE.npz', which keeps the record asked for"
             )
 
 
@@ -1354,7 +1355,8 @@ class Experiment:
         nor a first compile of a new kind of run (up to a minute, then cached
         on disk) is included. Runs whose cost depends on their course (an arm
         flung out of reach, a diverging run stopped early) make the true time
-        differ: the load-by-direction atlas took a fifth longer than estimated.
+        differ: the load-by-direction atlas took a fifth to a third longer than
+        estimated.
 
         Parameters
         ----------
