@@ -6,7 +6,8 @@ A gain sweep (k from 5 to 80 N/m by C from 0.02 to 0.6 1/s, the paper's
 tacit controller at 0.5 kg, ``--duration`` s runs at 1 ms) is run:
 
 - as one :func:`tacitarm.simulate_batch` (the simulation alone, 2 threads);
-- with :func:`tacitarm.sweeps.run_sweep` locally, 2 threads and 1 thread;
+- with :func:`tacitarm.sweeps.run_sweep` locally, 2 threads and 1 thread
+  (default chunks: 128 runs here, 64 on Dask);
 - on a Dask ``LocalCluster`` of 1 worker process (2 threads, then 1) and of
   2 worker processes (1 thread each).
 
@@ -88,12 +89,13 @@ def main() -> None:
         )
         print(
             f"sweep of {n} runs of {args.duration:g} s at 1 ms (tacit, 0.5 kg, k x C grid), "
-            f"chunks of {rows[0][2].chunk_size}"
-            f"{'' if args.chunk else ' (the default)'}, {os.cpu_count()} CPUs"
+            f"{'chunks as given' if args.chunk else 'default chunks'} (runs per chunk in "
+            f"the 'chunk' column), {os.cpu_count()} CPUs"
         )
         print(f"simulate_batch alone, 2 threads: {sim:.2f} s, {1e3 * sim / n:.2f} ms per run")
         head = (
             "how",
+            "chunk",
             "wall s",
             "fixed s",
             "sim ms/run",
@@ -104,9 +106,11 @@ def main() -> None:
             "store/sim",
             "sched/sim",
         )
+        widths = (34, 5, 7, 7, 10, 12, 12, 12, 12, 9, 9)
         print(
-            "{:34s} {:>7s} {:>7s} {:>10s} {:>12s} {:>12s} {:>12s} {:>12s} {:>9s} {:>9s}".format(
-                *head
+            " ".join(
+                f"{h:{'<' if i == 0 else '>'}{w}s}"
+                for i, (h, w) in enumerate(zip(head, widths, strict=True))
             )
         )
         for label, parallel, s, _ in rows:
@@ -118,7 +122,7 @@ def main() -> None:
                 fixed = s.setup_s + s.teardown_s
                 sched = max(s.wall_s - fixed - s.compute_s / parallel - s.write_s, 0.0) / n
             print(
-                f"{label:34s} {s.wall_s:7.2f} {s.setup_s + s.teardown_s:7.2f} "
+                f"{label:34s} {s.chunk_size:5d} {s.wall_s:7.2f} {s.setup_s + s.teardown_s:7.2f} "
                 f"{1e3 * sim_run:10.2f} "
                 f"{1e3 * (s.compute_s - s.sim_s) / n:12.3f} {1e3 * s.write_s / n:12.3f} "
                 f"{1e3 * store:12.3f} {1e3 * sched:12.3f} {store / sim_run:9.3f} "

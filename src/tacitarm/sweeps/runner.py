@@ -38,12 +38,15 @@ __all__ = ["ChunkResult", "SweepSummary", "compute_chunk", "run_sweep"]
 
 log = logging.getLogger(__name__)
 
-#: Default number of runs per chunk: about 16 chunks, between 64 and 256 runs each. Each
-#: chunk costs the store about 4 ms beyond its runs (its two files, the batch's set-up,
-#: the tables): in chunks of 32 the store took 0.31 to 0.38 ms per run of the paper's
-#: 70 s on 2 threads, in chunks of 128 0.24 ms (benchmarks/bench_sweep.py). A chunk of
-#: 64 such runs is about 0.2 s of work, so progress and a resume after a kill lose little.
-MIN_CHUNK, MAX_CHUNK, TARGET_CHUNKS = 64, 256, 16
+#: Default number of runs per chunk: about 16 chunks, between 128 (64 on Dask) and 256
+#: runs each. Each chunk costs the store about 4 ms beyond its runs (its two files, the
+#: batch's set-up, the tables): on 256 runs of the paper's 70 s on 2 threads the store
+#: took 0.15 to 0.16 ms per run in chunks of 128 and 0.17 to 0.18 ms in chunks of 64
+#: (back to back, benchmarks/bench_sweep.py; 0.31 to 0.38 ms in chunks of 32 in an
+#: earlier session). A chunk of 128 such runs is about 0.3 s of work (of one-hour runs,
+#: 17 s), so progress and a resume after a kill lose little. On Dask the chunks are
+#: what the workers share, so there the smallest default is 64.
+MIN_CHUNK, MIN_CHUNK_LOCAL, MAX_CHUNK, TARGET_CHUNKS = 64, 128, 256, 16
 #: Seconds between two plain progress lines when stderr is not a terminal.
 LINE_INTERVAL_S = 5.0
 
@@ -53,9 +56,13 @@ LINE_INTERVAL_S = 5.0
 _SIM_LOCK = threading.Lock()
 
 
-def default_chunk_size(total: int) -> int:
-    """Runs per chunk for a sweep of ``total`` runs: ``ceil(total / 16)`` within [64, 256]."""
-    return max(MIN_CHUNK, min(MAX_CHUNK, math.ceil(max(total, 1) / TARGET_CHUNKS)))
+def default_chunk_size(total: int, *, local: bool = False) -> int:
+    """Runs per chunk for a sweep of ``total`` runs: ``ceil(total / 16)`` within [64, 256].
+
+    ``local=True`` (a sweep run here, not on Dask): within [128, 256].
+    """
+    low = MIN_CHUNK_LOCAL if local else MIN_CHUNK
+    return max(low, min(MAX_CHUNK, math.ceil(max(total, 1) / TARGET_CHUNKS)))
 
 
 # --- one chunk -------------------------------------------------------------------------------
@@ -588,6 +595,7 @@ def _open(
     chunk_size: int | None,
     document: Mapping[str, Any],
     version: str,
+    local: bool = False,
 ) -> tuple[dict[str, Any], bool]:
     """Create the manifest of a new sweep or check that ``root`` holds this one."""
     digest = experiment.digest()
@@ -623,7 +631,7 @@ def _open(
             f"{str(root)!r} is not empty and is not a tacitarm sweep folder (no "
             f"{st.MANIFEST}); choose a new or empty output folder"
         )
-    size = default_chunk_size(total) if chunk_size is None else chunk_size
+    size = default_chunk_size(total, local=local) if chunk_size is None else chunk_size
     manifest = st.new_manifest(
         name=str(experiment.name),
         digest=digest,
@@ -671,7 +679,8 @@ def run_sweep(
         ``LocalCluster``, the cores divided by ``workers``; on a cluster,
         each worker's numba setting).
     chunk_size : int, optional
-        Runs per chunk (default: :func:`default_chunk_size`; on resume, the
+        Runs per chunk (default: :func:`default_chunk_size`, ``local`` when
+        neither ``workers`` nor ``scheduler`` is given; on resume, the
         folder's, and another value is refused).
     progress : None, bool, str or callable
         ``None``/``True``/``"auto"``: a tqdm bar when stderr is a terminal,
@@ -718,7 +727,8 @@ def run_sweep(
     build = _builder(experiment)
     with st.locked(root):
         st.remove_temporaries(root)
-        manifest, resumed = _open(root, experiment, total, chunk_size, document, version)
+        local = workers is None and scheduler is None
+        manifest, resumed = _open(root, experiment, total, chunk_size, document, version, local)
         size = int(manifest["chunk_size"])
         n_chunks = int(manifest["chunks"])
         if manifest.get("complete"):
