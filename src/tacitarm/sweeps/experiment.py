@@ -140,8 +140,9 @@ MAX_RUNS = 1_000_000
 #: of ``examples/gain_atlas.toml``, 2028 runs of 70 s: 6.0-8.7 s in ``run_sweep``).
 STEP_COST_S = 76e-9
 #: Time per run outside the simulation loop [s]: building it, its tables, its
-#: classification and the store's chunk files and consolidation; 0.18-0.29 ms measured
-#: there (``benchmarks/bench_sweep.py``).
+#: classification and the store's chunk files and consolidation; 0.14-0.20 ms measured
+#: there in chunks of 128 runs and 0.18-0.29 ms in chunks of 64
+#: (``benchmarks/bench_sweep.py``), more for short runs and small sweeps.
 RUN_OVERHEAD_S = 0.25e-3
 #: Time per sweep besides [s]: the first batch of a process loads its compiled loop
 #: from the cache and the first table imports pandas (through pyarrow), then the store
