@@ -124,7 +124,32 @@ def test_floquet_findings_call_only_radii_below_one_stable():
     lines, html_text = _floquet_text("gain atlas", t, ("gains.k", "gains.C", "load_kg"))
     text = "\n".join(lines)
     assert "agrees with the class in 3 of 4" in text  # the stable slow run disagrees
-    assert "1 slow run has a stable orbit (radii 0.95 to 0.95)" in text
-    assert "1 slow run has a closed but unstable orbit (radii 2.35 to 2.35)" in text
+    assert "1 slow run has a stable orbit (radius 0.95)" in text
+    assert "1 slow run has a closed but unstable orbit (radius 2.35)" in text
     assert "stable but slow" not in text.split("unstable orbit")[1]
     assert "<table" in html_text
+
+
+def test_direction_findings_say_never_where_nothing_converges():
+    from tacitarm.experiments.atlas import _direction_findings
+
+    t = pd.DataFrame(
+        {
+            "task.tilt_deg": [0.0] * 3 + [60.0] * 3 + [-20.0] * 3,
+            "load_kg": [0.0, 0.5, 1.0] * 3,
+            "class": [
+                *("converged", "out_of_reach", "converged"),
+                *("slow", "unsettled", "unsettled"),
+                *("slow", "converged", "converged"),
+            ],
+        }
+    )
+    lines = dict(zip((-20.0, 0.0, 60.0), _direction_findings(t), strict=True))
+    assert lines[60.0] == "tilt +60 deg: never converges, at any load from 0 to 1 kg"
+    assert lines[0.0] == (
+        "tilt +0 deg: converges up to 0 kg, first fails at 0.5 kg (out_of_reach); "
+        "converges again at 1 kg"
+    )
+    assert lines[-20.0] == (
+        "tilt -20 deg: fails at 0 kg (slow), the lightest load tried; converges again at 0.5, 1 kg"
+    )

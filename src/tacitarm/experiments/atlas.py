@@ -524,16 +524,24 @@ def _direction_findings(table) -> list[str]:
                 f"tilt {tilt:+g} deg: converges at every load up to {t['load_kg'].max():g} kg"
             )
         elif ok.empty:
-            out.append(f"tilt {tilt:+g} deg: converges at no load (from 0 kg on)")
+            lo, hi = t["load_kg"].min(), t["load_kg"].max()
+            out.append(
+                f"tilt {tilt:+g} deg: never converges, at any load from {lo:g} to {hi:g} kg"
+            )
         else:
             first_bad = bad.min()
             before = ok[ok < first_bad]
-            upto = f"{before.max():g} kg" if len(before) else "no load"
             why = t[t["load_kg"] == first_bad]["class"].iloc[0]
-            again = sorted(ok[ok > first_bad].tolist())
+            again = ", ".join(f"{x:g}" for x in sorted(ok[ok > first_bad].tolist()))
+            if len(before):
+                head = f"converges up to {before.max():g} kg, first fails at {first_bad:g} kg"
+            else:
+                head = f"fails at {first_bad:g} kg ({why}), the lightest load tried"
+                why = ""
             out.append(
-                f"tilt {tilt:+g} deg: converges up to {upto}, first fails at {first_bad:g} kg "
-                f"({why})" + (f"; converges again at {again} kg" if again else "")
+                f"tilt {tilt:+g} deg: {head}"
+                + (f" ({why})" if why else "")
+                + (f"; converges again at {again} kg" if again else "")
             )
     return out
 
@@ -691,6 +699,16 @@ def _ul(items: Sequence[str]) -> str:
     return "<ul>" + "".join(f"<li>{html.escape(s)}</li>" for s in items) + "</ul>"
 
 
+def _ordinal(n: int) -> str:
+    suffix = "th" if 10 <= n % 100 <= 20 else {1: "st", 2: "nd", 3: "rd"}.get(n % 10, "th")
+    return f"{n}{suffix}"
+
+
+def _radii(rho) -> str:
+    lo, hi = float(rho.min()), float(rho.max())
+    return f"radius {lo:.3g}" if f"{lo:.3g}" == f"{hi:.3g}" else f"radii {lo:.3g} to {hi:.3g}"
+
+
 def _runs(n: int, one: str, many: str) -> str:
     return f"{n} {one if n == 1 else many}"
 
@@ -715,8 +733,8 @@ def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
         conv = sub[(sub["class"] == "converged") & sub["orbit"]]
         if len(conv):
             lines.append(
-                f"{name}: converged runs have radii {conv['rho'].min():.3g} to "
-                f"{conv['rho'].max():.3g} (median {conv['rho'].median():.3g})"
+                f"{name}: converged runs have {_radii(conv['rho'])} (median "
+                f"{conv['rho'].median():.3g})"
             )
         slow = sub[(sub["class"] == "slow") & sub["orbit"]]
         n_cyc = int(np.nanmax(sub["n_cycles"])) if len(sub) else 0
@@ -725,7 +743,7 @@ def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
         if len(stable):
             lines.append(
                 f"{name}: {_runs(len(stable), 'slow run has', 'slow runs have')} a stable "
-                f"orbit (radii {stable['rho'].min():.3g} to {stable['rho'].max():.3g}): "
+                f"orbit ({_radii(stable['rho'])}): "
                 f"stable but slow, the run is too short (radius^{n_cyc} = "
                 f"{stable['rho'].max() ** n_cyc:.2g} at the largest, over the run's {n_cyc} "
                 "cycles)"
@@ -733,8 +751,8 @@ def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
         if len(unstable):
             lines.append(
                 f"{name}: {_runs(len(unstable), 'slow run has', 'slow runs have')} a closed "
-                f"but unstable orbit (radii {unstable['rho'].min():.3g} to "
-                f"{unstable['rho'].max():.3g}): their error still falls, so they are not "
+                f"but unstable orbit ({_radii(unstable['rho'])}): their error still falls, so "
+                "they are not "
                 "necessarily heading for that orbit; where they go is not checked"
             )
         if unknown:
@@ -867,6 +885,8 @@ def run_atlas(
     findings += dir_lines + fl_g + fl_d
     from tacitarm.sweeps import classify as cl
 
+    d_s = specs["gain"][0].duration_s
+    every = "every" if stride == 1 else f"every {_ordinal(stride)}"
     rules = (
         f"<p>Classes (tacitarm.sweeps.classify, in this order): <b>diverged</b> (the engine "
         f"stopped the run); <b>out_of_reach</b> (target beyond the arm's reach, or the last "
@@ -877,9 +897,16 @@ def run_atlas(
         "(not converged, error falling in each of those cycles); <b>unsettled</b> otherwise.</p>"
         f"<p>Floquet: the return map over one period (2 s) of (q, qd, learned integral), by "
         f"central differences (h = 1e-6, checked against 1e-5) about the periodic orbit found "
-        f"by a 70 s run and Newton shooting (an orbit counts as found when the scaled closure "
-        f"is below {ORBIT_TOL:g}); on every {stride}-th grid value of both axes.</p>"
+        f"by a {d_s:g} s run and Newton shooting (an orbit counts as found when the scaled "
+        f"closure is below {ORBIT_TOL:g}); on {every} grid value of both axes.</p>"
     )
+    if quick:
+        rules = (
+            f"<p><b>Quick atlas</b> (<code>--quick</code>): a coarse grid of {len(g)} gain and "
+            f"{len(d)} direction cells, runs of {d_s:g} s instead of {DURATION_S:g} s, so runs "
+            "that converge in 70 s may read slow or unsettled here; for the findings, run the "
+            "full atlas.</p>" + rules
+        )
     sections = [
         ("How to read this", rules),
         (
