@@ -210,3 +210,20 @@ def test_worker_killed_mid_chunk_loses_nothing(cluster, local_reference, tmp_pat
     with Client(cluster, timeout="30s") as client:
         client.wait_for_workers(2, timeout=60)  # the nanny restarted it
         assert victim not in client.run(os.getpid).values()
+
+
+def test_cli_local_cluster_prints_no_dask_info_lines(tmp_path):
+    # dask.distributed sets its loggers to INFO; with the CLI's logging configured their
+    # records reached its handler (some 35 lines a sweep) until the CLI kept them to
+    # warnings; -v shows them
+    exp = tmp_path / "tiny.toml"
+    exp.write_text("[run]\nduration_s = 2.0\n[sweep]\nload_kg = [0.0, 0.5]\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DASK_")}
+    cmd = [str(Path(sys.executable).with_name("tacitarm")), "sweep", str(exp)]
+    out = subprocess.run(
+        [*cmd, "--out", str(tmp_path / "s"), "--workers", "1"],
+        capture_output=True, text=True, env=env, timeout=300, check=False,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert "INFO distributed" not in out.stderr, out.stderr
+    assert "2 of 2 runs stored" in out.stdout

@@ -242,10 +242,21 @@ def test_version_change_is_refused(tmp_path, monkeypatch):
 def test_foreign_folder_is_refused(tmp_path):
     (tmp_path / "s").mkdir()
     (tmp_path / "s" / "notes.txt").write_text("mine")
+    (tmp_path / "s" / ".draft.tmp-1").write_text("mine too")  # looks like a temporary
     with pytest.raises(StoreError, match="not empty and is not a tacitarm sweep folder"):
         run_sweep(small_experiment(ks=(20.0,)), tmp_path / "s", progress=False)
+    # refused before the lock file or the clean-up of temporaries touched it
+    assert sorted(p.name for p in (tmp_path / "s").iterdir()) == [".draft.tmp-1", "notes.txt"]
     with pytest.raises(StoreError, match=r"no manifest\.json"):
         load(tmp_path / "s")
+    (tmp_path / "t").mkdir()  # a user's file named like a temporary is not the store's
+    (tmp_path / "t" / ".notes.tmp-1.txt").write_text("mine")
+    with pytest.raises(StoreError, match="not empty and is not a tacitarm sweep folder"):
+        run_sweep(small_experiment(ks=(20.0,)), tmp_path / "t", progress=False)
+    (tmp_path / "u").mkdir()  # the store's own torn temporary is cleaned up
+    (tmp_path / "u" / ".manifest.tmp-abcd1234.json").write_text("{")
+    run_sweep(small_experiment(ks=(20.0,)), tmp_path / "u", progress=False)
+    assert not [p for p in (tmp_path / "u").iterdir() if ".tmp-" in p.name]
     with pytest.raises(StoreError, match="not a folder"):
         status(tmp_path / "nothing")
 

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -635,8 +636,6 @@ class _Progress:
         except ImportError:  # plain lines instead
             self.tty = False
             return None
-        import os
-
         try:  # a terminal that reports no size (some ptys) gets 80 x 24
             size = os.get_terminal_size(self.stream.fileno())
             width, height = size.columns, size.lines
@@ -1151,8 +1150,6 @@ def _dry_run(exp, args) -> int:
     steps = exp.total_steps()
     threads = args.threads
     if threads is None:
-        import os
-
         threads = os.cpu_count() or 1
     where = f" ({exp.source})" if exp.source else ""
     print(f"experiment {exp.name!r}{where}: {exp.n_runs} runs, digest {exp.digest()[:12]}")
@@ -1658,6 +1655,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             level=logging.INFO if args.verbose else logging.WARNING,
             format="%(levelname)s %(name)s: %(message)s",
         )
+        if not args.verbose:
+            # dask.distributed sets its own loggers to INFO when imported, and with the root
+            # logger configured above their records reach its handler: a LocalCluster then
+            # prints some 35 lines per sweep. Its config, read at import (and by the worker
+            # processes, which inherit the environment), keeps them to warnings.
+            os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
         return _dispatch(args)
     except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else 0

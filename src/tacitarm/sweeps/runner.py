@@ -588,6 +588,15 @@ def _json_round_trip(doc: Mapping[str, Any]) -> Any:
     return json.loads(json.dumps(st._jsonable(doc)))
 
 
+def _refuse_foreign(root: Path) -> None:
+    """Refuse a folder without a manifest that holds anything but the store's own files."""
+    if not st.is_empty_folder(root):
+        raise st.StoreError(
+            f"{str(root)!r} is not empty and is not a tacitarm sweep folder (no "
+            f"{st.MANIFEST}); choose a new or empty output folder"
+        )
+
+
 def _open(
     root: Path,
     experiment: Any,
@@ -626,11 +635,7 @@ def _open(
                 f"{str(root)!r} expects {manifest['runs']} runs, the experiment has {total}"
             )
         return manifest, True
-    if not st.is_empty_folder(root):
-        raise st.StoreError(
-            f"{str(root)!r} is not empty and is not a tacitarm sweep folder (no "
-            f"{st.MANIFEST}); choose a new or empty output folder"
-        )
+    _refuse_foreign(root)
     size = default_chunk_size(total, local=local) if chunk_size is None else chunk_size
     manifest = st.new_manifest(
         name=str(experiment.name),
@@ -720,7 +725,12 @@ def run_sweep(
     root = Path(out_dir)
     if root.exists() and not root.is_dir():
         raise st.StoreError(f"out_dir {str(root)!r} exists and is not a folder")
-    root.mkdir(parents=True, exist_ok=True)
+    if root.is_dir() and not (root / st.MANIFEST).is_file():
+        _refuse_foreign(root)  # before the lock file and the clean-up touch it
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise st.StoreError(f"out_dir {str(root)!r} cannot be created: {exc}") from None
     total = len(specs)
     version = tacitarm.__version__
     document = _experiment_document(experiment)

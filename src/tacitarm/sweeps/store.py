@@ -74,7 +74,7 @@ LOCK = ".lock"
 _CHUNK_RE = re.compile(r"^(runs|cycles)-(\d{5,})\.arrow$")
 #: Fewest rows per row group of the consolidated Parquet files (chunks are joined up to it).
 ROW_GROUP_ROWS = 65536
-_TMP_RE = re.compile(r"^\..*\.tmp-")
+_TMP_RE = re.compile(r"^\.(manifest|runs|cycles)(-\d{5,})?\.tmp-[^/]*\.(json|parquet|arrow)$")
 
 
 class StoreError(ParameterError):
