@@ -286,3 +286,26 @@ def test_atlas_missing_or_bad_out(tmp_path, capsys, monkeypatch):
     f = _file(tmp_path, "x", "file")
     assert main(["atlas", "--out", str(f)]) == 2
     assert "is an existing file; --out must be a folder" in _err_line(capsys)
+
+
+def test_a_closed_output_pipe_does_not_stop_the_sweep(tmp_path):
+    # `tacitarm sweep ... | head -1`: once the reader is gone every write fails; the
+    # progress lines stop, the store is finished and consolidated, and the command
+    # ends quietly with 141 (128 + SIGPIPE) instead of an error
+    import os
+    import subprocess
+
+    exp = tmp_path / "tiny.toml"
+    exp.write_text("[run]\nduration_s = 2.0\n[sweep]\nload_kg = [0.0, 0.5]\n")
+    r, w = os.pipe()
+    os.close(r)
+    tacitarm = Path(sys.executable).with_name("tacitarm")
+    proc = subprocess.Popen(
+        [str(tacitarm), "sweep", str(exp), "--out", str(tmp_path / "s")], stdout=w, stderr=w
+    )
+    os.close(w)
+    assert proc.wait(timeout=300) == 141
+    from tacitarm.sweeps import status
+
+    info = status(tmp_path / "s")
+    assert info["complete"] and info["runs_done"] == 2

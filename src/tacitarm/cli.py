@@ -10,6 +10,7 @@ temporary name beside its final one and renamed when complete
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 import math
 import os
@@ -25,6 +26,7 @@ log = logging.getLogger("tacitarm")
 
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a tool killed by a closed pipe
 
 #: The reaching cycle every run is cut into [s] (eq. 3: 0.5 Hz).
 _PERIOD = 2.0
@@ -1644,7 +1646,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tacitarm`` command; returns the exit status.
 
     0 on success, 2 for any error (one line ``tacitarm: error: ...`` on
-    stderr), 130 when interrupted (Ctrl-C).
+    stderr), 130 when interrupted (Ctrl-C), 141 quietly when the reader of
+    its output went away (``| head``; a sweep still finishes its store).
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     verbose = "-v" in argv or "--verbose" in argv
@@ -1667,6 +1670,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         print(f"tacitarm: interrupted{_notes(exc)}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # the reader of the output went away (``| head``): stop quietly, as other tools do;
+        # stdout goes to /dev/null so that Python's flush at exit does not fail again
+        with contextlib.suppress(OSError, ValueError):
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except _UsageError as exc:
         print(f"tacitarm: error: {exc}{_usage_hint(str(exc), argv)}", file=sys.stderr)
         return EXIT_ERROR

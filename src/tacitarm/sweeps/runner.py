@@ -412,13 +412,20 @@ class _Progress:
             self._line(f"resuming: {initial} of {total} runs already done")
 
     def _line(self, text: str) -> None:
-        self.stream.write(f"{self.label}: {text}\n")
-        self.stream.flush()
+        try:
+            self.stream.write(f"{self.label}: {text}\n")
+            self.stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream must not stop the sweep
+            log.debug("progress stream closed; no more progress lines", exc_info=True)
+            self.mode = "off"
 
     def update(self, n: int) -> None:
         self.done += n
         if self.bar is not None:
-            self.bar.update(n)
+            try:
+                self.bar.update(n)
+            except (OSError, ValueError):  # as in _line: the sweep goes on without a bar
+                self.bar, self.mode = None, "off"
         elif self.callback is not None:
             self.callback(self.done, self.total)
         elif self.mode == "lines":
@@ -438,7 +445,10 @@ class _Progress:
 
     def close(self) -> None:
         if self.bar is not None:
-            self.bar.close()
+            try:
+                self.bar.close()
+            except (OSError, ValueError):
+                self.bar = None
         elif self.mode == "lines":
             now = time.monotonic()
             self._line(self._state(now).split(", about")[0] + f", {_duration(now - self.t0)}")
