@@ -226,7 +226,9 @@ def test_changed_experiment_is_refused(reference, tmp_path):
     longer = small_experiment(duration_s=6.0)
     with pytest.raises(StoreError, match=r"run\.duration_s: 4\.0 -> 6\.0"):
         run_sweep(longer, out, progress=False)
-    with pytest.raises(StoreError, match="chunk_size = 5, got chunk_size = 6"):
+    with pytest.raises(
+        StoreError, match=r"chunk_size = 5 \(--chunk-size on the command line\), got 6"
+    ):
         run_sweep(small_experiment(), out, chunk_size=6, progress=False)
 
 

@@ -533,7 +533,12 @@ class SweepSummary:
             f"sweep {self.name!r}: {self.runs_done} of {self.runs_total} runs stored in "
             f"{self.out_dir}",
             f"({self.runs_ran} run{'s' * (self.runs_ran != 1)} now in {self.wall_s:.1f} s "
-            f"on {self.where}" + (", resumed)" if self.resumed else ")"),
+            f"on {self.where}"
+            + (
+                f", resumed with {self.runs_done - self.runs_ran} already stored)"
+                if self.resumed and self.runs_done > self.runs_ran
+                else ")"
+            ),
         ]
         if self.classes:
             parts.append("classes: " + ", ".join(f"{k} {v}" for k, v in self.classes.items()))
@@ -637,8 +642,9 @@ def _open(
             )
         if chunk_size is not None and chunk_size != manifest["chunk_size"]:
             raise st.StoreError(
-                f"{str(root)!r} was started with chunk_size = {manifest['chunk_size']}, got "
-                f"chunk_size = {chunk_size}; leave chunk_size out to resume"
+                f"{str(root)!r} was started with chunk_size = {manifest['chunk_size']} "
+                f"(--chunk-size on the command line), got {chunk_size}; leave it out to "
+                "resume"
             )
         if manifest["runs"] != total:
             raise st.StoreError(

@@ -515,7 +515,11 @@ def format_status(info: Mapping[str, Any]) -> str:
         f"sweep {info['name']!r} in {info['out_dir']}: {state}",
         f"  runs    {info['runs_done']} of {total} ({pct:.0f} %)",
         f"  chunks  {info['chunks_done']} of {info['chunks_total']} "
-        f"({info['chunk_size']} runs each)",
+        + (
+            f"({info['chunk_size']} runs each)"
+            if total >= info["chunk_size"] * info["chunks_total"]
+            else f"(up to {info['chunk_size']} runs each)"
+        ),
         f"  failures {info['failures']} (runs whose status is not 'ok')",
     ]
     if info["statuses"]:
