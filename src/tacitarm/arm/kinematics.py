@@ -132,8 +132,7 @@ def sincos(x):  # pragma: no cover - compiled
     and over, took the libm path at every step.) ``sincos(-0.0)`` gives
     ``(+0.0, 1.0)``, where libm's sine keeps the sign of zero.
     """
-    ax = abs(x)
-    if not ax <= SINCOS_REDUCED_MAX:
+    if not abs(x) <= SINCOS_REDUCED_MAX:
         return math.sin(x), math.cos(x)
     k = fma(x, _TWO_OVER_PI, _SHIFTER) - _SHIFTER  # round to nearest, no call
     # x - k P1 is exact (k < 2^16, P1 has 33 bits); one rounding with the 53-bit rest of

@@ -752,8 +752,7 @@ def _floquet_text(name: str, table, axes) -> tuple[list[str], str]:
             lines.append(
                 f"{name}: {_runs(len(unstable), 'slow run has', 'slow runs have')} a closed "
                 f"but unstable orbit ({_radii(unstable['rho'])}): their error still falls, so "
-                "they are not "
-                "necessarily heading for that orbit; where they go is not checked"
+                "they are not necessarily heading for that orbit; where they go is not checked"
             )
         if unknown:
             lines.append(
@@ -904,8 +903,8 @@ def run_atlas(
         rules = (
             f"<p><b>Quick atlas</b> (<code>--quick</code>): a coarse grid of {len(g)} gain and "
             f"{len(d)} direction cells, runs of {d_s:g} s instead of {DURATION_S:g} s, so runs "
-            "that converge in 70 s may read slow or unsettled here; for the findings, run the "
-            "full atlas.</p>" + rules
+            f"that converge in {DURATION_S:g} s may read slow or unsettled here; for the "
+            "findings, run the full atlas.</p>" + rules
         )
     sections = [
         ("How to read this", rules),
