@@ -15,6 +15,21 @@ numpy and Python versions. numba caches the compiled code beside that file
 (``cache=True``); an edit to any kernel's file changes the hash, so a new
 file is generated and compiled, and the old cache can never be picked up.
 
+Checked before use
+------------------
+A cached file is never trusted for what it says. Before a loop is imported,
+the bytes of ``loop_<hash>.py`` are compared with the text this process
+generates for that hash; what runs is always that text. A file that differs
+(truncated, edited, code appended) is rewritten atomically (a temporary
+name, then :func:`os.replace`), numba's compiled files for it (``.nbi``,
+``.nbc``) are deleted, and one :class:`~tacitarm.TacitarmWarning` names the
+cache folder. When numba's compiled files of a function of the loop fail to
+load on its first call (garbage, truncated, from a broken write), that
+function's ``.nbi`` and ``.nbc`` files are deleted, one warning names their
+folder, and numba compiles the function again and saves fresh files: the
+failure never reaches the caller as a raw ``UnpicklingError`` or
+``EOFError``.
+
 Floating point
 --------------
 The loop is compiled without fast-math flags, so every operation rounds as
@@ -52,16 +67,33 @@ Where the cache lives
 ``$TACITARM_CACHE_DIR`` when set; else ``_generated/`` beside this module
 when the package folder is writable; else the user cache folder
 (``$XDG_CACHE_HOME/tacitarm`` or ``~/.cache/tacitarm``); else a temporary
-folder for this process, with one warning that compiled loops are not kept.
+folder for this process (``tacitarm-loops-*``), with one warning that
+compiled loops are not kept; it is removed when the interpreter exits.
+
+numba's compiled files go to numba's own cache folder for the loop, which is
+``__pycache__`` inside the cache folder unless ``$NUMBA_CACHE_DIR`` is set.
+Both folders must be private: a file put there runs as you (numba's files
+are pickles). A folder that other users can write (writable by its group or
+by everyone, without the sticky bit of ``/tmp``), or that belongs to a user
+other than you, root or the owner of the installed package (who can change
+its code anyway), is refused with a :class:`~tacitarm.ParameterError` that
+names it and the fix (``chmod go-w``, or ``TACITARM_CACHE_DIR`` pointed at a
+folder of your own), as ssh refuses a key file others can write; it is never
+used read-only or silently skipped. The folders tacitarm creates are made
+``rwxr-xr-x`` (or narrower, by the umask).
 """
 
 from __future__ import annotations
 
+import atexit
+import contextlib
 import functools
 import hashlib
 import inspect
 import logging
 import os
+import shutil
+import stat
 import sys
 import tempfile
 import types
@@ -88,9 +120,13 @@ RECORD_MODES = ("full", "every", "cycles")
 LANES = 2
 
 
+#: Mode of the folders tacitarm creates (narrowed further by the umask).
+_FOLDER_MODE = 0o755
+
+
 def _writable(folder: Path) -> bool:
     try:
-        folder.mkdir(parents=True, exist_ok=True)
+        folder.mkdir(mode=_FOLDER_MODE, parents=True, exist_ok=True)
         with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
             pass
         return True
@@ -98,24 +134,114 @@ def _writable(folder: Path) -> bool:
         return False
 
 
+def _trusted_owners() -> set[int]:
+    """User ids whose folders may hold loops: you, root and the package's owner."""
+    package = Path(__file__).resolve().parents[1]
+    return {os.geteuid(), 0, package.stat().st_uid}
+
+
+def _unsafe(folder: Path) -> tuple[str, str] | None:
+    """Why other users could put code in ``folder``, and the fix; None when private.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        An existing folder.
+
+    Returns
+    -------
+    tuple of str, or None
+        The reason and the command that fixes it.
+    """
+    if not hasattr(os, "geteuid"):  # no POSIX owners and modes (Windows)
+        return None
+    info = folder.stat()
+    mode = stat.S_IMODE(info.st_mode)
+    if mode & (stat.S_IWGRP | stat.S_IWOTH) and not mode & stat.S_ISVTX:
+        return (
+            f"other users can write to it (mode {mode:#o}, no sticky bit)",
+            f"chmod go-w '{folder}'",
+        )
+    if info.st_uid not in _trusted_owners():
+        return (
+            f"it belongs to user id {info.st_uid}, not to you (user id {os.geteuid()})",
+            f"chown $(id -u) '{folder}'",
+        )
+    return None
+
+
+def _require_private(folder: Path) -> Path:
+    """Return ``folder``, or raise :class:`ParameterError` if other users can put code there.
+
+    Parameters
+    ----------
+    folder : pathlib.Path
+        An existing folder of generated loops or of numba's compiled files.
+
+    Returns
+    -------
+    pathlib.Path
+        ``folder``, unchanged.
+
+    Raises
+    ------
+    tacitarm.ParameterError
+        If the folder is writable by other users (without the sticky bit) or
+        belongs to another user; the message names the folder and the fix.
+    """
+    problem = _unsafe(folder)
+    if problem is not None:
+        why, fix = problem
+        raise v.ParameterError(
+            f"compile cache folder {str(folder)!r} is refused: {why}, and a compiled loop "
+            f"put there would run as you; make it yours alone ({fix}) or set "
+            "TACITARM_CACHE_DIR to a folder only you can write"
+        )
+    return folder
+
+
+def _remove_at_exit(folder: Path) -> None:
+    """Remove ``folder`` and its contents when this process's interpreter exits."""
+    owner = os.getpid()
+
+    def remove() -> None:
+        if os.getpid() == owner:  # not in a forked child that inherited the hook
+            shutil.rmtree(folder, ignore_errors=True)
+
+    atexit.register(remove)
+
+
 @functools.lru_cache(maxsize=1)
 def cache_dir() -> Path:
-    """The folder of generated loops and their compiled cache (see the module docstring)."""
+    """The folder of generated loops and their compiled cache (see the module docstring).
+
+    Returns
+    -------
+    pathlib.Path
+        An existing folder that this process can write and other users cannot.
+
+    Raises
+    ------
+    tacitarm.ParameterError
+        If ``TACITARM_CACHE_DIR`` is not a writable folder, or the chosen
+        folder is writable by other users or belongs to another user.
+    """
     env = os.environ.get("TACITARM_CACHE_DIR")
     if env:
         folder = Path(env)
         if not _writable(folder):
             raise v.ParameterError(f"TACITARM_CACHE_DIR = {env!r} is not a writable folder")
-        return folder
+        return _require_private(folder)
     here = Path(__file__).resolve().parent / "_generated"
     if _writable(here):
-        return here
+        return _require_private(here)
     xdg = os.environ.get("XDG_CACHE_HOME")
     user = (Path(xdg) if xdg else Path.home() / ".cache") / "tacitarm"
     if _writable(user):
         log.info("package folder is read-only; caching compiled loops in %s", user)
-        return user
+        return _require_private(user)
     tmp = Path(tempfile.mkdtemp(prefix="tacitarm-loops-"))
+    _remove_at_exit(tmp)
     warnings.warn(
         f"neither the package folder nor {user} is writable: compiled loops are kept in "
         f"{tmp} for this process only (set TACITARM_CACHE_DIR to keep them)",
@@ -123,6 +249,106 @@ def cache_dir() -> Path:
         stacklevel=3,
     )
     return tmp
+
+
+def _numba_folder(disp) -> Path | None:
+    """The folder of numba's compiled files for a dispatcher (None without a disk cache)."""
+    path = getattr(getattr(disp, "_cache", None), "cache_path", None)
+    return Path(path) if path else None
+
+
+def _discard_compiled(folders: set[Path], base: str) -> None:
+    """Delete numba's index and data files (``BASE.nbi``, ``BASE.*.nbc``) in ``folders``.
+
+    Parameters
+    ----------
+    folders : set of pathlib.Path
+        numba's cache folders.
+    base : str
+        The start of the files' names: ``loop_<hash>`` for every compiled
+        function of a loop, ``loop_<hash>.run-90.py311`` (numba's
+        ``filename_base``) for one.
+    """
+    for folder in folders:
+        for file in [*folder.glob(f"{base}.*nbi"), *folder.glob(f"{base}.*nbc")]:
+            with contextlib.suppress(FileNotFoundError):  # another process got there first
+                file.unlink()
+
+
+def _guard_compiled(disps, stem: str) -> None:
+    """Make a failed load of numba's compiled files a recompile, with one warning.
+
+    numba loads a function's compiled code from its cache on the first call
+    (``FunctionCache.load_overload``: an index pickle, then a data pickle);
+    garbage or a truncated file makes that raise (``UnpicklingError``,
+    ``EOFError``, ...). Wrapped here, such a failure deletes that function's
+    ``.nbi`` and ``.nbc`` files, warns once for the loop, and reports a cache
+    miss: numba compiles the function again and saves fresh files.
+
+    Parameters
+    ----------
+    disps : iterable of numba dispatchers
+        The loop's compiled functions (``cache=True``).
+    stem : str
+        The generated file's name without ``.py`` (``loop_<hash>``).
+    """
+    warned = False
+
+    def guard(cache):
+        load = cache.load_overload
+        folder = Path(cache.cache_path)
+        base = getattr(getattr(cache, "_impl", None), "filename_base", stem)
+
+        def load_overload(sig, target_context):
+            nonlocal warned
+            try:
+                return load(sig, target_context)
+            except Exception as exc:
+                _discard_compiled({folder}, base)
+                if not warned:
+                    warned = True
+                    warnings.warn(
+                        f"compile cache {folder}: the compiled files of {stem}.py could not "
+                        f"be loaded ({type(exc).__name__}: {exc}); deleted them, compiling "
+                        "the loop again",
+                        v.TacitarmWarning,
+                        stacklevel=2,
+                    )
+                return None
+
+        return load_overload
+
+    for disp in disps:
+        cache = getattr(disp, "_cache", None)
+        if getattr(cache, "load_overload", None) is not None and cache.cache_path:
+            cache.load_overload = guard(cache)
+
+
+def _verified_source(path: Path, source: str) -> bool:
+    """Make ``path`` hold exactly ``source``; True when a differing file was replaced.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The generated file, ``loop_<hash>.py``, whose hash covers ``source``.
+    source : str
+        The text this process generates for that hash.
+
+    Returns
+    -------
+    bool
+        True when a file was there with other bytes (and was rewritten
+        atomically), False when it was missing or already right.
+    """
+    data = source.encode()
+    try:
+        on_disk = path.read_bytes()
+    except FileNotFoundError:
+        on_disk = None
+    if on_disk == data:
+        return False
+    _io.write_bytes(path, data)
+    return on_disk is not None
 
 
 def _code_names(code: types.CodeType) -> set[str]:
@@ -520,7 +746,14 @@ def loop_entry(
 
     ``counts`` holds the lengths of the engine's params, the controller's
     params and state, the task's params and state, and the field's params and
-    state. Memoised per process; cached on disk across processes.
+    state. Memoised per process; cached on disk across processes, and the
+    cached files checked before use (see the module docstring).
+
+    Raises
+    ------
+    tacitarm.ParameterError
+        If ``record`` is not one of :data:`RECORD_MODES`, or the cache folder
+        (or numba's folder inside it) is not private to this user.
     """
     from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
     from tacitarm.simulation import _loopparts
@@ -578,8 +811,11 @@ def loop_entry(
     key = h.hexdigest()[:24]
     folder = cache_dir()
     path = folder / f"loop_{key}.py"
-    if not path.exists():
-        _io.write_text(path, source)
+    replaced = _verified_source(path, source)
+    # numba's in-tree cache folder, private from the start (where it cannot be
+    # made, numba finds another place, checked below)
+    with contextlib.suppress(OSError):
+        (folder / "__pycache__").mkdir(mode=_FOLDER_MODE, exist_ok=True)
     modname = f"tacitarm_generated_loop_{key}"
     module = types.ModuleType(modname)
     module.__file__ = str(path)
@@ -588,8 +824,22 @@ def loop_entry(
     namespace["OK"] = _loopparts.OK
     namespace["stack_array"] = _loopparts.stack_array
     namespace["fma"] = fma
-    code = compile(path.read_text(), str(path), "exec")
-    exec(code, namespace)
+    # what runs is the text generated here, never what the file says
+    exec(compile(source, str(path), "exec"), namespace)
+    disps = (namespace["group"], namespace["run"])
+    folders = {f for f in map(_numba_folder, disps) if f is not None}
+    for numba_folder in folders:
+        if numba_folder.is_dir():
+            _require_private(numba_folder)
+    if replaced:
+        _discard_compiled(folders, path.stem)
+        warnings.warn(
+            f"compile cache {folder}: {path.name} did not match its hash (truncated or "
+            "edited); rewrote it and deleted its compiled files",
+            v.TacitarmWarning,
+            stacklevel=3,
+        )
+    _guard_compiled(disps, path.stem)
     sys.modules[modname] = module
     log.debug(
         "loop %s for n=%d, record=%s, parallel=%s, delay=%s, noise=%s, lanes=%d",
