@@ -114,6 +114,10 @@ def test_controllers_cannot_import_the_dynamics(path):
 @pytest.mark.parametrize(
     "source",
     [
+        "import tacitarm.model",
+        "from tacitarm.model import mass_matrix",
+        "from tacitarm import model",
+        "from tacitarm.model.dynamics import lumped",
         "import tacitarm.engines.native.dynamics",
         "from tacitarm.engines.native import dynamics",
         "from tacitarm.arm.model import ArmParams",
@@ -128,6 +132,7 @@ def test_controllers_cannot_import_the_dynamics(path):
         "from importlib import import_module\nimport_module('tacitarm.arm.model')",
         "from importlib import import_module as im\nim('tacitarm.engines')",
         "def f():\n    return __import__('tacitarm.engines.native.dynamics')",
+        "def f():\n    return __import__('tacitarm.model')",
     ],
 )
 def test_the_import_walker_catches_every_form(source):

@@ -5,8 +5,8 @@ import pytest
 
 from tacitarm import ArmParams, simulate
 from tacitarm.engines.native import NativeEngine
-from tacitarm.engines.native.dynamics import forward_dynamics, inverse_dynamics, mass_matrix
 from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.model import forward_dynamics, inverse_dynamics, mass_matrix
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 
@@ -43,7 +43,7 @@ def test_compiled_step_matches_the_model_with_damping_and_armature():
 
 
 def test_damping_dissipates_the_passive_arm():
-    from tacitarm.engines.native.dynamics import mechanical_energy
+    from tacitarm.model import mechanical_energy
 
     arm = ArmParams(paper_arm(0.0).segments, damping=0.01)
     eng = NativeEngine(arm, 1e-3, "rk4")

@@ -9,7 +9,7 @@ from conftest import random_arm
 from tacitarm.arm.kinematics import trig_kernel
 from tacitarm.arm.model import ArmParams, Segment
 from tacitarm.engines.native import _kernels
-from tacitarm.engines.native.dynamics import (
+from tacitarm.model import (
     forward_dynamics,
     gravity_torque,
     lumped,
@@ -127,7 +127,7 @@ def test_hanging_arm_is_at_rest():
 
 
 def test_gravity_torque_is_gradient_of_potential(rng):
-    from tacitarm.engines.native.dynamics import mechanical_energy
+    from tacitarm.model import mechanical_energy
 
     arm = random_arm(rng, 4)
     q = rng.uniform(-2, 2, 4)

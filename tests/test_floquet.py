@@ -15,8 +15,8 @@ from tacitarm.analysis.floquet import (
     return_map,
 )
 from tacitarm.arm import kinematics
-from tacitarm.engines.native.dynamics import mass_matrix
 from tacitarm.experiments.presets import START_POSTURE, paper_arm, paper_gains, paper_task
+from tacitarm.model import mass_matrix
 
 
 def _expm(A, T, steps=4096):

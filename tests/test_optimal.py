@@ -14,7 +14,6 @@ from tacitarm import ParameterError, simulate
 from tacitarm.arm.model import ArmParams
 from tacitarm.cli import main
 from tacitarm.engines.native import NativeEngine
-from tacitarm.engines.native.dynamics import inverse_dynamics
 from tacitarm.experiments import paper
 from tacitarm.experiments.presets import (
     START_POSTURE,
@@ -24,6 +23,7 @@ from tacitarm.experiments.presets import (
     paper_task,
 )
 from tacitarm.metrics import cycle_metrics
+from tacitarm.model import inverse_dynamics
 from tacitarm.optimal import PlantModel
 from tacitarm.optimal.baselines import ComputedTorqueController, GravityCompensatedPD
 from tacitarm.optimal.periodic import (

@@ -10,15 +10,12 @@ import pytest
 import tacitarm
 from tacitarm.analysis.torques import (
     TorqueDecomposition,
-    batch_bias_torque,
-    batch_gravity_torque,
-    batch_mass_matrix,
     decompose_torques,
     interaction_compensation,
     last_cycle_rows,
 )
-from tacitarm.engines.native import dynamics as D
 from tacitarm.experiments import presets as P
+from tacitarm.model import dynamics as D
 
 quiet = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 
@@ -43,19 +40,21 @@ def tacit_run():
         return _run(duration=4.0)
 
 
-def test_batch_model_matches_dynamics(rng):
-    arm = P.paper_arm(0.5)
-    q = rng.uniform(-np.pi, np.pi, (7, 3))
-    qd = rng.normal(0.0, 3.0, (7, 3))
-    M, h, g = (
-        batch_mass_matrix(arm, q),
-        batch_bias_torque(arm, q, qd),
-        batch_gravity_torque(arm, q),
+@quiet
+def test_identity_holds_with_armature():
+    """The engine's inertia includes the joints' armature; so must the decomposition's.
+
+    Semi-implicit Euler's velocity difference is the engine's acceleration, so a
+    mass matrix without the armature (the old ``batch_mass_matrix``) leaves a
+    residual of ``armature * qdd``, about 1e-3 N m here. (No damping: the
+    decomposition has no friction term.)
+    """
+    arm = dataclasses.replace(P.paper_arm(0.5), armature=(1e-3, 5e-4, 1e-4), load_inertia=2e-4)
+    r = tacitarm.simulate(
+        arm, P.make_controller("tacit"), P.paper_task(), P.START_POSTURE, duration=1.0
     )
-    for k in range(7):
-        np.testing.assert_allclose(M[k], D.mass_matrix(arm, q[k]), rtol=0, atol=1e-14)
-        np.testing.assert_allclose(h[k], D.bias_torque(arm, q[k], qd[k]), rtol=0, atol=1e-13)
-        np.testing.assert_allclose(g[k], D.gravity_torque(arm, q[k]), rtol=0, atol=1e-13)
+    dec = decompose_torques(r, "difference")
+    assert np.max(np.abs(dec.residual)) < 1e-9
 
 
 @quiet

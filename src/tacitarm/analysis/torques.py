@@ -3,7 +3,7 @@
 The analysis of Bastian et al. (1996) and Gribble and Ostry (1999), on the
 model side of the controller wall: it reads a recorded
 :class:`~tacitarm.SimulationResult` and the plant's equations of motion
-(:mod:`tacitarm.engines.native.dynamics`); no controller sees it.
+(:mod:`tacitarm.model`); no controller sees it.
 
 Convention
 ----------
@@ -11,9 +11,10 @@ The equations of motion of the chain are
 
     M(q) qdd + h(q, qd) + g(q) = tau + tau_ext,
 
-with ``M`` the mass matrix, ``h`` the velocity-product (Coriolis and
-centripetal) torques, ``g`` the torque that gravity needs resisting
-(:func:`~tacitarm.engines.native.dynamics.gravity_torque`), ``tau`` the
+with ``M`` the mass matrix (joint armature included,
+:func:`~tacitarm.model.mass_matrix`), ``h`` the velocity-product (Coriolis and
+centripetal) torques (:func:`~tacitarm.model.bias_torque`), ``g`` the torque
+that gravity needs resisting (:func:`~tacitarm.model.gravity_torque`), ``tau`` the
 controller's torque (feedback plus feedforward) and ``tau_ext`` the joint
 torque of a force field at the hand (zero without one). Each part is a torque
 *acting on* joint ``i`` (on the segments distal to it), in Bastian's sign, so
@@ -75,7 +76,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.arm.model import ArmParams
+from tacitarm.model import bias_torque, gravity_torque, mass_matrix
 from tacitarm.simulation.result import SimulationResult
 
 __all__ = [
@@ -83,9 +84,6 @@ __all__ = [
     "COMPENSATING_SIGNALS",
     "Compensation",
     "TorqueDecomposition",
-    "batch_bias_torque",
-    "batch_gravity_torque",
-    "batch_mass_matrix",
     "decompose_torques",
     "interaction_compensation",
     "last_cycle_rows",
@@ -93,49 +91,6 @@ __all__ = [
 
 ACCELERATIONS = ("auto", "difference", "model")
 COMPENSATING_SIGNALS = ("ff", "muscle", "fb")
-
-
-# --- the model, vectorised over rows -------------------------------------------------
-def _absolute(arm: ArmParams, q: np.ndarray):
-    from tacitarm.engines.native.dynamics import lumped
-
-    lp = lumped(arm)
-    phi = np.cumsum(q, axis=1)
-    return lp, phi, np.tril(np.ones((arm.n_joints, arm.n_joints)))
-
-
-def batch_mass_matrix(arm: ArmParams, q: np.ndarray) -> np.ndarray:
-    """Mass matrices ``M(q)`` [kg m^2] of many postures, shape ``(N, n, n)``.
-
-    Row by row equal to :func:`tacitarm.engines.native.dynamics.mass_matrix`.
-    """
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    lp, phi, T = _absolute(arm, q)
-    mabs = lp.H[None] * np.cos(phi[:, :, None] - phi[:, None, :]) + np.diag(lp.inertia)[None]
-    return T.T[None] @ mabs @ T[None]
-
-
-def batch_bias_torque(arm: ArmParams, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Velocity-product torques ``h(q, qd)`` [N m], shape ``(N, n)``.
-
-    Row by row equal to :func:`tacitarm.engines.native.dynamics.bias_torque`.
-    """
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    lp, phi, T = _absolute(arm, q)
-    w2 = np.cumsum(np.atleast_2d(np.asarray(qd, dtype=float)), axis=1) ** 2
-    s = lp.H[None] * np.sin(phi[:, :, None] - phi[:, None, :])
-    cabs = np.einsum("kab,kb->ka", s, w2)
-    return cabs @ T
-
-
-def batch_gravity_torque(arm: ArmParams, q: np.ndarray) -> np.ndarray:
-    """Gravity torques ``g(q)`` [N m] (the torque gravity needs resisting), shape ``(N, n)``.
-
-    Row by row equal to :func:`tacitarm.engines.native.dynamics.gravity_torque`.
-    """
-    q = np.atleast_2d(np.asarray(q, dtype=float))
-    lp, phi, T = _absolute(arm, q)
-    return (lp.gravity * lp.G[None] * np.sin(phi)) @ T
 
 
 def _field_torque(result: SimulationResult) -> np.ndarray:
@@ -353,9 +308,9 @@ def decompose_torques(result: SimulationResult, acceleration: str = "auto") -> T
     ff = np.asarray(result.tau_ff, dtype=float)
     if q.shape[0] == 0:
         raise v.ParameterError("result has no recorded rows to decompose")
-    M = batch_mass_matrix(arm, q)
-    h = batch_bias_torque(arm, q, qd)
-    g = batch_gravity_torque(arm, q)
+    M = mass_matrix(arm, q)
+    h = bias_torque(arm, q, qd)
+    g = gravity_torque(arm, q)
     ext = _field_torque(result)
     if acceleration == "difference":
         qd_next = np.vstack([qd[1:], np.asarray(result.final_qd, dtype=float)[None]])

@@ -1,56 +1,81 @@
-"""The chain's dynamics and kinematics as CasADi expressions (same equations as the engine)."""
+"""The chain's dynamics and kinematics as CasADi expressions.
+
+:func:`inverse_dynamics_function` is :func:`tacitarm.model.inverse_dynamics`
+written symbolically: the same lumped constants (:func:`tacitarm.model.lumped`)
+and the same equations in absolute angles (see :mod:`tacitarm.model.dynamics`),
+checked against it by ``tests/test_model_parity.py``.
+"""
 
 from __future__ import annotations
 
 import casadi as ca
 
 from tacitarm.arm.model import ArmParams
-from tacitarm.engines.native.dynamics import lumped
+from tacitarm.model import lumped
 
 __all__ = ["endpoint_function", "inverse_dynamics_function"]
 
 
-def _absolute(q):
-    n = q.shape[0]
-    phi = [q[0]]
-    for i in range(1, n):
-        phi.append(phi[-1] + q[i])
-    return phi
+def _absolute(x) -> list:
+    """Running sums ``x_0 + ... + x_i`` (absolute angles, velocities or accelerations)."""
+    out = [x[0]]
+    for i in range(1, x.shape[0]):
+        out.append(out[-1] + x[i])
+    return out
 
 
 def inverse_dynamics_function(arm: ArmParams) -> ca.Function:
-    """``tau = ID(q, qd, qdd)`` [N m] as a CasADi function of column vectors."""
+    """``tau = ID(q, qd, qdd)`` [N m] as a CasADi function of column vectors.
+
+    Parameters
+    ----------
+    arm : ArmParams
+        The plant.
+
+    Returns
+    -------
+    casadi.Function
+        Inputs ``q`` [rad], ``qd`` [rad/s] and ``qdd`` [rad/s^2], each ``(n, 1)``;
+        output ``M(q) qdd + h(q, qd) + g(q) + B qd`` [N m], ``(n, 1)``.
+    """
     n = arm.n_joints
     lp = lumped(arm)
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
-    phi = _absolute(q)
-    w = [qd[0]]
-    a = [qdd[0]]
-    for i in range(1, n):
-        w.append(w[-1] + qd[i])
-        a.append(a[-1] + qdd[i])
-    # generalised forces in absolute angles, then joint torques tau_i = sum_{a >= i} Q_a
+    phi, w, a = _absolute(q), _absolute(qd), _absolute(qdd)
+    # generalised forces in absolute angles: (M_abs a + S w^2 + g G sin phi)_i, with
+    # M_abs = H cos(phi_i - phi_b) + diag(inertia) + armature (the joints' rotor
+    # inertias in absolute angles) and S = H sin(phi_i - phi_b)
     Q = []
     for i in range(n):
         qi = lp.inertia[i] * a[i] + lp.gravity * lp.G[i] * ca.sin(phi[i])
         for b in range(n):
-            qi += lp.H[i, b] * (
-                ca.cos(phi[i] - phi[b]) * a[b] + ca.sin(phi[i] - phi[b]) * w[b] ** 2
-            )
+            d = phi[i] - phi[b]
+            qi += lp.H[i, b] * (ca.cos(d) * a[b] + ca.sin(d) * w[b] ** 2)
+            if lp.armature[i, b] != 0.0:
+                qi += lp.armature[i, b] * a[b]
         Q.append(qi)
+    # joint torques tau_i = sum_{a >= i} Q_a, plus the joints' viscous friction
     tau = [None] * n
     acc = 0
     for i in range(n - 1, -1, -1):
         acc = acc + Q[i]
-        tau[i] = acc
-    # joint armature (rotor inertia on the joint acceleration) and viscous friction
-    for i in range(n):
-        tau[i] = tau[i] + arm.armature[i] * qdd[i] + arm.damping[i] * qd[i]
+        tau[i] = acc + lp.damping[i] * qd[i]
     return ca.Function("inverse_dynamics", [q, qd, qdd], [ca.vertcat(*tau)])
 
 
 def endpoint_function(arm: ArmParams) -> ca.Function:
-    """Endpoint position [m] of joint angles ``q`` [rad] as a CasADi function."""
+    """Endpoint position [m] of joint angles ``q`` [rad] as a CasADi function.
+
+    Parameters
+    ----------
+    arm : ArmParams
+        The plant.
+
+    Returns
+    -------
+    casadi.Function
+        Input ``q`` [rad], ``(n, 1)``; output ``(x, y)`` [m], ``(2, 1)``.
+    """
     n = arm.n_joints
     q = ca.SX.sym("q", n)
     phi = _absolute(q)

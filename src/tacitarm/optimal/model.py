@@ -1,7 +1,8 @@
 """The plant model, handed explicitly to the model-based tools.
 
 Only the optimal control and the model-based baseline controllers hold a
-:class:`PlantModel`; the model-free controllers never see one.
+:class:`PlantModel`; the model-free controllers never see one. Its methods are
+those of :mod:`tacitarm.model.dynamics`, for one state or a batch.
 """
 
 from __future__ import annotations
@@ -12,7 +13,7 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
-from tacitarm.engines.native import dynamics
+from tacitarm.model import dynamics
 
 __all__ = ["PlantModel"]
 

@@ -38,7 +38,7 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
-from tacitarm.engines.native.dynamics import inverse_dynamics
+from tacitarm.model import inverse_dynamics
 from tacitarm.tasks.line import LineTask
 
 __all__ = [

@@ -23,6 +23,7 @@ from tacitarm.controllers.base import Controller
 from tacitarm.controllers.feedback import TaskSpaceController
 from tacitarm.engines import ENGINE_NAMES
 from tacitarm.engines.fields import ForceField
+from tacitarm.model import mass_matrix
 from tacitarm.simulation import _loopparts, batch
 from tacitarm.simulation.result import SimulationDiverged, SimulationResult, assess
 from tacitarm.tasks.base import Task
@@ -114,16 +115,8 @@ def _model_at(arm: ArmParams, qs: np.ndarray):
 
     The eigenvalues of ``M^-1 K`` are those of the symmetric ``L^-1 K L^-T``.
     """
-    from tacitarm.engines.native.dynamics import lumped
-
-    n = arm.n_joints
-    lp = lumped(arm)
-    phi = np.cumsum(qs, axis=1)
-    mabs = lp.H[None] * np.cos(phi[:, :, None] - phi[:, None, :]) + np.diag(lp.inertia)[None]
-    mabs = mabs + lp.armature[None]
-    T = np.tril(np.ones((n, n)))
-    M = T.T[None] @ mabs @ T[None]
-    J = np.stack([kinematics.jacobian(arm.lengths, q) for q in qs])
+    M = mass_matrix(arm, qs)
+    J = kinematics.jacobian(arm.lengths, qs)
     return np.linalg.inv(np.linalg.cholesky(M)), np.swapaxes(J, 1, 2) @ J
 
 

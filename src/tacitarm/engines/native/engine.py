@@ -9,8 +9,8 @@ from tacitarm.arm.kinematics import trig_kernel
 from tacitarm.arm.model import ArmParams
 from tacitarm.engines.base import Engine
 from tacitarm.engines.native import _kernels
-from tacitarm.engines.native.dynamics import lumped
 from tacitarm.kernel import Kernel
+from tacitarm.model import lumped
 
 __all__ = ["NativeEngine"]
 
