@@ -19,7 +19,7 @@ import tracemalloc
 import numpy as np
 
 from tacitarm import Run, TacitLearningController, TaskSpaceGains, simulate, simulate_batch
-from tacitarm.experiments.presets import START_POSTURE, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, paper_arm, paper_task
 
 
 def runs(count: int, duration: float = 70.0, seed: int = 0) -> list[Run]:

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 from tacitarm import Controller, ControlOutput, simulate
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 
 class PythonTacit(Controller):
@@ -128,9 +128,9 @@ def main() -> None:
     args = ap.parse_args()
     rows = []
     steps = 70_000
-    first = "from tacitarm.experiments.presets import scenario; scenario('tacit-0.5kg').run()"
+    first = "from tacitarm.paper import scenario; scenario('tacit-0.5kg').run()"
     first_mj = (
-        "from tacitarm.experiments.presets import scenario; "
+        "from tacitarm.paper import scenario; "
         "scenario('tacit-0.5kg').run(engine='mujoco')"
     )
     with tempfile.TemporaryDirectory() as cache:

@@ -18,7 +18,7 @@ import warnings
 from tacitarm import TacitarmWarning, simulate
 from tacitarm.controllers.fel import FELController, FELGains
 from tacitarm.experiments.contrasts import ik_desired
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 DURATION = 70.0
 

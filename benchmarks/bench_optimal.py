@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import time
 
-from tacitarm.experiments.presets import paper_arm, paper_task
+from tacitarm.paper import paper_arm, paper_task
 from tacitarm.optimal.periodic import OptimalControlSettings, solve_periodic
 
 

@@ -16,7 +16,7 @@ import time
 import warnings
 
 from tacitarm import VelocityField, simulate
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 CASES = {
     "plain tacit": {},

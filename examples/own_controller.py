@@ -62,7 +62,7 @@ class DampedTracking(ta.Controller):
 
 
 if __name__ == "__main__":
-    from tacitarm.experiments.presets import START_POSTURE, paper_arm, paper_task
+    from tacitarm.paper import START_POSTURE, paper_arm, paper_task
 
     res = ta.simulate(paper_arm(0.5), DampedTracking(), paper_task(), START_POSTURE, duration=20.0)
     m = ta.cycle_metrics(res)

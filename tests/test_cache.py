@@ -16,7 +16,7 @@ PACKAGE = Path(tacitarm.__file__).parent
 SCRIPT = """
 import warnings
 from tacitarm import simulate
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 res = simulate(paper_arm(0.5), make_controller("pd"), paper_task(), START_POSTURE, duration=0.2)
 print(repr(float(res.tau_fb[-1, 0])), res.settings["path"])
 """

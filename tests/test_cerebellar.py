@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import tacitarm
-from tacitarm.experiments import presets as P
+from tacitarm.paper import setup as P
 from tacitarm.experiments.cerebellar import (
     DEFAULT_LEVELS,
     PER_CYCLE,

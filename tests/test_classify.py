@@ -7,7 +7,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from tacitarm import ParameterError, Run, simulate_batch
-from tacitarm.experiments.presets import (
+from tacitarm.paper import (
     START_POSTURE,
     make_controller,
     paper_arm,

@@ -9,7 +9,7 @@ import pytest
 
 import tacitarm
 from tacitarm import Controller, ControlOutput, FeedbackController, TaskSpaceGains, simulate
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 CONTROLLERS = Path(tacitarm.__file__).parent / "controllers"
 ALLOWED = {

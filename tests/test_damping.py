@@ -5,7 +5,7 @@ import pytest
 
 from tacitarm import ArmParams, simulate
 from tacitarm.engines.native import NativeEngine
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.model import forward_dynamics, inverse_dynamics, mass_matrix
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tacitarm import ParameterError, Run, simulate, simulate_batch
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 

@@ -144,7 +144,7 @@ def test_gravity_torque_is_gradient_of_potential(rng):
 
 
 def test_scaled_arm_scales_everything_but_lengths():
-    from tacitarm.experiments.presets import paper_arm
+    from tacitarm.paper import paper_arm
 
     full = paper_arm(0.5, mass_scale=1.0)
     scaled = paper_arm(0.5)

@@ -14,16 +14,16 @@ from hypothesis import strategies as st
 
 import tacitarm
 from tacitarm import ParameterError
-from tacitarm.experiments import presets
+from tacitarm.controllers import CONTROLLERS
+from tacitarm.paper import setup as presets
 from tacitarm.sweeps import (
     Experiment,
     build_run,
-    controller_kinds,
     load_experiment,
-    register_controller,
     resolve_run,
 )
 from tacitarm.sweeps import experiment as ex
+from tacitarm.tasks import TASKS
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -260,19 +260,31 @@ def test_random_and_log_samples_lie_in_their_ranges():
 
 
 # --- controllers -------------------------------------------------------------------------------
-def test_register_a_controller(monkeypatch):
-    monkeypatch.setattr(ex, "_CONTROLLERS", dict(ex._CONTROLLERS))
-    kind = register_controller(
-        "soft_pd", tacitarm.FeedbackController, gains={"k": 5.0}, description="soft"
-    )
-    assert kind.name == "soft_pd" and "soft_pd" in controller_kinds()
-    e = load_experiment('[run]\ncontroller = "soft_pd"\n')
-    run = build_run(e.spec(0))
-    assert type(run.controller) is tacitarm.FeedbackController and run.controller.gains.k == 5.0
-    with pytest.raises(ParameterError, match="registered already"):
-        register_controller("soft_pd", tacitarm.FeedbackController)
-    with pytest.raises(ParameterError, match=r"controller 'bad' gains\.q: unknown key"):
-        register_controller("bad", tacitarm.FeedbackController, gains={"q": 1.0})
+def test_register_a_controller():
+    from tacitarm._registry import Param
+
+    def soft_pd(k, B):
+        g = tacitarm.TaskSpaceGains(neutral=(0.0, 1.5707963267948966, 0.0), k=k, B=B)
+        return tacitarm.FeedbackController(g)
+
+    params = (Param("k", "real", "N/m", 5.0, minimum=0.0), Param("B", "gain", "N m s/rad", 0.01))
+    part = CONTROLLERS.register("soft_pd", soft_pd, params=params, description="soft")
+    try:
+        assert part.name == "soft_pd" and "soft_pd" in CONTROLLERS.names()
+        e = load_experiment('[run]\ncontroller = "soft_pd"\n')
+        run = build_run(e.spec(0))
+        assert type(run.controller) is tacitarm.FeedbackController
+        assert run.controller.gains.k == 5.0
+        with pytest.raises(ParameterError, match="registered already"):
+            CONTROLLERS.register("soft_pd", tacitarm.FeedbackController)
+        with pytest.raises(ParameterError, match=r"run\.gains\.q: unknown key"):
+            load_experiment('[run]\ncontroller = "soft_pd"\ngains = { q = 1.0 }\n')
+        with pytest.raises(ParameterError, match=r"run\.gains\.k: must be >= 0"):
+            load_experiment('[run]\ncontroller = "soft_pd"\ngains = { k = -1.0 }\n')
+    finally:
+        CONTROLLERS.unregister("soft_pd")
+    with pytest.raises(ParameterError, match=r"run\.controller: must be one of"):
+        load_experiment('[run]\ncontroller = "soft_pd"\n')
 
 
 # --- validation messages -----------------------------------------------------------------------
@@ -448,10 +460,11 @@ def test_estimated_seconds():
     mj_rk4 = load_experiment('[run]\nengine = "mujoco"\nintegrator = "rk4"\n')
     assert plain < rk4 < mj < mj_rk4.estimated_seconds(1)
     # every engine and integrator has its measured factor
-    from tacitarm.engines import ENGINE_NAMES
-    from tacitarm.simulation.batch import INTEGRATORS
+    from tacitarm.engines import ENGINES
 
-    assert set(ex.COST_FACTORS) == {(e, i) for e in ENGINE_NAMES for i in INTEGRATORS}
+    for name in ENGINES.names():
+        part = ENGINES.get(name)
+        assert set(part.meta["costs"]) == set(part.factory.integrators), name
     with pytest.raises(ParameterError, match="threads"):
         e.estimated_seconds(0)
 
@@ -537,9 +550,9 @@ def test_a_short_experiment_simulates():
 _KEYS = sorted(
     {
         *ex.RUN_KEYS,
-        *ex._GAIN_KEYS,
+        *CONTROLLERS.get("tacit").keys,
         *ex._SEGMENT_KEYS,
-        *(k for ks in ex._TASK_KEYS.values() for k in ks),
+        *(k for name in TASKS.names() for k in TASKS.get(name).keys),
         "b",
         "B",
         *ex._SPEC_KEYS,
@@ -558,7 +571,7 @@ _KEYS = sorted(
         "",
     }
 )
-_WORDS = [*controller_kinds(), "line", "centre_out", "curl", "matrix", "none", "paper",
+_WORDS = [*CONTROLLERS.names(), "line", "centre_out", "curl", "matrix", "none", "paper",
           "de_leva", "custom", "mid", "lhs", "random", "cycles", "full", "every:3", "rk4",
           "native", "mujoco", "semi_implicit_euler"]  # fmt: skip
 _scalars = st.one_of(

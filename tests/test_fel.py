@@ -8,7 +8,7 @@ import pytest
 import tacitarm as ta
 from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
 from tacitarm.experiments.contrasts import ik_desired, ik_residuals
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 KEYS = ("q", "qd", "tau_fb", "tau_ff", "endpoint", "target")
 

@@ -12,7 +12,7 @@ from tacitarm.controllers.fel_state import (
     n_state_basis,
 )
 from tacitarm.experiments.forcefield_fel import ik_plan, make_fel_a
-from tacitarm.experiments.presets import START_POSTURE, paper_arm
+from tacitarm.paper import START_POSTURE, paper_arm
 from tacitarm.tasks.centre_out import CentreOutTask
 
 KEYS = ("q", "qd", "tau_fb", "tau_ff", "endpoint", "target")

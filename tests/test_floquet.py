@@ -15,7 +15,7 @@ from tacitarm.analysis.floquet import (
     return_map,
 )
 from tacitarm.arm import kinematics
-from tacitarm.experiments.presets import START_POSTURE, paper_arm, paper_gains, paper_task
+from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task
 from tacitarm.model import mass_matrix
 
 

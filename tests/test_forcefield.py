@@ -8,7 +8,7 @@ import pytest
 from tacitarm import CentreOutTask, VelocityField, simulate
 from tacitarm.engines.fields import ScheduledField
 from tacitarm.experiments.forcefield import forcefield, path_deviation
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 

@@ -5,7 +5,7 @@ import pytest
 
 from conftest import random_arm
 from tacitarm.engines.native import NativeEngine
-from tacitarm.experiments.presets import paper_arm
+from tacitarm.paper import paper_arm
 from tacitarm.model import lumped, mechanical_energy
 
 

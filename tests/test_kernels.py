@@ -19,7 +19,7 @@ from tacitarm import (
     simulate,
     simulate_batch,
 )
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.metrics import cycle_metrics
 
 mujoco = pytest.importorskip("mujoco")

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from tacitarm.arm import kinematics
-from tacitarm.experiments.presets import START_POSTURE, paper_arm
+from tacitarm.paper import START_POSTURE, paper_arm
 
 
 def test_paper_start_posture_endpoint():

@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from tacitarm.experiments.presets import paper_arm, paper_task
+from tacitarm.paper import paper_arm, paper_task
 from tacitarm.metrics import cycle_metrics, energy_per_cycle
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 
 DT = 1e-3
 

@@ -9,7 +9,7 @@ import pytest
 import tacitarm
 from conftest import random_arm
 from tacitarm import ParameterError, simulate
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 mujoco = pytest.importorskip("mujoco")
 

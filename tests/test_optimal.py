@@ -14,8 +14,8 @@ from tacitarm import ParameterError, simulate
 from tacitarm.arm.model import ArmParams
 from tacitarm.cli import main
 from tacitarm.engines.native import NativeEngine
-from tacitarm.experiments import paper
-from tacitarm.experiments.presets import (
+from tacitarm.paper import published as paper
+from tacitarm.paper import (
     START_POSTURE,
     make_controller,
     paper_arm,

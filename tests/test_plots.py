@@ -13,7 +13,7 @@ from matplotlib.figure import Figure
 
 from tacitarm import ParameterError, TacitarmWarning, TacitLearningController, simulate
 from tacitarm.experiments.figures import FIGURES, PaperRuns, make_figures, run_paper
-from tacitarm.experiments.presets import (
+from tacitarm.paper import (
     CONTROLLER_NAMES,
     PAPER_LOADS,
     START_POSTURE,
@@ -328,6 +328,6 @@ def test_run_paper_rejects_bad_settings_before_any_run(kwargs, match, monkeypatc
     def no_run(*args, **kw):
         raise AssertionError("a run started before the settings were checked")
 
-    monkeypatch.setattr("tacitarm.experiments.presets.Scenario.run", no_run)
+    monkeypatch.setattr("tacitarm.paper.setup.Scenario.run", no_run)
     with pytest.raises(ParameterError, match=match):
         run_paper(**kwargs)

@@ -10,7 +10,7 @@ pytest.importorskip("matplotlib")
 from tacitarm.cli import main
 from tacitarm.experiments.claims import check_claims, summary, unchecked_claims
 from tacitarm.experiments.figures import FIGURES, make_figures, run_paper
-from tacitarm.experiments.presets import scenario
+from tacitarm.paper import scenario
 from tacitarm.experiments.report import figure_notes, git_commit, provenance, write_report
 from tacitarm.experiments.table1 import tabulate
 

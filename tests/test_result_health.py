@@ -9,7 +9,7 @@ import pytest
 
 import tacitarm
 from tacitarm import ParameterError, SimulationResult, simulate
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.simulation.simulate import check_step_stability
 
 
@@ -152,7 +152,7 @@ def test_a_step_close_to_the_limit_warns_and_then_diverges_with_rk4():
 
 
 def test_divergence_advice_depends_on_the_integrator():
-    from tacitarm.simulation.result import SimulationDiverged
+    from tacitarm.result import SimulationDiverged
 
     on_rk4 = SimulationDiverged(1.0, 0, "shoulder", "x", None, integrator="rk4", dt=1e-3)
     on_euler = SimulationDiverged(

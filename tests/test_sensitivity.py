@@ -12,7 +12,7 @@ from tacitarm._validation import ParameterError
 from tacitarm.arm.anthropometry import DE_LEVA
 from tacitarm.cli import main
 from tacitarm.experiments import sensitivity as sens
-from tacitarm.experiments.presets import (
+from tacitarm.paper import (
     PAPER_INERTIAS,
     PAPER_LENGTHS,
     PAPER_MASSES,

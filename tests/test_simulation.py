@@ -7,7 +7,7 @@ import tacitarm
 from tacitarm import ParameterError, SimulationDiverged, SimulationResult, simulate
 from tacitarm.arm.model import ArmParams, Segment
 from tacitarm.controllers.feedback import TacitLearningController, TaskSpaceGains
-from tacitarm.experiments.presets import (
+from tacitarm.paper import (
     START_POSTURE,
     make_controller,
     paper_arm,

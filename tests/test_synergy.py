@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import tacitarm
-from tacitarm.experiments import presets as P
+from tacitarm.paper import setup as P
 from tacitarm.metrics.synergy import SynergyMetrics, principal_components, synergy_metrics
 
 T = np.linspace(0.0, 1.0, 400, endpoint=False)  # one whole period

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from tacitarm.cli import main
-from tacitarm.experiments import paper
+from tacitarm.paper import published as paper
 from tacitarm.experiments.table1 import table1
 
 

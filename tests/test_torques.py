@@ -14,7 +14,7 @@ from tacitarm.analysis.torques import (
     interaction_compensation,
     last_cycle_rows,
 )
-from tacitarm.experiments import presets as P
+from tacitarm.paper import setup as P
 from tacitarm.model import dynamics as D
 
 quiet = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")

@@ -6,6 +6,7 @@ tacit learning", with a compiled physics engine and blind controllers.
 """
 
 from tacitarm._validation import ParameterError, TacitarmWarning
+from tacitarm._version import __version__
 from tacitarm.arm import ArmParams, Segment, de_leva_arm
 from tacitarm.controllers import (
     Controller,
@@ -28,7 +29,6 @@ from tacitarm.simulation import (
 )
 from tacitarm.tasks import CentreOutTask, LineTask, Task, multidirectional
 
-__version__ = "0.1.0"
 
 __all__ = [
     "ArmParams",

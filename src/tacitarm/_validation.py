@@ -9,7 +9,10 @@ immutable form (a ``float`` or a ``tuple`` of floats) or raises
 from __future__ import annotations
 
 import dataclasses
+import difflib
+import json
 import math
+import re
 from collections.abc import Mapping
 from typing import Any
 
@@ -210,3 +213,145 @@ def replace_fields(obj: Any, changes: Mapping[str, Any], what: str = "field") ->
     if unknown:
         raise ParameterError(f"unknown {what}(s) {unknown}; allowed are {sorted(names)}")
     return dataclasses.replace(obj, **changes)
+
+
+# --- values read from documents (TOML tables, dicts) -------------------------------------------
+# These name the value by its path in the document (``run.task.p1[0]: must be ...``), the form
+# every experiment file, registry schema and plugin error uses.
+BARE_KEY = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def quote_key(key: str) -> str:
+    return key if BARE_KEY.match(key) else json.dumps(key)
+
+
+def did_you_mean(key: str, allowed: tuple[str, ...] | list[str]) -> str:
+    names = [str(a) for a in allowed]
+    same = [a for a in names if a.lower() == str(key).lower()]
+    close = same or difflib.get_close_matches(str(key), names, n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def unknown_keys(where: str, data: Mapping[str, Any], allowed: tuple[str, ...], note: str = ""):
+    """Raise for the first key of ``data`` not in ``allowed``."""
+    for key in data:
+        if key not in allowed:
+            raise ParameterError(
+                f"{where}.{quote_key(str(key))}: unknown key{note}; allowed keys are "
+                f"{sorted(allowed)}{did_you_mean(key, allowed)}"
+            )
+
+
+def table_at(where: str, value: Any) -> Mapping[str, Any]:
+    if not isinstance(value, Mapping):
+        raise ParameterError(f"{where}: must be a table, got {_fmt(value)}")
+    for key in value:
+        if not isinstance(key, str):
+            raise ParameterError(f"{where}: keys must be strings, got {_fmt(key)}")
+    return value
+
+
+def is_number(x: Any) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+def real_at(
+    where: str,
+    value: Any,
+    unit: str = "",
+    *,
+    positive: bool = False,
+    nonnegative: bool = False,
+    maximum: float | None = None,
+) -> float:
+    u = f" [{unit}]" if unit else ""
+    if not is_number(value):
+        raise ParameterError(f"{where}: must be a number{u}, got {_fmt(value)}")
+    try:
+        out = float(value)
+    except OverflowError:
+        raise ParameterError(f"{where}: must be a finite number{u}, got {_fmt(value)}") from None
+    if not math.isfinite(out):
+        raise ParameterError(f"{where}: must be a finite number{u}, got {_fmt(value)}")
+    if positive and out <= 0.0:
+        raise ParameterError(f"{where}: must be > 0{u}, got {_fmt(value)}")
+    if nonnegative and out < 0.0:
+        raise ParameterError(f"{where}: must be >= 0{u}, got {_fmt(value)}")
+    if maximum is not None and out > maximum:
+        raise ParameterError(f"{where}: must be <= {maximum:g}{u}, got {_fmt(value)}")
+    return out
+
+
+def int_at(where: str, value: Any, *, minimum: int = 0, maximum: int | None = None) -> int:
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise ParameterError(f"{where}: must be an integer, got {_fmt(value)}")
+    if value < minimum or (maximum is not None and value > maximum):
+        top = "" if maximum is None else f" and <= {maximum}"
+        raise ParameterError(f"{where}: must be >= {minimum}{top}, got {value}")
+    return int(value)
+
+
+def choice_at(where: str, value: Any, allowed: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in allowed:
+        hint = did_you_mean(value, allowed) if isinstance(value, str) else ""
+        raise ParameterError(f"{where}: must be one of {list(allowed)}, got {_fmt(value)}{hint}")
+    return value
+
+
+def vector_at(
+    where: str, value: Any, n: int, unit: str = "", *, nonnegative: bool = False
+) -> list[float]:
+    if not isinstance(value, list) or len(value) != n:
+        raise ParameterError(
+            f"{where}: must be a list of {n} numbers{f' [{unit}]' if unit else ''}, "
+            f"got {_fmt(value)}"
+        )
+    return [
+        real_at(f"{where}[{i}]", x, unit, nonnegative=nonnegative) for i, x in enumerate(value)
+    ]
+
+
+def gain_at(where: str, value: Any, n: int, unit: str) -> float | list[float]:
+    """A diagonal gain: a number (every joint) or one value per joint, >= 0."""
+    if isinstance(value, list):
+        return vector_at(where, value, n, unit, nonnegative=True)
+    if not is_number(value):
+        raise ParameterError(
+            f"{where}: must be a number or a list of {n} numbers (one per joint) [{unit}], "
+            f"got {_fmt(value)}"
+        )
+    return real_at(where, value, unit, nonnegative=True)
+
+
+def point_at(where: str, value: Any) -> list[float]:
+    return vector_at(where, value, 2, "m")
+
+
+# --- whole numbers of steps -------------------------------------------------------------------
+#: Relative tolerance within which ``span / dt`` counts as a whole number of steps: far above
+#: the rounding of a product of two doubles (about 1e-16 relative), far below any step a
+#: user means (a step off by a part in a billion is not a different step).
+WHOLE_STEPS_RTOL = 1e-9
+
+
+def whole_steps(span: float, dt: float, *, minimum: int = 1) -> int | None:
+    """``span / dt`` as an int when it is a whole number of at least ``minimum``, else ``None``.
+
+    The one rule of tacitarm for "a whole number of steps" (of a duration, a
+    cycle, a trial, a delay): ``round(span / dt)`` steps whose length differs
+    from ``span`` by at most :data:`WHOLE_STEPS_RTOL` of ``max(span, dt)``.
+    Callers raise their own message naming their field.
+
+    Parameters
+    ----------
+    span : float
+        The time to cut into steps [s], >= 0.
+    dt : float
+        The step [s], > 0.
+    minimum : int
+        The fewest steps allowed.
+    """
+    steps = round(span / dt)
+    if steps < minimum or abs(steps * dt - span) > WHOLE_STEPS_RTOL * max(span, dt):
+        return None
+    return int(steps)

@@ -57,6 +57,9 @@ from tacitarm.controllers.feedback import (
     TacitLearningController,
     TaskSpaceGains,
 )
+from tacitarm.paper import START_POSTURE
+from tacitarm.simulation import batch
+from tacitarm.simulation.simulate import check_step_stability
 from tacitarm.tasks.base import Task
 
 __all__ = [
@@ -189,8 +192,6 @@ def return_map(
     ndarray, shape (m, n_state)
         The states after ``periods`` periods; NaN rows for runs that diverged.
     """
-    from tacitarm.simulation import batch
-    from tacitarm.simulation.simulate import check_step_stability
 
     which = np.asarray(which, dtype=np.int64)
     states = np.asarray(states, dtype=float)
@@ -522,8 +523,8 @@ def warmup_states(
     The controller starts from a zero integral (``reset=True``), as in the paper's runs.
     Rows of runs that diverged are NaN.
     """
-    periods = round(duration / systems[0].period)
-    if periods < 1 or abs(periods * systems[0].period - duration) > 1e-9 * duration:
+    periods = v.whole_steps(duration, systems[0].period)
+    if periods is None:
         raise v.ParameterError(
             f"duration [s] must be a whole number of periods of {systems[0].period:g} s, "
             f"got {duration!r}"
@@ -568,7 +569,6 @@ def arm_floquet(
     -------
     FloquetResult
     """
-    from tacitarm.experiments.presets import START_POSTURE
 
     sysm = LoopSystem(arm, gains, task, learning, dt, integrator)
     x0 = warmup_states([sysm], START_POSTURE if q0 is None else q0, warmup, threads=threads)

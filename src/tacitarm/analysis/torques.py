@@ -77,7 +77,7 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm.model import bias_torque, gravity_torque, mass_matrix
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 
 __all__ = [
     "ACCELERATIONS",

@@ -230,7 +230,7 @@ def de_leva_arm(
         its "above parameters" are the lengths, inertias and masses, and it
         goes on to speak of "the allocated mass and inertial parameters", so
         the inertias are scaled too, here as in
-        :func:`tacitarm.experiments.presets.paper_arm` (``mass_scale=0.3``).
+        :func:`tacitarm.paper.setup.paper_arm` (``mass_scale=0.3``).
         With gravity unchanged, scaling masses, inertias and load by ``f``
         scales ``M(q)``, the velocity terms and ``g(q)`` all by ``f``: the
         scaled arm under torque ``tau`` moves exactly as the full arm under

@@ -1,6 +1,6 @@
 """Controllers, blind to the dynamics: they see an :class:`Observation` and return torques."""
 
-from tacitarm.controllers.base import Controller, ControlOutput, Observation
+from tacitarm.controllers.base import CONTROLLERS, Controller, ControlOutput, Observation
 from tacitarm.controllers.feedback import (
     FeedbackController,
     TacitLearningController,
@@ -11,6 +11,7 @@ from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
 from tacitarm.controllers.fel_state import DesiredTable, StateFELController, StateFELGains
 
 __all__ = [
+    "CONTROLLERS",
     "ControlOutput",
     "Controller",
     "DesiredTable",

@@ -20,9 +20,10 @@ from typing import NamedTuple
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._registry import Registry
 from tacitarm.kernel import Kernel
 
-__all__ = ["ControlOutput", "Controller", "Observation", "runs_own_kernel"]
+__all__ = ["CONTROLLERS", "ControlOutput", "Controller", "Observation", "runs_own_kernel"]
 
 
 @dataclass(frozen=True)
@@ -138,3 +139,11 @@ def runs_own_kernel(controller: Controller) -> bool:
     if k_owner is Controller or not issubclass(k_owner, c_owner):
         return False
     return controller.kernel() is not None
+
+
+#: The controllers an experiment file or the command line may name. Each registers
+#: with its parameter schema (the keys of ``[run.gains]``); the factory takes the
+#: checked parameters as keywords and returns a fresh :class:`Controller` (one per run).
+#: The paper's three (``pd``, ``tacit``, ``high_gain_pd``) register in
+#: :mod:`tacitarm.paper.setup`, with eq. 4's gains as defaults.
+CONTROLLERS: Registry[Controller] = Registry("controller")

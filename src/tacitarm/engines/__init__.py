@@ -1,28 +1,25 @@
-"""Physics engines behind one interface, chosen by name.
+"""Physics engines behind one interface, chosen by name from :data:`ENGINES`.
 
-``"native"`` is tacitarm's own compiled engine. ``"mujoco"`` plugs in behind
-the same :class:`Engine` interface.
+``"native"`` is tacitarm's own compiled engine; ``"mujoco"`` plugs in behind
+the same :class:`Engine` interface (the ``mujoco`` package is imported only
+when a MuJoCo engine is built). A new engine registers itself in its own file
+(:meth:`tacitarm._registry.Registry.register`).
 """
 
 from __future__ import annotations
 
-from tacitarm import _validation as v
-from tacitarm.engines.base import Engine
+from tacitarm.engines.base import ENGINES, Engine
+from tacitarm.engines.mujoco import MujocoEngine
 from tacitarm.engines.native import NativeEngine
 
-__all__ = ["ENGINE_NAMES", "Engine", "NativeEngine", "engine_class"]
-
-ENGINE_NAMES = ("native", "mujoco")
+__all__ = ["ENGINES", "Engine", "MujocoEngine", "NativeEngine", "engine_class", "engine_names"]
 
 
-def engine_class(name: str) -> type[Engine]:
-    """Return the engine class registered under ``name``.
+def engine_names() -> tuple[str, ...]:
+    """The registered engines' names."""
+    return ENGINES.names()
 
-    ``"mujoco"`` is imported on demand, so that tacitarm runs without it.
-    """
-    v.choice("engine", name, ENGINE_NAMES)
-    if name == "mujoco":
-        from tacitarm.engines.mujoco import MujocoEngine
 
-        return MujocoEngine
-    return NativeEngine
+def engine_class(name: str, where: str = "engine") -> type[Engine]:
+    """The engine class registered under ``name`` (an error names ``where`` and the choices)."""
+    return ENGINES.get(name, where).factory

@@ -14,10 +14,17 @@ from typing import ClassVar
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._registry import Registry
 from tacitarm.arm.model import ArmParams
 from tacitarm.kernel import Kernel
 
-__all__ = ["Engine"]
+__all__ = ["ENGINES", "Engine"]
+
+#: The physics engines, by name. Each registers its :class:`Engine` subclass in its
+#: own file; meta ``costs`` maps each of its integrators to the cost of one arm step
+#: relative to the native engine's semi-implicit Euler step (measured; the sweeps'
+#: ``--dry-run`` estimate reads it).
+ENGINES: Registry[type[Engine]] = Registry("engine")
 
 
 class Engine(ABC):

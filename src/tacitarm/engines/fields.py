@@ -21,28 +21,28 @@ import numpy as np
 from numba import njit
 
 from tacitarm import _validation as v
+from tacitarm._registry import Param, Registry
 from tacitarm.kernel import Kernel
 
 __all__ = [
-    "FIELD_KINDS",
+    "FIELDS",
     "ForceField",
     "ScheduledField",
     "VelocityField",
     "field_from_dict",
 ]
 
-FIELD_KINDS: dict[str, type[ForceField]] = {}
+#: The force fields an experiment file may name: each registers with its parameter
+#: schema; the factory takes the checked parameters as keywords and returns a
+#: :class:`ForceField` or ``None`` (no field); ``cls`` (meta) is the class whose
+#: ``kind`` :func:`field_from_dict` rebuilds.
+FIELDS: Registry[ForceField | None] = Registry("field")
 
 
 class ForceField(ABC):
     """Base class of force fields (see :mod:`tacitarm.kernel` for the kernel signature)."""
 
     kind: ClassVar[str]
-
-    def __init_subclass__(cls, **kwargs: Any) -> None:
-        super().__init_subclass__(**kwargs)
-        if "kind" in cls.__dict__:
-            FIELD_KINDS[cls.kind] = cls
 
     @abstractmethod
     def joint_torque(self, t: float, q, qd, endpoint, jacobian) -> np.ndarray:
@@ -63,9 +63,14 @@ def field_from_dict(data: Mapping[str, Any] | None) -> ForceField | None:
         return None
     data = dict(data)
     kind = data.pop("kind", None)
-    if kind not in FIELD_KINDS:
-        raise v.ParameterError(f"field kind must be one of {sorted(FIELD_KINDS)}, got {kind!r}")
-    return v.from_mapping(FIELD_KINDS[kind], data)
+    classes = {}
+    for name in FIELDS.names():
+        cls = FIELDS.get(name).meta.get("cls")
+        if cls is not None:
+            classes[cls.kind] = cls
+    if kind not in classes:
+        raise v.ParameterError(f"field kind must be one of {sorted(classes)}, got {kind!r}")
+    return v.from_mapping(classes[kind], data)
 
 
 @njit(nogil=True, error_model="numpy", inline="always")
@@ -203,3 +208,49 @@ class ScheduledField(ForceField):
             scheduled_velocity_field_torque,
             (np.array(self.B, dtype=float), gains, float(self.trial_duration)),
         )
+
+
+def _no_field() -> None:
+    return None
+
+
+FIELDS.register("none", _no_field, description="no force at the hand", summary=lambda f: "")
+FIELDS.register(
+    "curl",
+    VelocityField.curl,
+    params=(Param("b", "real", "N s/m", doc="curl gain: F = b (vy, -vx)"),),
+    description="a curl field F = b (vy, -vx) at the hand",
+    cls=VelocityField,
+    summary=lambda f: f"curl field b {f['b']:g} N s/m",
+)
+
+
+def _matrix_field(B: list[list[float]]) -> VelocityField:
+    return VelocityField(tuple(tuple(r) for r in B))
+
+
+FIELDS.register(
+    "matrix",
+    _matrix_field,
+    params=(Param("B", "matrix2", "N s/m", doc="F = B v at the hand"),),
+    description="a velocity field F = B v at the hand",
+    cls=VelocityField,
+    summary=lambda f: f"velocity field B {f['B']} N s/m",
+)
+
+
+def _scheduled_field(B: list[list[float]], gains: list[float], trial_duration_s: float):
+    return ScheduledField(tuple(tuple(r) for r in B), tuple(gains), trial_duration_s)
+
+
+FIELDS.register(
+    "scheduled",
+    _scheduled_field,
+    params=(
+        Param("B", "matrix2", "N s/m", doc="the field when on"),
+        Param("gains", "list", "", doc="the field's gain in each trial (1 on, 0 off)"),
+        Param("trial_duration_s", "real", "s", positive=True),
+    ),
+    description="a velocity field switched per trial (the protocol of a force-field study)",
+    cls=ScheduledField,
+)

@@ -49,9 +49,24 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path, write_text
+from tacitarm.analysis.floquet import LoopSystem, floquet_batch, warmup_states
+from tacitarm.paper import (
+    START_POSTURE,
+    make_controller,
+    paper_arm,
+    paper_gains,
+    paper_task,
+)
+from tacitarm.plots.atlas import class_map, metric_map, radius_map
+from tacitarm.simulation.batch import Run
+from tacitarm.sweeps import classify as cl
+from tacitarm.sweeps.classify import classify_run, run_class_inputs
+from tacitarm.sweeps.runner import run_sweep
+from tacitarm.sweeps.store import load
 
 __all__ = [
     "DIRECTION_LOADS",
@@ -202,14 +217,6 @@ class AtlasExperiment:
 
 def build_atlas_run(spec: Mapping[str, Any]):
     """The run of one atlas spec: tacit learning, the paper's arm, gains, line and start."""
-    from tacitarm.experiments.presets import (
-        START_POSTURE,
-        make_controller,
-        paper_arm,
-        paper_gains,
-        paper_task,
-    )
-    from tacitarm.simulation.batch import Run
 
     gains = paper_gains().replace(k=float(spec["gains.k"]), C=float(spec["gains.C"]))
     task = paper_task()
@@ -264,9 +271,6 @@ _PARAMS = ("gains.k", "gains.C", "load_kg", "task.tilt_deg")
 
 def _atlas_table(experiment: AtlasExperiment, runs, cycles):
     """One row per primary run: its parameters, class with the twin, last-cycle metrics."""
-    import pandas as pd
-
-    from tacitarm.sweeps.classify import classify_run, run_class_inputs
 
     specs = experiment.specs()
     by_run = dict(iter(cycles.groupby("run", sort=False))) if len(cycles) else {}
@@ -310,8 +314,6 @@ def _floquet_on(
     table, axes: tuple[str, str], stride: int, warmup: float, threads: int | None
 ) -> None:
     """Add Floquet columns to ``table`` (in place) on the sub-grid of ``axes``."""
-    from tacitarm.analysis.floquet import LoopSystem, floquet_batch, warmup_states
-    from tacitarm.experiments.presets import START_POSTURE
 
     for col in ("rho", "rho_check", "closure", "closure_warmup", "h_agreement", "newton"):
         table[col] = math.nan
@@ -574,8 +576,6 @@ def _figure(
     matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
-    from tacitarm.plots.atlas import class_map, metric_map, radius_map
-
     xs = sorted(table[x].unique())
     ys = sorted(table[y].unique())
     conv = table.assign(
@@ -802,8 +802,6 @@ def run_atlas(
     -------
     AtlasSummary
     """
-    from tacitarm.sweeps.runner import run_sweep
-    from tacitarm.sweeps.store import load
 
     if quick not in (True, False):
         raise v.ParameterError(f"quick must be True or False, got {quick!r}")
@@ -882,7 +880,6 @@ def run_atlas(
     fl_g, fl_g_html = _floquet_text("gain atlas", g, ("gains.k", "gains.C", "load_kg"))
     fl_d, fl_d_html = _floquet_text("direction atlas", d, ("task.tilt_deg", "load_kg"))
     findings += dir_lines + fl_g + fl_d
-    from tacitarm.sweeps import classify as cl
 
     d_s = specs["gain"][0].duration_s
     every = "every" if stride == 1 else f"every {_ordinal(stride)}"

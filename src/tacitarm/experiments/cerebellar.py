@@ -49,10 +49,11 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.analysis.torques import decompose_torques, interaction_compensation
 from tacitarm.controllers.feedback import FeedbackController, TacitLearningController
-from tacitarm.experiments.presets import START_POSTURE, paper_arm, paper_gains, paper_task
 from tacitarm.metrics.cycles import cycle_metrics, segment_rows
 from tacitarm.metrics.synergy import principal_components, synergy_metrics
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.paper import PAPER_DURATION, START_POSTURE, paper_arm, paper_gains, paper_task
+from tacitarm.simulation.batch import Run, simulate_batch
+from tacitarm.result import SimulationResult
 
 __all__ = [
     "DEFAULT_LEVELS",
@@ -367,7 +368,7 @@ def _summary(
 
 def cerebellar(
     levels: Sequence[float] = DEFAULT_LEVELS,
-    duration: float = 70.0,
+    duration: float = PAPER_DURATION,
     load: float = 0.5,
     *,
     engine: str = "native",
@@ -389,7 +390,7 @@ def cerebellar(
     engine, integrator, dt
         As for :func:`tacitarm.simulate`.
     com : {"de_leva", "mid"}
-        Centres of mass of the arm (see :func:`~tacitarm.experiments.presets.paper_arm`).
+        Centres of mass of the arm (see :func:`~tacitarm.paper.setup.paper_arm`).
     progress : callable, optional
         Called with a line of text before the batch and after each level's analysis.
 
@@ -398,7 +399,6 @@ def cerebellar(
     CerebellarResult
         The runs' health is in each row's ``status``; nothing is warned.
     """
-    from tacitarm.simulation.batch import Run, simulate_batch
 
     lv = _levels(levels)
     duration = v.real("duration [s]", duration, positive=True)

@@ -37,10 +37,10 @@ from typing import Any, Protocol
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.experiments import paper
-from tacitarm.experiments.presets import START_POSTURE
 from tacitarm.metrics.cycles import CycleMetrics
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.paper import PAPER_DURATION, START_POSTURE
+from tacitarm.paper import published as paper
+from tacitarm.result import SimulationResult
 
 __all__ = [
     "CEREBELLAR_CLAIM_IDS",
@@ -357,13 +357,13 @@ def _high_gain(metrics) -> list[Claim]:
         )
     p = paper.TABLE1
     perr = "; ".join(
-        f"{ld:g} kg: HG {p[ld][70.0]['high_gain_pd'][0]:.3f} m, tacit "
-        f"{p[ld][70.0]['tacit'][0][0]:.3f} m"
+        f"{ld:g} kg: HG {p[ld][PAPER_DURATION]['high_gain_pd'][0]:.3f} m, tacit "
+        f"{p[ld][PAPER_DURATION]['tacit'][0][0]:.3f} m"
         for ld in (0.0, 0.5)
     )
     pen = "; ".join(
-        f"{ld:g} kg: HG {p[ld][70.0]['high_gain_pd'][1]:.2f} J, tacit "
-        f"{p[ld][70.0]['tacit'][1][0]:.2f} J"
+        f"{ld:g} kg: HG {p[ld][PAPER_DURATION]['high_gain_pd'][1]:.2f} J, tacit "
+        f"{p[ld][PAPER_DURATION]['tacit'][1][0]:.2f} J"
         for ld in (0.0, 0.5)
     )
     return [
@@ -446,7 +446,7 @@ def _energy_vs_pd(metrics) -> list[Claim]:
     p = paper.TABLE1
     tc, pd = metrics[("tacit", 0.5)], metrics[("pd", 0.5)]
     d = _rel(tc.energy[-1], pd.energy[-1])
-    pt, pp = p[0.5][70.0]["tacit"][1][0], p[0.5][70.0]["pd"][1]
+    pt, pp = p[0.5][PAPER_DURATION]["tacit"][1][0], p[0.5][PAPER_DURATION]["pd"][1]
     out = [
         _claim(
             "tacit-less-energy-than-pd-0.5kg",
@@ -466,7 +466,7 @@ def _energy_vs_pd(metrics) -> list[Claim]:
         parts.append(
             f"{load:g} kg: tacit {t.energy[-1]:.2f} J, PD {q.energy[-1]:.2f} J ({_pct(d)})"
         )
-        pt, pp = p[load][70.0]["tacit"][1][0], p[load][70.0]["pd"][1]
+        pt, pp = p[load][PAPER_DURATION]["tacit"][1][0], p[load][PAPER_DURATION]["pd"][1]
         papers.append(f"{load:g} kg: {pt:.2f} J vs {pp:.2f} J ({_pct(_rel(pt, pp))})")
     out.append(
         _claim(
@@ -496,8 +496,8 @@ def _errors(metrics) -> list[Claim]:
             "tacit-error-below-pd",
             "tacit learning tracks the target more accurately than PD at every load",
             "; ".join(
-                f"{ld:g} kg: tacit {p[ld][70.0]['tacit'][0][0]:.3f} m, PD "
-                f"{p[ld][70.0]['pd'][0]:.3f} m"
+                f"{ld:g} kg: tacit {p[ld][PAPER_DURATION]['tacit'][0][0]:.3f} m, PD "
+                f"{p[ld][PAPER_DURATION]['pd'][0]:.3f} m"
                 for ld in (0.0, 0.5)
             )
             + " (Table 1)",
@@ -573,7 +573,7 @@ def _energy_trends(metrics) -> list[Claim]:
         d = _rel(e1, e0)
         slack = min(slack, 0.02 - d)
         parts.append(f"{load:g} kg: {e0:.2f} -> {e1:.2f} J ({_pct(d)})")
-        q0, q1 = p[load][AFTER_TRANSIENT]["tacit"][1][0], p[load][70.0]["tacit"][1][0]
+        q0, q1 = p[load][AFTER_TRANSIENT]["tacit"][1][0], p[load][PAPER_DURATION]["tacit"][1][0]
         papers.append(f"{load:g} kg: {q0:.2f} -> {q1:.2f} J ({_pct(_rel(q1, q0))})")
     out.append(
         _claim(
@@ -604,7 +604,7 @@ def _optimum(metrics, table2: Table2Like) -> Claim:
         d = _rel(tacit, opt)
         slack = min(slack, 0.10 - abs(d))
         parts.append(f"{load:g} kg: tacit {tacit:.2f} J, optimum {opt:.2f} J ({_pct(d)})")
-        pt, po = paper.TABLE1[load][70.0]["tacit"][1][0], paper.TABLE2[load][1]
+        pt, po = paper.TABLE1[load][PAPER_DURATION]["tacit"][1][0], paper.TABLE2[load][1]
         papers.append(f"{load:g} kg: tacit {pt:.2f} J, optimum {po:.2f} J ({_pct(_rel(pt, po))})")
     return _claim(
         "optimum-energy",

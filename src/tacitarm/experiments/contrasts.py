@@ -35,8 +35,8 @@ from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
-from tacitarm.experiments import paper
-from tacitarm.experiments.presets import (
+from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
+from tacitarm.paper import (
     PAPER_DURATION,
     PAPER_LOADS,
     START_POSTURE,
@@ -44,8 +44,8 @@ from tacitarm.experiments.presets import (
     paper_arm,
     paper_task,
 )
-from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.paper import published as paper
+from tacitarm.result import SimulationResult
 from tacitarm.simulation.simulate import simulate
 from tacitarm.tasks.line import LineTask
 

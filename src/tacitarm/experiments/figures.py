@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import logging
 import math
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -13,7 +14,8 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path
-from tacitarm.experiments.presets import (
+from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
+from tacitarm.paper import (
     CONTROLLER_NAMES,
     PAPER_DURATION,
     PAPER_LOADS,
@@ -21,9 +23,17 @@ from tacitarm.experiments.presets import (
     paper_task,
     scenario,
 )
-from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
+from tacitarm.plots import (
+    energy_unit,
+    plot_cycle_metrics,
+    plot_endpoint_trajectory,
+    plot_feedback_integral,
+    plot_feedback_integral_cycles,
+    plot_joint_pair,
+    plot_phase_portrait,
+)
+from tacitarm.result import SimulationResult
 from tacitarm.simulation import SimulationSettings
-from tacitarm.simulation.result import SimulationResult
 
 log = logging.getLogger(__name__)
 
@@ -64,8 +74,7 @@ class PaperRuns:
 def _check_dt(dt: Any) -> float:
     dt = v.real("dt [s]", dt, positive=True)
     period = paper_task().period
-    steps = round(period / dt)
-    if steps < 2 or abs(steps * dt - period) > 1e-9 * period:
+    if v.whole_steps(period, dt, minimum=2) is None:
         raise v.ParameterError(
             f"dt [s] must divide the {period:g} s reaching cycle into a whole number (>= 2) "
             f"of steps (e.g. 1e-3, 5e-4, 2e-3), got {dt!r}"
@@ -142,7 +151,6 @@ def _quiet_run(sc, sim):
     claims and the report show it from ``health``, so the warnings that
     :func:`tacitarm.simulate` issues are logged instead of repeated.
     """
-    import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", v.TacitarmWarning)
@@ -166,7 +174,6 @@ def _load(load: float) -> str:
 
 def fig3(runs: PaperRuns):
     """Endpoint trajectories, PD (cool) and tacit (jet), both loads."""
-    from tacitarm.plots import plot_endpoint_trajectory
 
     fig, axes = _fig(2, 2, (9, 8.5))
     for i, load in enumerate(PAPER_LOADS):
@@ -180,7 +187,6 @@ def fig3(runs: PaperRuns):
 
 def fig4(runs: PaperRuns, load: float = 0.5):
     """Phase portraits of the three joints, PD against tacit, neutral posture marked."""
-    from tacitarm.plots import plot_phase_portrait
 
     fig, axes = _fig(2, 3, (13, 7.5))
     for i, ctrl in enumerate(("pd", "tacit")):
@@ -194,7 +200,6 @@ def fig4(runs: PaperRuns, load: float = 0.5):
 
 def fig5(runs: PaperRuns):
     """Shoulder against elbow angle, both loads, PD and tacit, with the correlation."""
-    from tacitarm.plots import plot_joint_pair
 
     fig, axes = _fig(2, 2, (10, 8.5))
     for j, ctrl in enumerate(("pd", "tacit")):
@@ -216,7 +221,6 @@ def fig6(runs: PaperRuns, load: float = 0.5):
     within the cycle; bottom: the same less each cycle's mean, the shape
     the term converges to.
     """
-    from tacitarm.plots import plot_feedback_integral, plot_feedback_integral_cycles
 
     fig, axes = _fig(3, 2, (11, 10.5))
     for j, ctrl in enumerate(("pd", "tacit")):
@@ -246,7 +250,6 @@ def _cycle_limits(runs: PaperRuns, load: float) -> list[tuple[float, float]]:
 
 
 def _cycles_fig(runs: PaperRuns, ctrl: str, load: float):
-    from tacitarm.plots import energy_unit, plot_cycle_metrics
 
     fig, axes = _fig(3, 1, (7, 8))
     col = axes[:, 0]
@@ -278,8 +281,6 @@ def fig8(runs: PaperRuns):
 def fig9(runs: PaperRuns):
     """Multidirectional reaching: one panel per direction, then error and energy per cycle."""
     from matplotlib.figure import Figure
-
-    from tacitarm.plots import energy_unit, plot_endpoint_trajectory
 
     n = len(runs.directions)
     fig = Figure(figsize=(5.0 * max(n, 2), 9.0), layout="constrained")

@@ -33,10 +33,11 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm.engines.fields import ScheduledField
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm
-from tacitarm.metrics.cycles import cycle_metrics
+from tacitarm.experiments.forcefield_fel import make_fel_a
+from tacitarm.metrics.cycles import cycle_metrics, segment_rows
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm
 from tacitarm.simulation import simulate
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 from tacitarm.tasks.centre_out import CentreOutTask
 
 __all__ = ["FORCEFIELD_CONTROLLERS", "ForceFieldResult", "forcefield", "path_deviation"]
@@ -45,7 +46,6 @@ log = logging.getLogger(__name__)
 
 
 def _fel_a(load_kg: float, task: CentreOutTask, duration: float):
-    from tacitarm.experiments.forcefield_fel import make_fel_a
 
     return make_fel_a(load_kg, task, duration)
 
@@ -71,7 +71,6 @@ def path_deviation(result: SimulationResult, task: CentreOutTask) -> np.ndarray:
     from the centre to that trial's target, signed positive to the left of the
     direction of motion; the value of largest magnitude is returned.
     """
-    from tacitarm.metrics.cycles import segment_rows
 
     bounds = segment_rows(result)
     offsets = task.offsets()

@@ -20,7 +20,7 @@ from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.fel_state import DesiredTable, StateFELController, StateFELGains
 from tacitarm.experiments.contrasts import ik_rate, rk4_step
-from tacitarm.experiments.presets import START_POSTURE, paper_arm
+from tacitarm.paper import START_POSTURE, paper_arm
 from tacitarm.tasks.centre_out import CentreOutTask
 
 __all__ = ["FEL_A_GAINS", "PLAN_STEP", "ik_plan", "make_fel_a"]
@@ -128,7 +128,7 @@ def make_fel_a(
     Parameters
     ----------
     load_kg : float
-        Hand load [kg] of :func:`~tacitarm.experiments.presets.paper_arm`
+        Hand load [kg] of :func:`~tacitarm.paper.setup.paper_arm`
         (the plan uses only the segment lengths, so the load does not change it).
     task : CentreOutTask
         The run's task (the force-field protocol's).

@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from tacitarm._version import __version__
 from tacitarm._io import write_text
-from tacitarm.experiments import paper
 from tacitarm.experiments.claims import (
     CEREBELLAR_CLAIM_IDS,
     CONTRAST_CLAIM_IDS,
@@ -34,6 +34,9 @@ from tacitarm.experiments.claims import (
     interaction_cancelled,
     summary,
 )
+from tacitarm.experiments.contrasts import CONTROLLER_LABELS, LEARN_FRACTION
+from tacitarm.paper import PAPER_DURATION, START_POSTURE
+from tacitarm.paper import published as paper
 
 __all__ = ["figure_notes", "git_commit", "provenance", "write_report"]
 
@@ -112,7 +115,6 @@ def git_commit(folder: str | Path | None = None) -> str | None:
 
 def provenance() -> dict[str, str]:
     """Package version, git commit (or "none") and the date, as shown on the report."""
-    from tacitarm import __version__
 
     return {
         "tacitarm version": __version__,
@@ -200,7 +202,6 @@ def _table2_html(tab2: Any) -> list[str]:
 
 def _contrasts_html(con: Any) -> list[str]:
     """The contrast with FEL: one row per controller and load, at the last cycle."""
-    from tacitarm.experiments.contrasts import CONTROLLER_LABELS, LEARN_FRACTION
 
     heads = (
         "controller",
@@ -341,7 +342,11 @@ def _note_fig3(runs) -> str:
     for load in (0.0, 0.5):
         for ctrl in ("pd", "tacit"):
             ours = float(m[(ctrl, load)].error_rms[-1])
-            ref = p[load][70.0][ctrl][0] if ctrl == "pd" else p[load][70.0][ctrl][0][0]
+            ref = (
+                p[load][PAPER_DURATION][ctrl][0]
+                if ctrl == "pd"
+                else p[load][PAPER_DURATION][ctrl][0][0]
+            )
             text = f"{ctrl} at {load:g} kg ends at {_vs_paper(ours, ref, 'm')}"
             (matches if _close(ours, ref) else differs).append(text)
     for load in (0.0, 0.5):
@@ -355,7 +360,6 @@ def _note_fig3(runs) -> str:
 
 
 def _note_fig4(runs, claims: Mapping[str, Claim]) -> str:
-    from tacitarm.experiments.presets import START_POSTURE
 
     neutral = np.asarray(START_POSTURE)
     res = runs.results[("tacit", 0.5)]
@@ -404,7 +408,7 @@ def _note_fig6(runs, claims: Mapping[str, Claim]) -> str:
 
 def _note_fig7(runs, claims: Mapping[str, Claim]) -> str:
     m = runs.metrics[("tacit", 0.5)]
-    p = paper.TABLE1[0.5][70.0]["tacit"]
+    p = paper.TABLE1[0.5][PAPER_DURATION]["tacit"]
     matches, differs = [], []
     for name, ours, ref, unit in (
         ("error at 70 s", float(m.error_rms[-1]), p[0][0], "m"),
@@ -425,7 +429,7 @@ def _note_fig7(runs, claims: Mapping[str, Claim]) -> str:
 
 def _note_fig8(runs, claims: Mapping[str, Claim]) -> str:
     m = runs.metrics[("pd", 0.5)]
-    p = paper.TABLE1[0.5][70.0]["pd"]
+    p = paper.TABLE1[0.5][PAPER_DURATION]["pd"]
     matches, differs = [], []
     for name, ours, ref, unit in (
         ("error at 70 s", float(m.error_rms[-1]), p[0], "m"),

@@ -77,8 +77,8 @@ from tacitarm import _validation as v
 from tacitarm._validation import ParameterError
 from tacitarm.arm.anthropometry import DE_LEVA
 from tacitarm.arm.model import ArmParams, Segment
-from tacitarm.experiments import paper
-from tacitarm.experiments.presets import (
+from tacitarm.metrics.health import CONVERGED_TOLERANCE
+from tacitarm.paper import (
     CONTROLLER_NAMES,
     PAPER_DURATION,
     PAPER_INERTIAS,
@@ -90,6 +90,8 @@ from tacitarm.experiments.presets import (
     make_controller,
     paper_task,
 )
+from tacitarm.paper import published as paper
+from tacitarm.simulation.batch import Run, simulate_batch
 
 __all__ = [
     "DEFAULT_SAMPLES",
@@ -113,8 +115,9 @@ MORRIS_LEVELS = 4
 #: Tolerances of the criterion: error cells 5 %, energy cells 10 %.
 TOLERANCES = {"error_rms_m": 0.05, "energy_j": 0.10}
 QUANTITIES = ("error_rms_m", "energy_j", "energy_ff_j", "energy_fb_j")
-#: Largest relative change from the cycle before at the last cycle of a settled run.
-SETTLE_TOL = 0.01
+#: Largest relative change from the cycle before at the last cycle of a settled run
+#: (:data:`tacitarm.metrics.health.CONVERGED_TOLERANCE`, the one definition).
+SETTLE_TOL = CONVERGED_TOLERANCE
 #: Largest load radius [m] (a sphere at the tip).
 LOAD_RADIUS_MAX = 0.05
 #: Solid sphere: I = 0.4 m r^2.
@@ -337,7 +340,6 @@ def _check_times(times: Sequence[float]) -> tuple[float, ...]:
 
 def _runs_of(X: np.ndarray, space, duration: float):
     """Six runs per setting: (load, controller) in PAPER_LOADS x CONTROLLER_NAMES order."""
-    from tacitarm.simulation.batch import Run
 
     names = [p.name for p in space]
     task = paper_task()
@@ -390,7 +392,6 @@ def evaluate(
         Per setting and run (loads x controllers): ``"ok"``, ``"diverged"``
         or ``"unsettled"``.
     """
-    from tacitarm.simulation.batch import simulate_batch
 
     space = parameter_space(per_joint)
     X = np.asarray(X, dtype=float)

@@ -17,8 +17,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from tacitarm import _validation as v
-from tacitarm.experiments.presets import START_POSTURE, make_controller, paper_arm, paper_task
+from tacitarm.paper import PAPER_DURATION, START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.simulation.batch import Run, simulate_batch
+from tacitarm.sweeps.classify import classify_run, run_class_inputs
 
 __all__ = ["DEFAULT_DELAYS", "DEFAULT_NOISES", "SensorimotorResult", "sensorimotor"]
 
@@ -83,7 +84,7 @@ def sensorimotor(
     *,
     seeds: int = 3,
     load_kg: float = 0.5,
-    duration: float = 70.0,
+    duration: float = PAPER_DURATION,
     threads: int | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> SensorimotorResult:
@@ -104,7 +105,6 @@ def sensorimotor(
     progress : callable, optional
         Called with a message before the batch.
     """
-    from tacitarm.sweeps.classify import classify_run, run_class_inputs
 
     seeds = v.integer("seeds", seeds, minimum=1)
     arm, task = paper_arm(v.real("load_kg [kg]", load_kg, nonnegative=True)), paper_task()

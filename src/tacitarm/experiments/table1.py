@@ -11,9 +11,9 @@ from dataclasses import dataclass
 from typing import Any
 
 from tacitarm._validation import ParameterError
-from tacitarm.experiments import paper
-from tacitarm.experiments.presets import CONTROLLER_NAMES, PAPER_LOADS, scenario
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
+from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, PAPER_LOADS, scenario
+from tacitarm.paper import published as paper
 
 __all__ = ["Table1", "table1", "tabulate"]
 
@@ -85,7 +85,7 @@ class Table1:
                     lines.append(
                         f"{(f'{t:g}' if kind == 'ours' else ''):>6} {kind:6} " + " ".join(cells)
                     )
-            tc70 = by[(load, 70.0, "tacit")]
+            tc70 = by[(load, PAPER_DURATION, "tacit")]
             ref = paper.FINAL_SHARES[load]
             lines.append(
                 f"  tacit at 70 s: FF share {100 * tc70['share_ff']:.1f} % (paper "
@@ -173,7 +173,7 @@ def tabulate(metrics: dict[tuple[str, float], CycleMetrics], settings: dict[str,
     ----------
     metrics : dict
         ``(controller, load_kg) -> CycleMetrics`` for every controller of
-        :data:`~tacitarm.experiments.presets.CONTROLLER_NAMES` at 0 and 0.5 kg,
+        :data:`~tacitarm.paper.setup.CONTROLLER_NAMES` at 0 and 0.5 kg,
         70 s runs.
     settings : dict
         How they were made: ``engine``, ``integrator``, ``dt`` [s], ``com`` and ``energy``.

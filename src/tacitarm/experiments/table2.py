@@ -5,16 +5,18 @@ from __future__ import annotations
 import csv
 import io
 import json
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from tacitarm import _validation as v
 from tacitarm.controllers.replay import FeedforwardReplayController
-from tacitarm.experiments import paper
-from tacitarm.experiments.presets import PAPER_LOADS, paper_arm, paper_gains, paper_task, scenario
-from tacitarm.metrics.cycles import cycle_metrics
+from tacitarm.metrics.cycles import ENERGY_READINGS, cycle_metrics
 from tacitarm.optimal.periodic import OptimalControlSettings, OptimalSolution, solve_periodic
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.paper import PAPER_LOADS, paper_arm, paper_gains, paper_task, scenario
+from tacitarm.paper import published as paper
+from tacitarm.result import SimulationResult
 from tacitarm.simulation.simulate import simulate
 
 __all__ = ["Table2", "evaluate_solution", "table2"]
@@ -45,7 +47,6 @@ def evaluate_solution(
     engine, settings
         Passed to :func:`tacitarm.simulate`.
     """
-    from tacitarm import _validation as v
 
     feedback = v.choice("feedback", feedback, REPLAYS)
     reference = (solution.q, solution.qd) if feedback == "orbit" else None
@@ -120,9 +121,6 @@ def _quiet(run: Callable[..., Any], *args: Any, **kwargs: Any):
     The replay with eq. 1 about the neutral posture falls off the optimal orbit
     at 0.5 kg (the arm spins); the table shows it in ``neutral_feedback_status``.
     """
-    import warnings
-
-    from tacitarm import _validation as v
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", v.TacitarmWarning)
@@ -158,8 +156,6 @@ def table2(
     progress : callable, optional
         Called with a short message before each step (four in all).
     """
-    from tacitarm import _validation as v
-    from tacitarm.metrics.cycles import ENERGY_READINGS
 
     settings = OptimalControlSettings() if settings is None else settings
     energy = v.choice("energy reading", energy, ENERGY_READINGS)

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import N_HEAD, SimulationResult, n_slots
 
 __all__ = [
     "ENERGY_READINGS",
@@ -114,8 +114,8 @@ def segment_rows(result: SimulationResult, period: float | None = None) -> np.nd
     n_steps = n_rows * stride
     if period is not None:
         T = v.real("period [s]", period, positive=True)
-        per = round(T / dt)
-        if per < 2 or abs(per * dt - T) > 1e-9 * T:
+        per = v.whole_steps(T, dt, minimum=2)
+        if per is None:
             raise v.ParameterError(
                 f"period [s] must be a whole number (>= 2) of steps of dt = {dt!r}, got {T!r}"
             )
@@ -140,8 +140,6 @@ def accumulators(result: SimulationResult, period: float | None = None) -> np.nd
     :func:`metrics_from_accumulators` turns either into metrics, so that one
     formula serves both.
     """
-    from tacitarm.simulation._loopparts import N_HEAD, n_slots
-
     bounds = segment_rows(result, period)
     K, n = bounds.shape[0], result.n_joints
     acc = np.zeros((K, n_slots(n)))
@@ -178,8 +176,6 @@ def accumulators(result: SimulationResult, period: float | None = None) -> np.nd
 
 def _energy_from(acc: np.ndarray, kind: int, n: int, dt: float, reading: str) -> np.ndarray:
     """Energy per segment and joint ``(K, n)`` of torque ``kind`` (0 applied, 1 FB, 2 FF)."""
-    from tacitarm.simulation._loopparts import N_HEAD
-
     lo = N_HEAD + 3 * kind * n
     block = acc[:, lo : lo + 3 * n].reshape(-1, n, 3)
     absw, net, sq = block[..., 0] * dt, block[..., 1] * dt, block[..., 2] * dt
@@ -221,8 +217,6 @@ def reading_energies(
     ``(energy, energy_ff, energy_fb)``, each of shape ``(K,)`` [J] (or
     [N^2 m^2 s] for ``torque_squared``).
     """
-    from tacitarm.simulation._loopparts import N_HEAD
-
     energy = v.choice("energy reading", energy, ENERGY_READINGS)
     acc = np.asarray(acc, dtype=float)
     e_joint, e_ff, e_fb = _energies(acc, (acc.shape[1] - N_HEAD) // 9, dt, energy)
@@ -245,8 +239,6 @@ def metrics_from_accumulators(
     energy : str
         The energy reading.
     """
-    from tacitarm.simulation._loopparts import N_HEAD
-
     energy = v.choice("energy reading", energy, ENERGY_READINGS)
     acc = np.asarray(acc, dtype=float)
     n = (acc.shape[1] - N_HEAD) // 9

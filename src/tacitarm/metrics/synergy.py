@@ -32,7 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.metrics.cycles import segment_rows
+from tacitarm.result import SimulationResult
 
 __all__ = [
     "TORQUES",
@@ -277,7 +278,6 @@ def synergy_metrics(
     SynergyMetrics
         One row per whole cycle; a trailing partial cycle is left out.
     """
-    from tacitarm.metrics.cycles import segment_rows
 
     if not isinstance(result, SimulationResult):
         raise v.ParameterError(f"result must be a SimulationResult, got {type(result).__name__}")

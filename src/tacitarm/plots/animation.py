@@ -10,8 +10,9 @@ from pathlib import Path
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._io import atomic_path
 from tacitarm.arm.kinematics import joint_positions
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 
 __all__ = ["MAX_FRAMES", "animate_arm", "frame_count"]
 
@@ -133,8 +134,6 @@ def animate_arm(
         trail_plot.set_array(np.linspace(0.2, 1.0, len(tr)))
         label.set_text(f"t = {result.t[j]:.2f} s")
         return arm_line, target_dot, trail_plot, label
-
-    from tacitarm._io import atomic_path
 
     anim = FuncAnimation(fig, draw, frames=len(idx), blit=False, cache_frame_data=False)
     writer = PillowWriter(fps=fps) if suffix == ".gif" else FFMpegWriter(fps=fps)

@@ -24,7 +24,8 @@ from matplotlib.lines import Line2D
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path
 from tacitarm.analysis.torques import TorqueDecomposition, decompose_torques, last_cycle_rows
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.experiments.cerebellar import PER_CYCLE, CerebellarResult
+from tacitarm.result import SimulationResult
 
 __all__ = [
     "CEREBELLAR_FIGURES",
@@ -198,7 +199,6 @@ def plot_bastian_torques(
 
 # --- the impairment scale ------------------------------------------------------------------
 def _result(result: Any):
-    from tacitarm.experiments.cerebellar import CerebellarResult
 
     if not isinstance(result, CerebellarResult):
         raise v.ParameterError(
@@ -309,7 +309,6 @@ def plot_impairment_cycles(
     list of Line2D
         One line per level.
     """
-    from tacitarm.experiments.cerebellar import PER_CYCLE
 
     res = _result(result)
     ax = _ax(ax)

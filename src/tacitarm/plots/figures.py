@@ -21,7 +21,7 @@ from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
 from tacitarm.metrics.cycles import CycleMetrics
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 
 __all__ = [
     "DRAW_RATE",
@@ -408,8 +408,8 @@ def plot_feedback_integral_cycles(
     j = _joint(result, joint)
     C = _gain_C(result, j, gain)
     T = result.task.period if period is None else v.real("period [s]", period, positive=True)
-    per = round(T / result.dt)
-    if per < 2 or abs(per * result.dt - T) > 1e-9 * T:
+    per = v.whole_steps(T, result.dt, minimum=2)
+    if per is None:
         raise v.ParameterError(
             f"period [s] must be a whole number (>= 2) of steps of dt = {result.dt!r}, got {T!r}"
         )

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._io import atomic_path
+from tacitarm.metrics.cycles import segment_rows
 
 __all__ = ["make_forcefield_figures", "plot_hand_paths", "plot_learning_curves"]
 
@@ -57,7 +60,6 @@ def plot_learning_curves(result, controller: str, *, ax=None) -> dict[str, Any]:
 
 def plot_hand_paths(result, controller: str, trials, *, ax=None, label: str = "") -> list:
     """Hand paths [m] of the reach out of the given trials (indices from 0)."""
-    from tacitarm.metrics.cycles import segment_rows
 
     ax = _ax(ax)
     res = result.runs[controller]
@@ -85,11 +87,8 @@ def plot_hand_paths(result, controller: str, trials, *, ax=None, label: str = ""
 
 def make_forcefield_figures(result, out_dir, formats=("png",)) -> dict[str, list]:
     """Learning curves and hand paths (baseline, early and late field, after-effect)."""
-    from pathlib import Path
 
     from matplotlib.figure import Figure
-
-    from tacitarm._io import atomic_path
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -35,11 +35,11 @@ from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
 
+from tacitarm.result import N_HEAD
+
 OK = 0
 NONFINITE = 1
 TOO_FAST = 2
-
-N_HEAD = 9
 
 
 @intrinsic
@@ -78,11 +78,6 @@ def stack_array(typingctx, rows, cols):  # pragma: no cover - compiled
         return arr._getvalue()
 
     return arrty(rows, cols), codegen
-
-
-def n_slots(n: int) -> int:
-    """Accumulator slots per segment for ``n`` joints."""
-    return N_HEAD + 9 * n
 
 
 @njit(nogil=True, error_model="numpy", inline="always")

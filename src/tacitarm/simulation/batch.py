@@ -20,11 +20,22 @@ import numba
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.base import Controller, Observation, runs_own_kernel
-from tacitarm.engines import ENGINE_NAMES, engine_class
+from tacitarm.engines import engine_class, engine_names
 from tacitarm.engines.fields import ForceField
 from tacitarm.kernel import Kernel
+from tacitarm.metrics.cycles import (
+    ENERGY_READINGS,
+    accumulators,
+    cycle_metrics,
+    metrics_from_accumulators,
+    reading_energies,
+    segment_rows,
+)
+from tacitarm.metrics.health import assess
+from tacitarm.result import N_HEAD, n_slots
 from tacitarm.simulation import _codegen, _loopparts
 from tacitarm.tasks.base import Task
 
@@ -164,14 +175,14 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
         duration = v.real("duration [s]", run.duration, positive=True)
         if dt > duration:
             raise v.ParameterError(f"dt [s] = {dt!r} must not exceed duration [s] = {duration!r}")
-        n_steps = round(duration / dt)
-        if abs(n_steps * dt - duration) > 1e-9 * duration:
+        n_steps = v.whole_steps(duration, dt)
+        if n_steps is None:
             raise v.ParameterError(
                 f"duration [s] = {duration!r} is not a whole number of steps of dt [s] = {dt!r}: "
                 f"choose a dt that divides it"
             )
         v.choice("integrator", run.integrator, INTEGRATORS)
-        v.choice("engine", run.engine, ENGINE_NAMES)
+        v.choice("engine", run.engine, engine_names())
         max_speed = v.real("max_speed [rad/s]", run.max_speed, positive=True)
         n = run.arm.n_joints
         ctrl = run.controller
@@ -185,8 +196,8 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
         delay_steps = None
         if run.delay is not None:
             delay = v.real("delay [s]", run.delay, nonnegative=True, maximum=1.0)
-            delay_steps = round(delay / dt)
-            if abs(delay_steps * dt - delay) > 1e-9 * max(delay, dt):
+            delay_steps = v.whole_steps(delay, dt, minimum=0)
+            if delay_steps is None:
                 raise v.ParameterError(
                     f"delay [s] = {delay!r} must be a whole number of steps of dt [s] = {dt!r}"
                 )
@@ -312,7 +323,7 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
     if mode == "cycles":
         bounds = [p.run.task.segment_bounds(N, run0.dt) for p in group]
         n_seg = max(b.shape[0] for b in bounds)
-        acc = np.zeros((B, n_seg, _loopparts.n_slots(n)))
+        acc = np.zeros((B, n_seg, n_slots(n)))
         rec_joint = np.empty((B, 4, 0, n))
         rec_task = np.empty((B, 2, 0, 2))
     else:
@@ -320,7 +331,7 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         block = np.empty(B * rows * (4 * n + 4))
         rec_joint = block[: B * 4 * rows * n].reshape(B, 4, rows, n)
         rec_task = block[B * 4 * rows * n :].reshape(B, 2, rows, 2)
-        acc = np.empty((B, 0, _loopparts.n_slots(n)))
+        acc = np.empty((B, 0, n_slots(n)))
     status = np.zeros((B, 3), dtype=np.int64)
     delay_steps = np.array([p.delay_steps or 0 for p in group], dtype=np.int64)
     sigma = np.array([p.run.motor_noise or 0.0 for p in group], dtype=np.float64)
@@ -403,8 +414,6 @@ def _python_run(p: _Prepared, stride: int) -> None:
     rule and the same generator (called from Python), so the same bits.
     """
     run = p.run
-    from tacitarm.arm import kinematics
-
     eng, ctrl, task, fld = p.engine, run.controller, run.task, run.field
     dt, n, N = run.dt, p.n, p.n_steps
     lengths = run.arm.lengths
@@ -496,7 +505,7 @@ def _accumulate_series(p: _Prepared) -> np.ndarray:
     """Per-segment accumulators (layout of :mod:`._loopparts`) from a full series."""
     s, n = p.series, p.n
     bounds = p.run.task.segment_bounds(p.n_steps, p.run.dt)
-    acc = np.zeros((bounds.shape[0], _loopparts.n_slots(n)))
+    acc = np.zeros((bounds.shape[0], n_slots(n)))
     done = p.status[1]
     for k, (a, b) in enumerate(bounds):
         if b > done:
@@ -513,7 +522,7 @@ def _accumulate_series(p: _Prepared) -> np.ndarray:
         for kind, tau in enumerate((fb + ff, fb, ff)):
             pw = tau * qd
             for i in range(n):
-                base = _loopparts.N_HEAD + 3 * (kind * n + i)
+                base = N_HEAD + 3 * (kind * n + i)
                 row[base : base + 3] = (
                     np.abs(pw[:, i]).sum(),
                     pw[:, i].sum(),
@@ -591,8 +600,6 @@ class BatchResult:
 
     def segment_metrics(self, i: int, energy: str = "abs_work"):
         """The :class:`~tacitarm.metrics.CycleMetrics` of run ``i`` (per cycle or trial)."""
-        from tacitarm.metrics.cycles import cycle_metrics, metrics_from_accumulators
-
         if self.results is not None:
             return cycle_metrics(self.results[i], energy=energy)
         acc, t_end, dt = self._segments[i]
@@ -623,14 +630,6 @@ class BatchResult:
         ``torque_squared``). Runs with other joints than the first group's
         have NaN in the joint columns they lack.
         """
-        from tacitarm.metrics.cycles import (
-            ENERGY_READINGS,
-            accumulators,
-            metrics_from_accumulators,
-            reading_energies,
-            segment_rows,
-        )
-
         # one vectorised pass per group of runs with the same joints and step
         groups: dict[tuple, list[int]] = {}
         for i, run in enumerate(self.runs):
@@ -760,7 +759,6 @@ def simulate_batch(
     BatchResult
         A run that diverges stops and reports its own status; the others go on.
     """
-    from tacitarm.simulation.result import assess
     from tacitarm.simulation.simulate import check_batch_stability, make_result
 
     if isinstance(runs, Run) or not isinstance(runs, Sequence):

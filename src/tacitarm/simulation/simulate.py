@@ -21,11 +21,12 @@ from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.base import Controller
 from tacitarm.controllers.feedback import TaskSpaceController
-from tacitarm.engines import ENGINE_NAMES
+from tacitarm.engines import engine_names
 from tacitarm.engines.fields import ForceField
 from tacitarm.model import mass_matrix
 from tacitarm.simulation import _loopparts, batch
-from tacitarm.simulation.result import SimulationDiverged, SimulationResult, assess
+from tacitarm.metrics.health import assess
+from tacitarm.result import SimulationDiverged, SimulationResult
 from tacitarm.tasks.base import Task
 
 __all__ = ["SimulationSettings", "check_step_stability", "simulate"]
@@ -77,8 +78,7 @@ class SimulationSettings:
         duration = v.real("duration [s]", self.duration, positive=True)
         if dt > duration:
             raise v.ParameterError(f"dt [s] = {dt!r} must not exceed duration [s] = {duration!r}")
-        steps = round(duration / dt)
-        if abs(steps * dt - duration) > 1e-9 * duration:
+        if v.whole_steps(duration, dt) is None:
             raise v.ParameterError(
                 f"duration [s] = {duration!r} is not a whole number of steps of dt [s] = {dt!r}: "
                 "choose a dt that divides it"
@@ -88,7 +88,7 @@ class SimulationSettings:
         object.__setattr__(
             self, "integrator", v.choice("integrator", self.integrator, tuple(_STABILITY))
         )
-        object.__setattr__(self, "engine", v.choice("engine", self.engine, ENGINE_NAMES))
+        object.__setattr__(self, "engine", v.choice("engine", self.engine, engine_names()))
         object.__setattr__(
             self, "max_speed", v.real("max_speed [rad/s]", self.max_speed, positive=True)
         )

@@ -7,25 +7,19 @@ resumable store (locally, on a Dask ``LocalCluster`` or on a cluster),
 """
 
 from tacitarm.sweeps.experiment import (
-    ControllerKind,
     Experiment,
     build_run,
-    controller_kinds,
     load_experiment,
-    register_controller,
     resolve_run,
 )
 from tacitarm.sweeps.runner import run_sweep
 from tacitarm.sweeps.store import load, status
 
 __all__ = [
-    "ControllerKind",
     "Experiment",
     "build_run",
-    "controller_kinds",
     "load",
     "load_experiment",
-    "register_controller",
     "resolve_run",
     "run_sweep",
     "status",

@@ -48,6 +48,8 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.metrics.health import CONVERGED_TOLERANCE
+from tacitarm.paper import paper_task
 
 __all__ = [
     "CLASSES",
@@ -65,14 +67,15 @@ __all__ = [
 CLASSES = ("diverged", "out_of_reach", "converged", "slow", "unsettled")
 #: Number of last cycles the rules look at.
 WINDOW = 5
-#: Largest relative cycle-to-cycle change of error and energy of a converged run [-].
-CONVERGED_TOL = 0.01
+#: Largest relative cycle-to-cycle change of error and energy of a converged run [-]
+#: (:data:`tacitarm.metrics.health.CONVERGED_TOLERANCE`, the one definition).
+CONVERGED_TOL = CONVERGED_TOLERANCE
 #: Relative difference of error or energy at which a run and its twin have parted [-].
 PART_TOL = 1e-3
 #: Fewest whole cycles needed to judge convergence or a trend.
 MIN_CYCLES = 3
 #: Extent of the paper's line (eq. 3), |p1 - p2| [m]: the default lost-tracking error.
-DEFAULT_EXTENT_M = math.hypot(0.35 - 0.25, -0.1 - (-0.5))
+DEFAULT_EXTENT_M = paper_task().extent()
 
 
 def _column(cycles: Any, name: str) -> np.ndarray:

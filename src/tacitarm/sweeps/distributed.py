@@ -43,9 +43,7 @@ def _distributed():
 
 
 def _worker_info() -> dict[str, Any]:
-    import tacitarm
-
-    return {"tacitarm": tacitarm.__version__, "pid": os.getpid(), "cpus": os.cpu_count()}
+    return {"tacitarm": __version__, "pid": os.getpid(), "cpus": os.cpu_count()}
 
 
 def check_versions(client: Any) -> dict[str, dict[str, Any]]:
@@ -60,16 +58,14 @@ def check_versions(client: Any) -> dict[str, dict[str, Any]]:
     dict
         Per worker address: ``tacitarm`` (its version), ``pid`` and ``cpus``.
     """
-    import tacitarm
-
     info = client.run(_worker_info)
     if not info:
         raise RuntimeError(f"the Dask cluster at {client.scheduler.address} has no workers")
-    wrong = {a: i["tacitarm"] for a, i in info.items() if i["tacitarm"] != tacitarm.__version__}
+    wrong = {a: i["tacitarm"] for a, i in info.items() if i["tacitarm"] != __version__}
     if wrong:
         listed = ", ".join(f"{a} has {ver}" for a, ver in sorted(wrong.items()))
         raise RuntimeError(
-            f"the client runs tacitarm {tacitarm.__version__}, but {len(wrong)} of "
+            f"the client runs tacitarm {__version__}, but {len(wrong)} of "
             f"{len(info)} Dask workers do not: {listed}; install the same tacitarm version "
             "on every worker"
         )

@@ -1,7 +1,9 @@
 """Experiment files: one run, or a sweep of runs, described in TOML.
 
 An experiment file has an optional top-level ``name``, an optional
-``description``, a ``[run]`` table and an optional ``[sweep]`` table. Every
+``description``, an optional ``[plugins]`` table (``modules = ["mypkg.parts"]``:
+modules imported first, that register the file's own controllers, tasks,
+fields or engines), a ``[run]`` table and an optional ``[sweep]`` table. Every
 key of ``[run]`` defaults to the paper's setting (Hayashibe & Shimoda 2014:
 the 30 % arm, eq. 4's gains, eq. 3's line, the (0, 90, 0) degree start, 70 s
 at 1 ms), so a file may give only what it changes::
@@ -43,7 +45,7 @@ The keys of ``[run]`` (units in the names or in brackets):
 ``load_kg``
     Hand load as stated, before ``mass_scale`` [kg] (default 0).
 ``controller``
-    A registered controller kind (:func:`controller_kinds`; default ``"tacit"``).
+    A registered controller (``tacitarm.controllers.CONTROLLERS``; default ``"tacit"``).
 ``gains``
     ``k`` [N/m], ``A`` [N m/rad], ``B`` [N m s/rad], ``C`` [1/s] (each a number,
     or ``A``/``B``/``C`` a list with one value per joint) and ``neutral_deg``
@@ -96,41 +98,62 @@ Every mistake raises :class:`~tacitarm.ParameterError` naming the key path
 
 from __future__ import annotations
 
-import difflib
+import collections
 import functools
 import hashlib
 import itertools
 import json
+import logging
 import math
 import os
 import re
+import threading
 import tomllib
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from tacitarm._validation import ParameterError
+from tacitarm._registry import load_plugins
+from tacitarm._validation import ParameterError, _fmt, whole_steps
+from tacitarm._validation import choice_at as _choice
+from tacitarm._validation import did_you_mean as _did_you_mean
+from tacitarm._validation import int_at as _int
+from tacitarm._validation import is_number as _is_number
+from tacitarm._validation import quote_key as _quote
+from tacitarm._validation import real_at as _real
+from tacitarm._validation import table_at as _table
+from tacitarm._validation import unknown_keys as _unknown
+from tacitarm._validation import vector_at as _vector
+from tacitarm.arm.anthropometry import de_leva_arm
+from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.controllers import CONTROLLERS
+from tacitarm.engines import ENGINES, engine_names
+from tacitarm.engines.fields import FIELDS
+from tacitarm.paper import PAPER_DURATION, paper_arm
+from tacitarm.paper.setup import posture_deg
+from tacitarm.simulation.batch import INTEGRATORS, Run, parse_record
+from tacitarm.tasks import TASKS
 
 __all__ = [
     "FIXED_OVERHEAD_S",
     "MAX_RUNS",
     "RUN_OVERHEAD_S",
     "STEP_COST_S",
-    "ControllerKind",
     "Experiment",
     "build_run",
     "check_sweep",
-    "controller_kinds",
+    "describe_spec",
     "load_experiment",
-    "register_controller",
     "resolve_run",
     "trust_resolved",
 ]
 
 #: The most runs one experiment may expand to.
+log = logging.getLogger(__name__)
+
 MAX_RUNS = 1_000_000
 #: Wall time of one arm step of one run on one thread [s]: native engine,
 #: semi-implicit Euler, per-cycle records, 3 joints, two runs in lock step, measured
@@ -148,16 +171,25 @@ RUN_OVERHEAD_S = 0.25e-3
 #: from the cache and the first table imports pandas (through pyarrow), then the store
 #: is opened and consolidated; 0.5-0.6 s for ``examples/table1.toml`` (6 runs) there.
 FIXED_OVERHEAD_S = 0.5
-#: Cost of a step relative to :data:`STEP_COST_S`, by (engine, integrator), measured
-#: there on 64 runs of 70 s (native) and 4 runs of 20 s (MuJoCo), 2 threads: native
-#: RK4 2.9-3.0; MuJoCo (``mj_step`` from the compiled loop) 34-41 with the
-#: semi-implicit Euler step and 130-140 with RK4.
-COST_FACTORS = {
-    ("native", "semi_implicit_euler"): 1.0,
-    ("native", "rk4"): 3.0,
-    ("mujoco", "semi_implicit_euler"): 35.0,
-    ("mujoco", "rk4"): 130.0,
-}
+
+
+def step_cost_factor(engine: str, integrator: str) -> float:
+    """Cost of an arm step relative to :data:`STEP_COST_S` on ``engine`` with ``integrator``.
+
+    Read from the engine's registration (meta ``costs``, measured where it is
+    registered). An engine that states no cost for the integrator counts as
+    the native Euler step (1.0), with one log message saying so.
+    """
+    costs = ENGINES.get(engine, "run.engine").meta.get("costs", {})
+    if integrator not in costs:
+        log.warning(
+            "engine %r states no step cost for integrator %r; the estimate counts it as 1",
+            engine,
+            integrator,
+        )
+        return 1.0
+    return float(costs[integrator])
+
 
 _MISSING = object()
 _SPEC_KEYS = ("linspace", "geomspace", "logspace", "range", "values")
@@ -166,230 +198,8 @@ _SIG = 12  # significant digits of generated sweep values
 
 
 # --- messages --------------------------------------------------------------------------------
-def _fmt(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 80 else text[:77] + "..."
-
-
-_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
-
-
-def _quote(key: str) -> str:
-    return key if _BARE.match(key) else json.dumps(key)
-
-
 def _sweep_path(key: str, index: int | None = None) -> str:
     return f"sweep.{_quote(key)}" + ("" if index is None else f"[{index}]")
-
-
-def _did_you_mean(key: str, allowed: tuple[str, ...] | list[str]) -> str:
-    names = [str(a) for a in allowed]
-    same = [a for a in names if a.lower() == str(key).lower()]
-    close = same or difflib.get_close_matches(str(key), names, n=1, cutoff=0.6)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _unknown(where: str, data: Mapping[str, Any], allowed: tuple[str, ...], note: str = ""):
-    """Raise for the first key of ``data`` not in ``allowed``."""
-    for key in data:
-        if key not in allowed:
-            raise ParameterError(
-                f"{where}.{_quote(str(key))}: unknown key{note}; allowed keys are "
-                f"{sorted(allowed)}{_did_you_mean(key, allowed)}"
-            )
-
-
-def _table(where: str, value: Any) -> Mapping[str, Any]:
-    if not isinstance(value, Mapping):
-        raise ParameterError(f"{where}: must be a table, got {_fmt(value)}")
-    for key in value:
-        if not isinstance(key, str):
-            raise ParameterError(f"{where}: keys must be strings, got {_fmt(key)}")
-    return value
-
-
-# --- value checks ----------------------------------------------------------------------------
-def _is_number(x: Any) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool)
-
-
-def _real(
-    where: str,
-    value: Any,
-    unit: str = "",
-    *,
-    positive: bool = False,
-    nonnegative: bool = False,
-    maximum: float | None = None,
-) -> float:
-    u = f" [{unit}]" if unit else ""
-    if not _is_number(value):
-        raise ParameterError(f"{where}: must be a number{u}, got {_fmt(value)}")
-    try:
-        out = float(value)
-    except OverflowError:
-        raise ParameterError(f"{where}: must be a finite number{u}, got {_fmt(value)}") from None
-    if not math.isfinite(out):
-        raise ParameterError(f"{where}: must be a finite number{u}, got {_fmt(value)}")
-    if positive and out <= 0.0:
-        raise ParameterError(f"{where}: must be > 0{u}, got {_fmt(value)}")
-    if nonnegative and out < 0.0:
-        raise ParameterError(f"{where}: must be >= 0{u}, got {_fmt(value)}")
-    if maximum is not None and out > maximum:
-        raise ParameterError(f"{where}: must be <= {maximum:g}{u}, got {_fmt(value)}")
-    return out
-
-
-def _int(where: str, value: Any, *, minimum: int = 0, maximum: int | None = None) -> int:
-    if not isinstance(value, int) or isinstance(value, bool):
-        raise ParameterError(f"{where}: must be an integer, got {_fmt(value)}")
-    if value < minimum or (maximum is not None and value > maximum):
-        top = "" if maximum is None else f" and <= {maximum}"
-        raise ParameterError(f"{where}: must be >= {minimum}{top}, got {value}")
-    return int(value)
-
-
-def _choice(where: str, value: Any, allowed: tuple[str, ...]) -> str:
-    if not isinstance(value, str) or value not in allowed:
-        hint = _did_you_mean(value, allowed) if isinstance(value, str) else ""
-        raise ParameterError(f"{where}: must be one of {list(allowed)}, got {_fmt(value)}{hint}")
-    return value
-
-
-def _vector(
-    where: str, value: Any, n: int, unit: str = "", *, nonnegative: bool = False
-) -> list[float]:
-    if not isinstance(value, list) or len(value) != n:
-        raise ParameterError(
-            f"{where}: must be a list of {n} numbers{f' [{unit}]' if unit else ''}, "
-            f"got {_fmt(value)}"
-        )
-    return [_real(f"{where}[{i}]", x, unit, nonnegative=nonnegative) for i, x in enumerate(value)]
-
-
-def _gain(where: str, value: Any, n: int, unit: str) -> float | list[float]:
-    """A diagonal gain: a number (every joint) or one value per joint, >= 0."""
-    if isinstance(value, list):
-        return _vector(where, value, n, unit, nonnegative=True)
-    if not _is_number(value):
-        raise ParameterError(
-            f"{where}: must be a number or a list of {n} numbers (one per joint) [{unit}], "
-            f"got {_fmt(value)}"
-        )
-    return _real(where, value, unit, nonnegative=True)
-
-
-def _point(where: str, value: Any) -> list[float]:
-    return _vector(where, value, 2, "m")
-
-
-# --- controllers -----------------------------------------------------------------------------
-_GAIN_KEYS = ("k", "A", "B", "C", "neutral_deg")
-
-
-@dataclass(frozen=True)
-class ControllerKind:
-    """A controller an experiment file may name.
-
-    Parameters
-    ----------
-    name : str
-        The name in ``run.controller``.
-    factory : callable
-        ``factory(gains: TaskSpaceGains) -> Controller``: a fresh controller.
-    gains : mapping
-        Default gains that differ from eq. 4's (k 20 N/m, A (0, 0, 0.05) N m/rad,
-        B 0.01 N m s/rad, C 0.15 1/s), for example ``{"k": 80.0}``.
-    description : str
-        One line for listings.
-    """
-
-    name: str
-    factory: Callable[[Any], Any]
-    gains: Mapping[str, Any] = field(default_factory=dict)
-    description: str = ""
-
-    def default_gains(self, n: int) -> dict[str, Any]:
-        """The resolved default gains for an arm of ``n`` joints."""
-        out: dict[str, Any] = {
-            "k": 20.0,
-            "A": [0.0] * (n - 1) + [0.05],
-            "B": 0.01,
-            "C": 0.15,
-            "neutral_deg": _default_posture(n),
-        }
-        out.update(self.gains)
-        return out
-
-
-_CONTROLLERS: dict[str, ControllerKind] = {}
-
-
-def register_controller(
-    name: str,
-    factory: Callable[[Any], Any],
-    *,
-    gains: Mapping[str, Any] | None = None,
-    description: str = "",
-    replace: bool = False,
-) -> ControllerKind:
-    """Make ``name`` a controller kind of experiment files.
-
-    Parameters
-    ----------
-    name : str
-        The name in ``run.controller`` (letters, digits, ``_`` and ``-``).
-    factory : callable
-        ``factory(gains: TaskSpaceGains) -> Controller``; called once per run.
-    gains : mapping, optional
-        Its default gains where they differ from eq. 4's (keys k, A, B, C,
-        neutral_deg; numbers, or lists of 3 for a per-joint gain of the paper's arm).
-    description : str
-        One line for listings.
-    replace : bool
-        Replace a registered kind of the same name (otherwise that raises).
-
-    Returns
-    -------
-    ControllerKind
-    """
-    if not isinstance(name, str) or not _BARE.match(name):
-        raise ParameterError(
-            f"controller name must be letters, digits, '_' or '-', got {_fmt(name)}"
-        )
-    if not callable(factory):
-        raise ParameterError(f"factory of controller {name!r} must be callable")
-    if name in _CONTROLLERS and not replace:
-        raise ParameterError(
-            f"controller {name!r} is registered already; pass replace=True to replace it"
-        )
-    gains = dict(gains or {})
-    _unknown(f"controller {name!r} gains", gains, _GAIN_KEYS)
-    kind = ControllerKind(name, factory, gains, description)
-    _resolve_gains(f"controller {name!r} gains", {}, kind, 3)  # checks the defaults
-    _CONTROLLERS[name] = kind
-    _MEMO.cache_clear()
-    return kind
-
-
-def controller_kinds() -> tuple[str, ...]:
-    """Names of the registered controller kinds, in registration order."""
-    return tuple(_CONTROLLERS)
-
-
-def _register_paper_controllers() -> None:
-    from tacitarm.controllers.feedback import FeedbackController, TacitLearningController
-
-    register_controller("pd", FeedbackController, description="eq. 1: task-space PD")
-    register_controller(
-        "tacit", TacitLearningController, description="eq. 2: PD plus tacit learning"
-    )
-    register_controller(
-        "high_gain_pd",
-        FeedbackController,
-        gains={"k": 80.0},
-        description="eq. 1 with 4 k (80 N/m)",
-    )
 
 
 # --- the [run] table -------------------------------------------------------------------------
@@ -425,28 +235,7 @@ RUN_KEYS = (
     *_COMMON_KEYS[1:],
 )
 _SEGMENT_KEYS = ("length_m", "mass_kg", "com_m", "inertia_kg_m2", "name")
-_TASK_KEYS = {
-    "line": ("kind", "p1", "p2", "frequency_hz", "tilt_deg", "phase_deg"),
-    "centre_out": (
-        "kind",
-        "centre",
-        "radius_m",
-        "n_targets",
-        "n_trials",
-        "hold_s",
-        "reach_s",
-        "dwell_s",
-        "back_s",
-        "seed",
-    ),
-}
-_FIELD_KEYS = {"none": ("kind",), "curl": ("kind", "b"), "matrix": ("kind", "B")}
 _TABLES = ("gains", "task", "field")
-
-
-def _default_posture(n: int) -> list[float]:
-    """(0, 90, 0, ...) degrees: the paper's start and neutral posture, for n joints."""
-    return [0.0, 90.0] + [0.0] * (n - 2) if n >= 2 else [0.0] * n
 
 
 def _kind_keys(where: str, data: Mapping[str, Any], key: str, allowed: tuple[str, ...], kind):
@@ -523,86 +312,30 @@ def _resolve_arm(raw: Mapping[str, Any], where: str) -> tuple[dict[str, Any], in
     return out, n
 
 
-def _resolve_gains(
-    where: str, raw: Any, kind: ControllerKind, n: int
-) -> dict[str, float | list[float]]:
+def _resolve_part(registry: Any, where: str, raw: Any, default: str, n: int) -> dict[str, Any]:
+    """A task's or field's table: its ``kind``, then that part's own schema."""
     raw = _table(where, raw)
-    _unknown(where, raw, _GAIN_KEYS)
-    d = kind.default_gains(n)
-    d.update(raw)
-    return {
-        "k": _real(f"{where}.k", d["k"], "N/m", nonnegative=True),
-        "A": _gain(f"{where}.A", d["A"], n, "N m/rad"),
-        "B": _gain(f"{where}.B", d["B"], n, "N m s/rad"),
-        "C": _gain(f"{where}.C", d["C"], n, "1/s"),
-        "neutral_deg": _vector(f"{where}.neutral_deg", d["neutral_deg"], n, "deg"),
-    }
-
-
-def _resolve_task(where: str, raw: Any) -> dict[str, Any]:
-    raw = _table(where, raw)
-    kind = _choice(f"{where}.kind", raw.get("kind", "line"), tuple(_TASK_KEYS))
-    allowed = _TASK_KEYS[kind]
+    kind = raw.get("kind", default)
+    part = registry.get(kind, f"{where}.kind")
     for key in raw:
-        if key not in allowed and any(key in keys for keys in _TASK_KEYS.values()):
+        if key == "kind" or key in part.keys:
+            continue
+        others = [registry.get(o) for o in registry.names() if o != kind]
+        if any(key in o.keys for o in others):
             raise ParameterError(
                 f"{where}.{_quote(key)}: does not apply to kind = {kind!r}; its keys are "
-                f"{sorted(allowed)}"
+                f"{sorted(('kind', *part.keys))}"
             )
-    _unknown(where, raw, allowed, f" for task kind {kind!r}")
-    g = raw.get
-    if kind == "line":
-        out = {
-            "kind": "line",
-            "p1": _point(f"{where}.p1", g("p1", [0.25, -0.5])),
-            "p2": _point(f"{where}.p2", g("p2", [0.35, -0.1])),
-            "frequency_hz": _real(
-                f"{where}.frequency_hz", g("frequency_hz", 0.5), "Hz", positive=True
-            ),
-            "tilt_deg": _real(f"{where}.tilt_deg", g("tilt_deg", 0.0), "deg"),
-            "phase_deg": _real(f"{where}.phase_deg", g("phase_deg", 0.0), "deg"),
-        }
-        if out["p1"] == out["p2"]:
-            raise ParameterError(f"{where}.p2: must differ from p1, both are {out['p1']}")
-        return out
-    out = {
-        "kind": "centre_out",
-        "centre": _point(f"{where}.centre", g("centre", [0.3, -0.3])),
-        "radius_m": _real(f"{where}.radius_m", g("radius_m", 0.1), "m", positive=True),
-        "n_targets": _int(f"{where}.n_targets", g("n_targets", 8), minimum=1, maximum=10_000),
-        "n_trials": _int(f"{where}.n_trials", g("n_trials", 48), minimum=1, maximum=100_000),
-    }
-    for key, pos in (("hold_s", False), ("reach_s", True), ("dwell_s", False), ("back_s", True)):
-        out[key] = _real(f"{where}.{key}", g(key, 0.5), "s", positive=pos, nonnegative=True)
-    out["seed"] = _int(f"{where}.seed", g("seed", 0), minimum=0, maximum=2**63 - 1)
+    out = {"kind": kind, **part.resolve(where, raw, n, skip=("kind",))}
+    check = part.meta.get("validate")
+    if check is not None:
+        check(where, out)
     return out
 
 
-def _resolve_field(where: str, raw: Any) -> dict[str, Any]:
-    raw = _table(where, raw)
-    kind = _choice(f"{where}.kind", raw.get("kind", "none"), tuple(_FIELD_KEYS))
-    _unknown(where, raw, _FIELD_KEYS[kind], f" for field kind {kind!r}")
-    if kind == "none":
-        return {"kind": "none"}
-    if kind == "curl":
-        if "b" not in raw:
-            raise ParameterError(f"{where}.b: missing; a curl field needs b [N s/m]")
-        return {"kind": "curl", "b": _real(f"{where}.b", raw["b"], "N s/m")}
-    if "B" not in raw:
-        raise ParameterError(f"{where}.B: missing; a matrix field needs B, 2x2 [N s/m]")
-    rows = raw["B"]
-    if not isinstance(rows, list) or len(rows) != 2:
-        raise ParameterError(f"{where}.B: must be a 2x2 list of lists [N s/m], got {_fmt(rows)}")
-    return {
-        "kind": "matrix",
-        "B": [_vector(f"{where}.B[{i}]", r, 2, "N s/m") for i, r in enumerate(rows)],
-    }
-
-
-def _task_period(task: Mapping[str, Any]) -> float:
-    if task["kind"] == "line":
-        return 1.0 / task["frequency_hz"]
-    return task["hold_s"] + task["reach_s"] + task["dwell_s"] + task["back_s"]
+def _part_object(registry: Any, table: Mapping[str, Any]) -> Any:
+    """Build the part a resolved task or field table describes."""
+    return registry.get(table["kind"]).build(**{k: x for k, x in table.items() if k != "kind"})
 
 
 def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
@@ -610,33 +343,29 @@ def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
     _unknown(where, raw, RUN_KEYS)
     out, n = _resolve_arm(raw, where)
     name = raw.get("controller", "tacit")
-    if not isinstance(name, str) or name not in _CONTROLLERS:
-        hint = _did_you_mean(name, tuple(_CONTROLLERS)) if isinstance(name, str) else ""
-        raise ParameterError(
-            f"{where}.controller: must be one of {list(_CONTROLLERS)} (or a kind registered "
-            f"with tacitarm.sweeps.register_controller), got {_fmt(name)}{hint}"
-        )
+    part = CONTROLLERS.get(name, f"{where}.controller")
     out["controller"] = name
-    out["gains"] = _resolve_gains(f"{where}.gains", raw.get("gains", {}), _CONTROLLERS[name], n)
-    task = out["task"] = _resolve_task(f"{where}.task", raw.get("task", {}))
-    out["field"] = _resolve_field(f"{where}.field", raw.get("field", {}))
-    out["q0_deg"] = _vector(f"{where}.q0_deg", raw.get("q0_deg", _default_posture(n)), n, "deg")
+    out["gains"] = part.resolve(f"{where}.gains", raw.get("gains", {}), n)
+    out["task"] = _resolve_part(TASKS, f"{where}.task", raw.get("task", {}), "line", n)
+    out["field"] = _resolve_part(FIELDS, f"{where}.field", raw.get("field", {}), "none", n)
+    task = _task_cached(_canonical(out["task"]))
+    out["q0_deg"] = _vector(f"{where}.q0_deg", raw.get("q0_deg", posture_deg(n)), n, "deg")
     out["qd0_deg_s"] = _vector(f"{where}.qd0_deg_s", raw.get("qd0_deg_s", [0.0] * n), n, "deg/s")
-    period = _task_period(task)
-    default_duration = task["n_trials"] * period if task["kind"] == "centre_out" else 70.0
+    period = task.period
+    default_duration = task.natural_duration() or PAPER_DURATION
     duration = _real(
         f"{where}.duration_s", raw.get("duration_s", default_duration), "s", positive=True
     )
     dt = _real(f"{where}.dt_s", raw.get("dt_s", 1e-3), "s", positive=True, maximum=1.0)
-    per = round(period / dt)
-    if per < 2 or abs(per * dt - period) > 1e-9 * period:
-        what = "cycle" if task["kind"] == "line" else "trial"
+    per = whole_steps(period, dt, minimum=2)
+    if per is None:
+        what = task.segment_kind
         raise ParameterError(
             f"{where}.dt_s: must divide the task's {period:g} s {what} into a whole number "
             f"(>= 2) of steps, got {dt!r} ({period / dt:.6g} steps; for example 0.001 or 0.0005)"
         )
-    steps = round(duration / dt)
-    if abs(steps * dt - duration) > 1e-9 * duration:
+    steps = whole_steps(duration, dt, minimum=0)
+    if steps is None:
         raise ParameterError(
             f"{where}.duration_s: must be a whole number of steps of dt_s = {dt!r}, got "
             f"{duration!r} ({duration / dt:.6g} steps)"
@@ -650,13 +379,11 @@ def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
         )
     out["duration_s"] = duration
     out["dt_s"] = dt
-    from tacitarm.engines import ENGINE_NAMES
-    from tacitarm.simulation.batch import INTEGRATORS, parse_record
 
     out["integrator"] = _choice(
         f"{where}.integrator", raw.get("integrator", "semi_implicit_euler"), INTEGRATORS
     )
-    out["engine"] = _choice(f"{where}.engine", raw.get("engine", "native"), ENGINE_NAMES)
+    out["engine"] = _choice(f"{where}.engine", raw.get("engine", "native"), engine_names())
     record = raw.get("record", "cycles")
     try:
         parse_record(record)
@@ -680,9 +407,6 @@ def _canonical(obj: Any) -> str:
 @functools.lru_cache(maxsize=4096)
 def _arm_cached(text: str):
     a = json.loads(text)
-    from tacitarm.arm.anthropometry import de_leva_arm
-    from tacitarm.arm.model import ArmParams, Segment
-    from tacitarm.experiments.presets import paper_arm
 
     if a["arm"] == "paper":
         return paper_arm(a["load_kg"], com=a["com"], mass_scale=a["mass_scale"])
@@ -708,53 +432,15 @@ def _arm_part(spec: Mapping[str, Any]) -> str:
 
 @functools.lru_cache(maxsize=4096)
 def _task_cached(text: str):
-    t = json.loads(text)
-    from tacitarm.tasks import CentreOutTask, LineTask
-
-    if t["kind"] == "line":
-        return LineTask(
-            p1=tuple(t["p1"]),
-            p2=tuple(t["p2"]),
-            frequency=t["frequency_hz"],
-            tilt=math.radians(t["tilt_deg"]),
-            phase=math.radians(t["phase_deg"]),
-            name=f"line tilted {t['tilt_deg']:g} deg",
-        )
-    return CentreOutTask(
-        centre=tuple(t["centre"]),
-        radius=t["radius_m"],
-        n_targets=t["n_targets"],
-        n_trials=t["n_trials"],
-        hold=t["hold_s"],
-        reach=t["reach_s"],
-        dwell=t["dwell_s"],
-        back=t["back_s"],
-        seed=t["seed"],
-    )
+    return _part_object(TASKS, json.loads(text))
 
 
-def _gains_object(spec: Mapping[str, Any]):
-    from tacitarm.controllers.feedback import TaskSpaceGains
-
-    g = spec["gains"]
-    return TaskSpaceGains(
-        neutral=tuple(math.radians(x) for x in g["neutral_deg"]),
-        k=g["k"],
-        A=g["A"],
-        B=g["B"],
-        C=g["C"],
-    )
+def _controller_object(spec: Mapping[str, Any]):
+    return CONTROLLERS.get(spec["controller"]).build(**spec["gains"])
 
 
 def _field_object(spec: Mapping[str, Any]):
-    from tacitarm.engines.fields import VelocityField
-
-    f = spec["field"]
-    if f["kind"] == "none":
-        return None
-    if f["kind"] == "curl":
-        return VelocityField.curl(f["b"])
-    return VelocityField(tuple(tuple(r) for r in f["B"]))
+    return _part_object(FIELDS, spec["field"])
 
 
 def _check_objects(spec: Mapping[str, Any], where: str) -> None:
@@ -762,7 +448,7 @@ def _check_objects(spec: Mapping[str, Any], where: str) -> None:
     for part, make in (
         ("arm", lambda: _arm_cached(_arm_part(spec))),
         ("task", lambda: _task_cached(_canonical(spec["task"]))),
-        ("gains", lambda: _gains_object(spec)),
+        ("gains", lambda: _controller_object(spec)),
         ("field", lambda: _field_object(spec)),
     ):
         try:
@@ -785,8 +471,6 @@ class _Memo:
     """
 
     def __init__(self, size: int) -> None:
-        import collections
-        import threading
 
         self.size = size
         self.data: collections.OrderedDict[tuple[str, str], str] = collections.OrderedDict()
@@ -812,6 +496,16 @@ class _Memo:
 
 
 _MEMO = _Memo(65536)
+
+
+def _forget() -> None:
+    """A part was registered or removed: resolved tables and built parts may differ now."""
+    _MEMO.cache_clear()
+    _task_cached.cache_clear()
+
+
+for _registry in (CONTROLLERS, TASKS, FIELDS, ENGINES):
+    _registry.on_change(_forget)
 
 
 def _resolve_cached(text: str, where: str) -> str:
@@ -904,6 +598,24 @@ def check_sweep(specs: Sequence[Mapping[str, Any]]) -> None:
 
 
 # --- building a Run ------------------------------------------------------------------------
+def describe_spec(spec: Mapping[str, Any]) -> str:
+    """One line: controller and gains, arm and load, task, field and duration of a run table.
+
+    Each part's phrase comes from its registration (:meth:`tacitarm._registry.Part.summary`),
+    so a plugin's parts are described as well as the built-in ones.
+    """
+    s = resolve_run(spec)
+    ctrl = CONTROLLERS.get(s["controller"]).summary(s["gains"])
+    what = TASKS.get(s["task"]["kind"]).summary(s["task"])
+    fld = FIELDS.get(s["field"]["kind"]).summary(s["field"])
+    if fld:
+        what += f", {fld}"
+    return (
+        f"{ctrl}; {s['arm']} arm, load {s['load_kg']:g} kg (times {s['mass_scale']:g}); "
+        f"{what}; {s['duration_s']:g} s"
+    )
+
+
 def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
     """A :class:`tacitarm.Run` from one run table (for example one of :meth:`Experiment.specs`).
 
@@ -923,10 +635,9 @@ def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
         With a fresh controller of its own; ``meta`` holds ``controller_name``.
         ``spec["record"]`` is not part of a Run: pass it to ``simulate_batch``.
     """
-    from tacitarm.simulation.batch import Run
 
     s = spec if resolved else resolve_run(spec)
-    controller = _CONTROLLERS[s["controller"]].factory(_gains_object(s))
+    controller = _controller_object(s)
     return Run(
         arm=_arm_cached(_arm_part(s)),
         controller=controller,
@@ -1067,10 +778,11 @@ def _check_path(path: str, where: str) -> list[str | int]:
     out.append(head)
     rest = parts[1:]
     sub: dict[str, tuple[str, ...]] = {
-        "gains": _GAIN_KEYS,
-        "task": tuple(dict.fromkeys(itertools.chain(*_TASK_KEYS.values()))),
-        "field": tuple(dict.fromkeys(itertools.chain(*_FIELD_KEYS.values()))),
+        head: tuple(dict.fromkeys(itertools.chain(*(reg.get(n).keys for n in reg.names()))))
+        for head, reg in (("gains", CONTROLLERS), ("task", TASKS), ("field", FIELDS))
     }
+    sub["task"] = ("kind", *sub["task"])
+    sub["field"] = ("kind", *sub["field"])
     if head in sub:
         if not rest:
             raise ParameterError(
@@ -1277,6 +989,10 @@ class Experiment:
         The file's ``description``.
     source : str or None
         The file the experiment was read from.
+    plugins : tuple of str
+        The modules of ``[plugins] modules``, imported before the runs were
+        checked (they register the file's own parts); a worker that builds
+        the runs imports them too.
     """
 
     name: str
@@ -1284,6 +1000,7 @@ class Experiment:
     sweep: dict[str, Any]
     description: str = ""
     source: str | None = field(default=None, compare=False)
+    plugins: tuple[str, ...] = ()
     _specs: tuple[str, ...] = field(default=(), repr=False, compare=False)
     _points: tuple[tuple[Any, ...], ...] = field(default=(), repr=False, compare=False)
     _digest: str = field(default="", repr=False, compare=False)
@@ -1349,7 +1066,7 @@ class Experiment:
 
         Each arm step costs :data:`STEP_COST_S` (76 ns, native engine,
         semi-implicit Euler, per-cycle records, measured on a 2-core machine;
-        times :data:`COST_FACTORS` for RK4 and MuJoCo) and each run
+        times :func:`step_cost_factor` for RK4 and MuJoCo) and each run
         :data:`RUN_OVERHEAD_S` (0.25 ms: building, tables, classification,
         store) besides, and the sweep :data:`FIXED_OVERHEAD_S` (0.5 s); the
         runs share the threads. Neither the start of the process (about 1 s)
@@ -1370,7 +1087,7 @@ class Experiment:
         total = 0.0
         longest = 0.0
         for s in self.specs():
-            f = COST_FACTORS[(s["engine"], s["integrator"])]
+            f = step_cost_factor(s["engine"], s["integrator"])
             c = f * STEP_COST_S * round(s["duration_s"] / s["dt_s"])
             total += c
             longest = max(longest, c)
@@ -1436,7 +1153,16 @@ def _flat(d: Mapping[str, Any], prefix: str) -> dict[str, Any]:
 
 
 # --- loading ---------------------------------------------------------------------------------
-_TOP_KEYS = ("name", "description", "run", "sweep")
+_TOP_KEYS = ("name", "description", "plugins", "run", "sweep")
+
+
+def _load_file_plugins(data: Mapping[str, Any]) -> tuple[str, ...]:
+    """Import the modules of an experiment file's ``[plugins]`` table."""
+    if "plugins" not in data:
+        return ()
+    table = _table("plugins", data["plugins"])
+    _unknown("plugins", table, ("modules",))
+    return load_plugins(table.get("modules", []), "plugins.modules")
 
 
 def _read(source: Any) -> tuple[dict[str, Any], str | None]:
@@ -1491,6 +1217,7 @@ def load_experiment(source: str | os.PathLike[str] | Mapping[str, Any]) -> Exper
     """
     data, path = _read(source)
     _unknown("experiment", data, _TOP_KEYS, " at the top level")
+    plugins = _load_file_plugins(data)
     name = data.get("name", Path(path).stem if path else "experiment")
     if not isinstance(name, str) or not name.strip():
         raise ParameterError(f"name: must be a non-empty string, got {_fmt(name)}")
@@ -1564,12 +1291,18 @@ def load_experiment(source: str | os.PathLike[str] | Mapping[str, Any]) -> Exper
         _specs=tuple(specs),
         _points=tuple(tuple(p) for p in points),
         _digest=digest,
-        _document=_document(name, description, raw, data.get("sweep")),
+        _document=_document(name, description, raw, data.get("sweep"), plugins),
+        plugins=plugins,
     )
 
 
-def _document(name: str, description: str, raw: Any, sweep: Any) -> dict[str, Any]:
-    doc = {"name": name, "description": description, "run": raw}
+def _document(
+    name: str, description: str, raw: Any, sweep: Any, plugins: tuple[str, ...] = ()
+) -> dict[str, Any]:
+    doc: dict[str, Any] = {"name": name, "description": description}
+    if plugins:
+        doc["plugins"] = {"modules": list(plugins)}
+    doc["run"] = raw
     if sweep is not None:
         doc["sweep"] = sweep
     return json.loads(_dump(doc))
@@ -1611,6 +1344,3 @@ def _points(grid: Mapping[str, list[Any]], sample: Mapping[str, Any] | None):
     axes = list(grid.values())
     inner = _samples(sample) if sample is not None else [[]]
     return [(*g, *s) for g in itertools.product(*axes) for s in inner]
-
-
-_register_paper_controllers()

@@ -19,19 +19,27 @@ from typing import Any, ClassVar
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._registry import Registry
 from tacitarm.kernel import Kernel
 
-__all__ = ["TASK_KINDS", "Task", "register_task", "task_from_dict"]
+__all__ = ["TASKS", "Task", "task_class", "task_from_dict"]
 
-TASK_KINDS: dict[str, type[Task]] = {}
+#: The tasks: each registers in its own file with its parameter schema. The factory
+#: takes the checked parameters as keywords and returns the :class:`Task`; ``cls``
+#: (meta) is the class whose ``kind`` :func:`task_from_dict` rebuilds.
+TASKS: Registry[Task] = Registry("task")
 
 
-def register_task(cls: type[Task]) -> type[Task]:
-    """Class decorator: register a task class under its ``kind``."""
-    if cls.kind in TASK_KINDS and TASK_KINDS[cls.kind] is not cls:
-        raise ValueError(f"task kind {cls.kind!r} is already registered")
-    TASK_KINDS[cls.kind] = cls
-    return cls
+def task_class(kind: str) -> type[Task]:
+    """The task class whose :attr:`Task.kind` is ``kind`` (as saved by :meth:`Task.to_dict`)."""
+    classes = {}
+    for name in TASKS.names():
+        cls = TASKS.get(name).meta.get("cls")
+        if cls is not None:
+            classes[cls.kind] = cls
+    if kind not in classes:
+        raise v.ParameterError(f"task kind must be one of {sorted(classes)}, got {kind!r}")
+    return classes[kind]
 
 
 def task_from_dict(data: Mapping[str, Any]) -> Task:
@@ -42,9 +50,7 @@ def task_from_dict(data: Mapping[str, Any]) -> Task:
     """
     data = dict(data)
     kind = data.pop("kind", "line")
-    if kind not in TASK_KINDS:
-        raise v.ParameterError(f"task kind must be one of {sorted(TASK_KINDS)}, got {kind!r}")
-    return TASK_KINDS[kind].from_dict(data)
+    return task_class(kind).from_dict(data)
 
 
 class Task(ABC):
@@ -85,6 +91,19 @@ class Task(ABC):
         last step of each segment, in order. The compiled kernel's segment index
         of step ``j`` must be ``k`` for the steps of row ``k`` (a test checks it).
         """
+
+    @property
+    @abstractmethod
+    def period(self) -> float:
+        """Length of one segment (cycle or trial) [s]."""
+
+    def natural_duration(self) -> float | None:
+        """The run length the task itself implies [s] (all its trials), or ``None``.
+
+        A periodic task (a cycle repeated for ever) has none; a run of it lasts
+        what the experiment says (the paper's 70 s by default).
+        """
+        return None
 
     @abstractmethod
     def max_distance(self) -> float:

@@ -13,6 +13,7 @@ trial.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -21,8 +22,9 @@ import numpy as np
 from numba import njit
 
 from tacitarm import _validation as v
+from tacitarm._registry import Param
 from tacitarm.kernel import Kernel
-from tacitarm.tasks.base import Task, register_task
+from tacitarm.tasks.base import TASKS, Task
 
 __all__ = ["CentreOutTask"]
 
@@ -84,7 +86,6 @@ def centre_out_target(j, t, params, state, r, rd, rdd):
     return trial
 
 
-@register_task
 @dataclass(frozen=True)
 class CentreOutTask(Task):
     """Centre-out reaching to ``n_targets`` targets on a circle.
@@ -146,6 +147,15 @@ class CentreOutTask(Task):
         return self.hold + self.reach + self.dwell + self.back
 
     @property
+    def period(self) -> float:
+        """Duration of one trial [s] (the segment of the metrics)."""
+        return self.trial_duration
+
+    def natural_duration(self) -> float:
+        """All the trials [s]: ``n_trials`` times the trial's duration."""
+        return self.n_trials * self.trial_duration
+
+    @property
     def directions(self) -> np.ndarray:
         """Angles of the targets [rad], shape ``(n_targets,)``."""
         return 2.0 * math.pi * np.arange(self.n_targets) / self.n_targets
@@ -170,8 +180,8 @@ class CentreOutTask(Task):
     def steps_per_trial(self, dt: float) -> int:
         """Steps of ``dt`` [s] in one trial; raises unless it is a whole number (>= 2)."""
         T = self.trial_duration
-        per = round(T / dt)
-        if per < 2 or abs(per * dt - T) > 1e-9 * T:
+        per = v.whole_steps(T, dt, minimum=2)
+        if per is None:
             raise v.ParameterError(
                 f"dt [s] = {dt!r} must divide the trial duration of {T!r} s into a whole "
                 "number (>= 2) of steps"
@@ -236,3 +246,51 @@ class CentreOutTask(Task):
     def extent(self) -> float:
         """Diameter of the circle [m]."""
         return 2.0 * self.radius if self.n_targets > 1 else self.radius
+
+
+def _centre_out_from_table(
+    centre: list[float],
+    radius_m: float,
+    n_targets: int,
+    n_trials: int,
+    hold_s: float,
+    reach_s: float,
+    dwell_s: float,
+    back_s: float,
+    seed: int,
+) -> CentreOutTask:
+    """A :class:`CentreOutTask` from an experiment file's ``[run.task]``."""
+    return CentreOutTask(
+        centre=tuple(centre),
+        radius=radius_m,
+        n_targets=n_targets,
+        n_trials=n_trials,
+        hold=hold_s,
+        reach=reach_s,
+        dwell=dwell_s,
+        back=back_s,
+        seed=seed,
+    )
+
+
+_D = {f.name: f.default for f in dataclasses.fields(CentreOutTask)}
+TASKS.register(
+    "centre_out",
+    _centre_out_from_table,
+    params=(
+        Param("centre", "point", "m", list(_D["centre"]), doc="centre of the circle"),
+        Param("radius_m", "real", "m", _D["radius"], positive=True, doc="radius of the circle"),
+        Param("n_targets", "int", "", _D["n_targets"], minimum=1, maximum=10_000),
+        Param("n_trials", "int", "", _D["n_trials"], minimum=1, maximum=100_000),
+        Param("hold_s", "real", "s", _D["hold"], minimum=0.0, doc="hold at the centre"),
+        Param("reach_s", "real", "s", _D["reach"], positive=True, doc="the reach out"),
+        Param("dwell_s", "real", "s", _D["dwell"], minimum=0.0, doc="rest at the target"),
+        Param("back_s", "real", "s", _D["back"], positive=True, doc="the return"),
+        Param("seed", "int", "", _D["seed"], minimum=0, maximum=2**63 - 1, doc="target order"),
+    ),
+    description="centre-out reaching to targets on a circle, in trials",
+    cls=CentreOutTask,
+    summary=lambda t: (
+        f"centre-out, {t['n_targets']} targets at {t['radius_m']:g} m, {t['n_trials']} trials"
+    ),
+)

@@ -17,8 +17,9 @@ import numpy as np
 from numba import njit
 
 from tacitarm import _validation as v
+from tacitarm._registry import Param
 from tacitarm.kernel import Kernel, fma
-from tacitarm.tasks.base import Task, register_task
+from tacitarm.tasks.base import TASKS, Task
 
 __all__ = ["LineTask", "multidirectional"]
 
@@ -67,7 +68,6 @@ def line_target(j, t, params, state, r, rd, rdd):
     return int(osc[4])
 
 
-@register_task
 @dataclass(frozen=True)
 class LineTask(Task):
     """A target moving sinusoidally along a line (eq. 3).
@@ -157,8 +157,8 @@ class LineTask(Task):
 
     def steps_per_cycle(self, dt: float) -> int:
         """Steps of ``dt`` [s] in one cycle; raises unless the period is a whole number (>= 2)."""
-        per = round(self.period / dt)
-        if per < 2 or abs(per * dt - self.period) > 1e-9 * self.period:
+        per = v.whole_steps(self.period, dt, minimum=2)
+        if per is None:
             raise v.ParameterError(
                 f"dt [s] = {dt!r} must divide the task's period of {self.period!r} s "
                 "into a whole number (>= 2) of steps"
@@ -207,3 +207,40 @@ def multidirectional(
     n = v.integer("directions", directions, minimum=1)
     spacing = v.real("spacing [rad]", spacing)
     return tuple(base.tilted(i * spacing, name=f"direction {i + 1}") for i in range(n))
+
+
+def _line_from_table(
+    p1: list[float], p2: list[float], frequency_hz: float, tilt_deg: float, phase_deg: float
+) -> LineTask:
+    """A :class:`LineTask` from an experiment file's ``[run.task]`` (angles in degrees)."""
+    return LineTask(
+        p1=tuple(p1),
+        p2=tuple(p2),
+        frequency=frequency_hz,
+        tilt=math.radians(tilt_deg),
+        phase=math.radians(phase_deg),
+        name=f"line tilted {tilt_deg:g} deg",
+    )
+
+
+def _check_line(where: str, params: dict) -> None:
+    if params["p1"] == params["p2"]:
+        raise v.ParameterError(f"{where}.p2: must differ from p1, both are {params['p1']}")
+
+
+_D = {f.name: f.default for f in dataclasses.fields(LineTask)}
+TASKS.register(
+    "line",
+    _line_from_table,
+    params=(
+        Param("p1", "point", "m", list(_D["p1"]), doc="one end of the line before the tilt"),
+        Param("p2", "point", "m", list(_D["p2"]), doc="the other end"),
+        Param("frequency_hz", "real", "Hz", _D["frequency"], positive=True, doc="f of eq. 3"),
+        Param("tilt_deg", "real", "deg", 0.0, doc="rotation about the midpoint, counterclockwise"),
+        Param("phase_deg", "real", "deg", 0.0, doc="phase of the sine at t = 0"),
+    ),
+    description="a target moving sinusoidally along a line (eq. 3; the paper's by default)",
+    cls=LineTask,
+    validate=_check_line,
+    summary=lambda t: f"line tilted {t['tilt_deg']:g} deg at {t['frequency_hz']:g} Hz",
+)

@@ -6,9 +6,11 @@ from pathlib import Path
 
 import numpy as np
 
+from tacitarm import _io
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
-from tacitarm.engines.base import Engine
+from tacitarm.engines.base import ENGINES, Engine
+from tacitarm.engines.mujoco import _kernels
 from tacitarm.engines.mujoco.model import INTEGRATORS, mujoco_xml
 from tacitarm.kernel import Kernel
 
@@ -73,7 +75,6 @@ class MujocoEngine(Engine):
         and its ``qpos``, ``qvel`` and ``ctrl`` arrays; the engine must stay
         alive during the run (the simulation holds it).
         """
-        from tacitarm.engines.mujoco import _kernels
 
         if not _kernels.AVAILABLE:  # pragma: no cover - platform dependent
             return None
@@ -131,6 +132,15 @@ class MujocoEngine(Engine):
 
     def write_xml(self, path: str | Path) -> Path:
         """Write the generated MJCF to ``path`` for MuJoCo's own tools; return the path."""
-        from tacitarm import _io
 
         return _io.write_text(Path(path), self.xml)
+
+
+# Step costs relative to the native Euler step, measured on 4 runs of 20 s, 2 threads
+# (``mj_step`` from the compiled loop): 34-41 with the Euler step, 130-140 with RK4.
+ENGINES.register(
+    "mujoco",
+    MujocoEngine,
+    description="MuJoCo (needs the mujoco package: pip install 'tacitarm[mujoco]')",
+    costs={"semi_implicit_euler": 35.0, "rk4": 130.0},
+)

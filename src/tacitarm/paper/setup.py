@@ -4,18 +4,22 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 from tacitarm import _validation as v
+from tacitarm._registry import Param
 from tacitarm.arm.anthropometry import DE_LEVA
 from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.controllers.base import CONTROLLERS
 from tacitarm.controllers.feedback import (
     FeedbackController,
     TacitLearningController,
     TaskSpaceController,
     TaskSpaceGains,
 )
+from tacitarm.simulation.simulate import simulate
 from tacitarm.tasks.line import LineTask, multidirectional
 
 __all__ = [
@@ -153,7 +157,6 @@ class Scenario:
 
     def run(self, **settings):
         """Simulate the scenario; keyword arguments go to :func:`tacitarm.simulate`."""
-        from tacitarm.simulation.simulate import simulate
 
         settings.setdefault("duration", self.duration)
         return simulate(
@@ -283,3 +286,77 @@ def scenario(name: str, *, com: str = "de_leva") -> Scenario:
     reg = _registry()
     v.choice("scenario", name, tuple(reg))
     return reg[name](v.choice("com", com, COM_CHOICES))
+
+
+# --- the paper's controllers, as experiment files and the command line name them ----------
+def posture_deg(n: int) -> list[float]:
+    """The start and neutral posture (0, 90, 0, ...) [deg] for ``n`` joints."""
+    deg = [math.degrees(x) for x in START_POSTURE]
+    return deg[:n] if n <= len(deg) else deg + [0.0] * (n - len(deg))
+
+
+def _gains_params(k: float) -> tuple[Param, ...]:
+    """Eq. 4's gains as a parameter schema, for an arm of any number of joints.
+
+    The paper's A stiffens only the wrist: on ``n`` joints the last joint gets it.
+    """
+    g = paper_gains()
+    return (
+        Param("k", "real", "N/m", k, minimum=0.0, doc="task-space stiffness"),
+        Param(
+            "A", "gain", "N m/rad", lambda n: [0.0] * (n - 1) + [g.A[-1]], doc="joint stiffness"
+        ),
+        Param("B", "gain", "N m s/rad", g.B[0], doc="joint damping"),
+        Param("C", "gain", "1/s", g.C[0], doc="tacit learning's integration gain"),
+        Param("neutral_deg", "vector", "deg", posture_deg, doc="neutral posture of A"),
+    )
+
+
+def _task_space_gains(k, A, B, C, neutral_deg) -> TaskSpaceGains:
+    return TaskSpaceGains(neutral=tuple(math.radians(x) for x in neutral_deg), k=k, A=A, B=B, C=C)
+
+
+def _pd(**gains: Any) -> FeedbackController:
+    return FeedbackController(_task_space_gains(**gains))
+
+
+def _tacit(**gains: Any) -> TacitLearningController:
+    return TacitLearningController(_task_space_gains(**gains))
+
+
+def _pd_summary(name: str):
+    def summary(g: Mapping[str, Any]) -> str:
+        return f"{name} (k {g['k']:g} N/m)"
+
+    return summary
+
+
+def _tacit_summary(g: Mapping[str, Any]) -> str:
+    c = g["C"]
+    return f"tacit (k {g['k']:g} N/m, " + (
+        f"C {c:g} 1/s)" if isinstance(c, float) else f"C {c} 1/s)"
+    )
+
+
+_K = paper_gains().k
+CONTROLLERS.register(
+    "pd",
+    _pd,
+    params=_gains_params(_K),
+    description="eq. 1: task-space PD",
+    summary=_pd_summary("pd"),
+)
+CONTROLLERS.register(
+    "tacit",
+    _tacit,
+    params=_gains_params(_K),
+    description="eq. 2: PD plus tacit learning",
+    summary=_tacit_summary,
+)
+CONTROLLERS.register(
+    "high_gain_pd",
+    _pd,
+    params=_gains_params(controller_gains("high_gain_pd").k),
+    description=f"eq. 1 with 4 k ({controller_gains('high_gain_pd').k:g} N/m)",
+    summary=_pd_summary("high_gain_pd"),
+)

@@ -1,0 +1,218 @@
+"""A user's own parts: a controller, a task and an engine registered in a module of their own.
+
+The module below lives in a temporary folder, outside tacitarm; an experiment
+file names it under ``[plugins] modules`` and its parts by name, and the runs
+go through the same checks, the same builder and the same loop as the
+built-in parts, from the library and from the command line.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+import tacitarm
+from tacitarm._registry import Param, Registry, load_plugins
+from tacitarm._validation import ParameterError
+from tacitarm.cli import main
+from tacitarm.controllers import CONTROLLERS
+from tacitarm.engines import ENGINES
+from tacitarm.sweeps.experiment import build_run, load_experiment
+from tacitarm.tasks import TASKS
+
+PLUGIN = textwrap.dedent(
+    '''
+    """Parts of a user's own, registered the way tacitarm registers its own."""
+    import math
+
+    import numpy as np
+
+    from tacitarm import ControlOutput, Controller, LineTask
+    from tacitarm._registry import Param
+    from tacitarm.controllers import CONTROLLERS
+    from tacitarm.engines import ENGINES, NativeEngine
+    from tacitarm.tasks import TASKS
+
+
+    class JointHold(Controller):
+        """Joint-space PD about a posture: tau = -kp (q - q_hold) - kd qd [N m]."""
+
+        def __init__(self, kp, kd, hold_deg):
+            self.kp, self.kd = kp, kd
+            self.hold = np.radians(hold_deg)
+
+        def compute(self, obs):
+            fb = -self.kp * (np.asarray(obs.q) - self.hold) - self.kd * np.asarray(obs.qd)
+            return ControlOutput(fb, np.zeros_like(fb))
+
+
+    CONTROLLERS.register(
+        "joint_hold",
+        JointHold,
+        params=(
+            Param("kp", "real", "N m/rad", 2.0, minimum=0.0),
+            Param("kd", "real", "N m s/rad", 0.2, minimum=0.0),
+            Param("hold_deg", "vector", "deg", lambda n: [0.0, 90.0] + [0.0] * (n - 2)),
+        ),
+        description="joint-space PD about a posture",
+    )
+
+
+    def vertical_line(centre, length_m, frequency_hz):
+        x, y = centre
+        return LineTask(
+            p1=(x, y - length_m / 2), p2=(x, y + length_m / 2), frequency=frequency_hz,
+            name="vertical line",
+        )
+
+
+    TASKS.register(
+        "vertical_line",
+        vertical_line,
+        params=(
+            Param("centre", "point", "m", [0.3, -0.3]),
+            Param("length_m", "real", "m", 0.2, positive=True),
+            Param("frequency_hz", "real", "Hz", 0.5, positive=True),
+        ),
+        cls=LineTask,
+    )
+
+
+    class Native2(NativeEngine):
+        """The native engine under another name."""
+
+        name = "native2"
+
+
+    ENGINES.register("native2", Native2, costs={"semi_implicit_euler": 1.0, "rk4": 3.0})
+    '''
+)
+
+TOML = """
+[plugins]
+modules = ["my_tacitarm_parts"]
+
+[run]
+controller = "joint_hold"
+engine = "native2"
+duration_s = 4.0
+
+[run.gains]
+kp = 3.0
+
+[run.task]
+kind = "vertical_line"
+length_m = 0.1
+"""
+
+
+@pytest.fixture
+def plugin(tmp_path, monkeypatch):
+    (tmp_path / "my_tacitarm_parts.py").write_text(PLUGIN)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    yield tmp_path
+    for reg, name in ((CONTROLLERS, "joint_hold"), (TASKS, "vertical_line"), (ENGINES, "native2")):
+        reg.unregister(name)
+    sys.modules.pop("my_tacitarm_parts", None)
+
+
+def test_a_plugin_runs_from_an_experiment_file(plugin):
+    path = plugin / "mine.toml"
+    path.write_text(TOML)
+    exp = load_experiment(path)
+    assert exp.plugins == ("my_tacitarm_parts",)
+    spec = exp.spec(0)
+    assert spec["gains"] == {"kp": 3.0, "kd": 0.2, "hold_deg": [0.0, 90.0, 0.0]}
+    assert spec["task"] == {
+        "kind": "vertical_line",
+        "centre": [0.3, -0.3],
+        "length_m": 0.1,
+        "frequency_hz": 0.5,
+    }
+    run = build_run(spec)
+    assert type(run.controller).__name__ == "JointHold" and run.engine == "native2"
+    res = tacitarm.simulate_batch([run], record="full")
+    r = res.results[0]
+    assert r.settings["engine"] == "native2" and r.settings["path"] == "python"
+    assert np.all(np.isfinite(r.q)) and r.t[-1] == pytest.approx(4.0 - 1e-3)
+    # the plugin's engine is the native one under another name: the same bits
+    same = tacitarm.simulate_batch([build_run({**spec, "engine": "native"})], record="full")
+    np.testing.assert_array_equal(same.results[0].q, r.q)
+    # the schema checks the plugin's keys like the built-in ones
+    with pytest.raises(ParameterError, match=r"run\.gains\.kp: must be >= 0 \[N m/rad\]"):
+        load_experiment(TOML.replace("kp = 3.0", "kp = -3.0"))
+    with pytest.raises(ParameterError, match=r"run\.task\.radius_m: does not apply"):
+        load_experiment(TOML.replace("length_m = 0.1", "radius_m = 0.1"))
+    # its dry-run cost comes from its registration
+    assert exp.estimated_seconds(1) > 0
+
+
+def test_a_plugin_runs_from_the_command_line(plugin, capsys):
+    path = plugin / "mine.toml"
+    path.write_text(TOML)
+    assert main(["run", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "joint_hold" in out or "cycle" in out
+
+
+def test_a_failing_plugin_names_the_module_and_the_error(tmp_path, monkeypatch):
+    (tmp_path / "broken_parts.py").write_text("raise RuntimeError('no licence')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    with pytest.raises(ParameterError, match=r"'broken_parts' failed to load: RuntimeError"):
+        load_plugins(["broken_parts"])
+    with pytest.raises(ParameterError, match=r"plugins\.modules\[0\]: plugin module 'nope_x'"):
+        load_experiment('[plugins]\nmodules = ["nope_x"]\n')
+    with pytest.raises(ParameterError, match=r"plugins\.modules: must be a list"):
+        load_experiment('[plugins]\nmodules = "nope_x"\n')
+    with pytest.raises(ParameterError, match=r"plugins\.mods: unknown key"):
+        load_experiment('[plugins]\nmods = ["x"]\n')
+    sys.modules.pop("broken_parts", None)
+
+
+def test_one_registry_make_for_every_kind_of_part():
+    for reg in (CONTROLLERS, TASKS, ENGINES, tacitarm.engines.fields.FIELDS):
+        assert isinstance(reg, Registry)
+        for name in reg.names():
+            part = reg.get(name)
+            assert part.name == name and part.kind == reg.kind
+            assert all(isinstance(p, Param) for p in part.params)
+            assert part.describe().startswith(f"{reg.kind} {name!r}")
+    # every engine states a measured step cost for each of its integrators
+    for name in ENGINES.names():
+        part = ENGINES.get(name)
+        assert set(part.meta["costs"]) == set(part.factory.integrators)
+
+
+def test_registry_refuses_bad_registrations():
+    reg: Registry = Registry("thing")
+    reg.register("a", dict)
+    with pytest.raises(ParameterError, match="registered already"):
+        reg.register("a", list)
+    reg.register("a", list, replace=True)
+    assert reg.get("a").factory is list
+    with pytest.raises(ParameterError, match="name must be"):
+        reg.register("1bad", dict)
+    with pytest.raises(ParameterError, match="repeat a name"):
+        reg.register("b", dict, params=(Param("x"), Param("x")))
+    with pytest.raises(ParameterError, match=r"where: must be one of \['a'\].*did you mean 'a'"):
+        reg.get("A", "where")
+    with pytest.raises(ParameterError, match="a choice needs its choices"):
+        Param("c", "choice")
+
+
+def test_param_checks_name_the_path_and_the_unit():
+    p = Param("f", "real", "Hz", 1.0, positive=True)
+    assert p.check("x.f", 2, 3) == 2.0
+    with pytest.raises(ParameterError, match=r"x\.f: must be > 0 \[Hz\], got 0"):
+        p.check("x.f", 0, 3)
+    g = Param("A", "gain", "N m/rad", 0.0)
+    assert g.check("x.A", [1, 2, 3], 3) == [1.0, 2.0, 3.0]
+    with pytest.raises(ParameterError, match=r"x\.A: must be a list of 3 numbers"):
+        g.check("x.A", [1, 2], 3)
+    m = Param("B", "matrix2", "N s/m")
+    assert m.check("x.B", [[0, 1], [-1, 0]], 3) == [[0.0, 1.0], [-1.0, 0.0]]
+    assert math.isclose(Param("t", "real", "s", 0.5, minimum=0.0).check("t", 0.0, 3), 0.0)
