@@ -75,6 +75,20 @@ def test_layout_and_tables(reference):
     assert manifest["runs"] == 24 and manifest["chunk_size"] == 5 and manifest["chunks"] == 5
     assert manifest["experiment"]["run"] == exp.run
     assert manifest["experiment"]["sweep"]["grid"] == exp.sweep["grid"]
+    assert manifest["format_version"] == st.FORMAT_VERSION == 3
+    # every chunk's record: its run ids, and each file's SHA-256 and rows
+    assert sorted(manifest["chunk_files"], key=int) == ["0", "1", "2", "3", "4"]
+    for key, rec in manifest["chunk_files"].items():
+        i = int(key)
+        assert rec["run_ids"] == [5 * i, min(5 * i + 5, 24)]
+        assert rec["runs"]["rows"] == rec["run_ids"][1] - rec["run_ids"][0]
+        assert len(rec["runs"]["sha256"]) == len(rec["cycles"]["sha256"]) == 64
+    import hashlib
+
+    for name in ("runs.parquet", "cycles.parquet"):
+        data = (reference / name).read_bytes()
+        assert manifest["tables"][name]["sha256"] == hashlib.sha256(data).hexdigest()
+    assert manifest["tables"]["runs.parquet"]["rows"] == 24
     assert (reference / "runs.parquet").is_file() and (reference / "cycles.parquet").is_file()
     assert not (reference / "chunks").exists()
     assert not [p for p in reference.iterdir() if ".tmp-" in p.name]
@@ -100,6 +114,7 @@ def test_layout_and_tables(reference):
     info = status(reference)
     assert info["runs_done"] == info["runs_total"] == 24
     assert info["chunks_done"] == info["chunks_total"] == 5 and info["complete"]
+    assert info["state"] == "complete" and info["problems"] == []
     assert sum(info["classes"].values()) == 24
     assert "24 of 24" in st.format_status(info)
 
@@ -195,13 +210,13 @@ def test_half_written_chunk_and_stray_temporaries(reference, tmp_path, monkeypat
     out = tmp_path / "s"
     real = st.write_chunk
 
-    def half(root, index, runs_table, cycles_table):
+    def half(root, index, runs_table, cycles_table, **kwargs):
         if index == 2:
             with st.atomic_path(st.chunk_path(root, "cycles", index)) as tmp:
                 st.write_ipc(cycles_table, tmp)
             (root / "chunks" / ".runs-00002.tmp-abcd.arrow").write_bytes(b"ARROW1 torn")
             raise KeyboardInterrupt
-        real(root, index, runs_table, cycles_table)
+        return real(root, index, runs_table, cycles_table, **kwargs)
 
     monkeypatch.setattr(st, "write_chunk", half)
     with pytest.raises(KeyboardInterrupt):

@@ -11,6 +11,11 @@ The process that called :func:`run_sweep` writes every chunk
 (:mod:`tacitarm.sweeps.store`); with Dask (:mod:`tacitarm.sweeps.distributed`)
 the workers compute and the client writes, so the store stays consistent.
 
+Every chunk the sweep writes is recorded in the manifest with the SHA-256
+of its files; a resumed sweep keeps only the chunks (and consolidated
+tables) that match their records, and computes the others again
+(:mod:`tacitarm.sweeps.store`, "Verification").
+
 Each run is classified with :func:`tacitarm.sweeps.classify.classify_run`.
 A run that cannot be run at all (its parameters fail validation, for example
 a step too large for its gains) is stored with status and class
@@ -506,6 +511,9 @@ class SweepSummary:
         ``"local"``, ``"LocalCluster(N)"`` or the scheduler's address.
     statuses, classes : dict
         Counts of the stored runs by status and by class.
+    repaired : tuple of str
+        What this call found missing, damaged or not this sweep's in the
+        folder (each file named with what was wrong) and computed again.
     """
 
     out_dir: Path
@@ -527,6 +535,7 @@ class SweepSummary:
     where: str
     statuses: dict[str, int]
     classes: dict[str, int]
+    repaired: tuple[str, ...] = ()
 
     def __str__(self) -> str:
         parts = [
@@ -542,6 +551,11 @@ class SweepSummary:
         ]
         if self.classes:
             parts.append("classes: " + ", ".join(f"{k} {v}" for k, v in self.classes.items()))
+        if self.repaired:
+            n = len(self.repaired)
+            shown = "; ".join(self.repaired[:6]) + (" ..." if n > 6 else "")
+            parts.append(f"(computed again what was missing or damaged, {n} file"
+                         f"{'s' * (n != 1)}: {shown})")  # fmt: skip
         return " ".join(parts)
 
 
@@ -623,7 +637,7 @@ def _open(
 ) -> tuple[dict[str, Any], bool]:
     """Create the manifest of a new sweep or check that ``root`` holds this one."""
     digest = experiment.digest()
-    if (root / st.MANIFEST).is_file():
+    if os.path.lexists(root / st.MANIFEST):
         manifest = st.read_manifest(root)
         if manifest.get("digest") != digest:
             lines = _changes(experiment, manifest, document)
@@ -667,6 +681,41 @@ def _open(
     return manifest, False
 
 
+def _check_folder(
+    root: Path, manifest: dict[str, Any]
+) -> tuple[dict[str, Any], set[int], list[str]]:
+    """Check what ``root`` holds against ``manifest``; forget what must be computed again.
+
+    Returns the manifest (rewritten where something is to be computed again),
+    the chunks that are done, and one line per file found missing, damaged
+    or not this sweep's (each logged as a warning).
+    """
+    repaired: list[str] = []
+    if manifest.get("format_version") != st.FORMAT_VERSION:
+        manifest, notes = st.upgrade_manifest(root, manifest)
+        for note in notes:
+            log.warning("%s: computed again", note)
+        repaired.extend(notes)
+    n_chunks = int(manifest["chunks"])
+    if manifest.get("complete"):
+        problems = st.verify_tables(root, manifest)
+        if not problems:
+            return manifest, set(range(n_chunks)), repaired
+        for p in problems:
+            log.warning("%s: the sweep computes its chunks again", p)
+        repaired.extend(problems)
+        manifest = st.reopen_damaged(root, manifest)
+    chunks = root / st.CHUNKS
+    chunks.mkdir(exist_ok=True)
+    st.check_own_paths(root)
+    done, bad = st.verify_chunks(root, manifest)
+    for p in bad.values():
+        log.warning("%s: computed again", p)
+    repaired.extend(bad.values())
+    st.forget_chunks(root, manifest, bad)
+    return manifest, done, repaired
+
+
 def run_sweep(
     experiment: Any,
     out_dir: str | os.PathLike[str],
@@ -688,8 +737,11 @@ def run_sweep(
         ``swept_columns()``, ``swept_values(i)`` and ``digest()``).
     out_dir : str or path-like
         The sweep folder: created if missing; a folder holding part of this
-        sweep is resumed (its complete chunks are kept); one holding another
-        experiment is refused with what changed.
+        sweep is resumed (its complete chunks are kept, each checked against
+        the manifest's record of it; a chunk or table that is missing,
+        damaged or not this sweep's is named in a warning and in
+        :attr:`SweepSummary.repaired`, and computed again); one holding
+        another experiment is refused with what changed.
     workers : int, optional
         Start a Dask ``LocalCluster`` of this many worker processes.
     scheduler : str, optional
@@ -715,6 +767,16 @@ def run_sweep(
     Returns
     -------
     SweepSummary
+
+    Raises
+    ------
+    tacitarm.sweeps.store.StoreError
+        ``out_dir`` holds another experiment or version, is locked by another
+        sweep, has an impossible manifest (its key named), or its ``.lock``,
+        ``manifest.json`` or ``chunks`` is a symbolic link (named).
+    tacitarm.sweeps.store.DamagedStoreError
+        A file changed under the sweep after it was checked (named): the
+        sweep ends with this error rather than with wrong tables.
     """
     import tacitarm
     from tacitarm import _validation as v
@@ -741,8 +803,10 @@ def run_sweep(
     root = Path(out_dir)
     if root.exists() and not root.is_dir():
         raise st.StoreError(f"out_dir {str(root)!r} exists and is not a folder")
-    if root.is_dir() and not (root / st.MANIFEST).is_file():
-        _refuse_foreign(root)  # before the lock file and the clean-up touch it
+    if root.is_dir():
+        st.check_own_paths(root)  # no link for a lock, a manifest or the chunks
+        if not os.path.lexists(root / st.MANIFEST):
+            _refuse_foreign(root)  # before the lock file and the clean-up touch it
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -755,13 +819,9 @@ def run_sweep(
         st.remove_temporaries(root)
         local = workers is None and scheduler is None
         manifest, resumed = _open(root, experiment, total, chunk_size, document, version, local)
+        manifest, done, repaired = _check_folder(root, manifest)
         size = int(manifest["chunk_size"])
         n_chunks = int(manifest["chunks"])
-        if manifest.get("complete"):
-            done: set[int] = set(range(n_chunks))
-        else:
-            (root / st.CHUNKS).mkdir(exist_ok=True)
-            done = st.complete_chunks(root, manifest)
         pending = [c for c in range(n_chunks) if c not in done]
         runs_before = sum(len(st.chunk_runs(manifest, c)) for c in done)
         swept = _SweptColumns(experiment, total) if pending else None
@@ -786,7 +846,15 @@ def run_sweep(
                     )
                 ids = st.chunk_runs(manifest, result.index)
                 assert swept is not None
-                st.write_chunk(root, result.index, swept.add_to(result.runs, ids), result.cycles)
+                record = st.write_chunk(
+                    root,
+                    result.index,
+                    swept.add_to(result.runs, ids),
+                    result.cycles,
+                    digest=str(manifest["digest"]),
+                    run_ids=ids,
+                )
+                st.record_chunk(root, manifest, result.index, record)
                 sim_s += result.sim_s
                 compute_s += result.total_s
                 ran += len(ids)
@@ -818,14 +886,21 @@ def run_sweep(
         finally:
             bar.close()
         if not manifest.get("complete"):
-            if st.complete_chunks(root, manifest) != set(range(n_chunks)):
+            if st.recorded_chunks(manifest) != set(range(n_chunks)):
                 raise RuntimeError(f"not every chunk of {str(root)!r} was stored")  # a bug
             tw = time.perf_counter()
-            st.consolidate(root, manifest)
+            st.consolidate(root, manifest)  # checks every chunk file as it reads it
             write_s += time.perf_counter() - tw
-        elif (root / st.CHUNKS).exists():
+        elif os.path.lexists(root / st.CHUNKS):
             st.remove_chunks(root)  # killed after consolidating, before cleaning up
     info = st.status(root)
+    if info["problems"] or not info["complete"] or info["runs_done"] != total:
+        # never a success with wrong tables (something changed the folder meanwhile)
+        raise st.DamagedStoreError(
+            root,
+            info["problems"]
+            or [f"{str(root)!r} holds {info['runs_done']} of {total} runs after the sweep"],
+        )
     summary = SweepSummary(
         out_dir=root,
         name=str(experiment.name),
@@ -846,6 +921,7 @@ def run_sweep(
         where=where,
         statuses=info["statuses"],
         classes=info["classes"],
+        repaired=tuple(repaired),
     )
     log.info("%s", summary)
     return summary
