@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import time
 
-from tacitarm.paper import paper_arm, paper_task
 from tacitarm.optimal.periodic import OptimalControlSettings, solve_periodic
+from tacitarm.paper import paper_arm, paper_task
 
 
 def main() -> None:

@@ -29,8 +29,8 @@ import time
 from pathlib import Path
 
 from tacitarm import simulate_batch
+from tacitarm.spec import build_run, load_experiment
 from tacitarm.sweeps import load, run_sweep
-from tacitarm.sweeps.experiment import build_run, load_experiment
 
 
 def experiment(nk: int, nc: int, duration: float):

@@ -11,8 +11,8 @@ from tacitarm.arm import DE_LEVA, ArmParams, Segment, de_leva_arm
 from tacitarm.arm import model as arm_model
 from tacitarm.arm.anthropometry import link_counts
 from tacitarm.controllers import TacitLearningController
-from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task
 from tacitarm.model import forward_dynamics, mass_matrix
+from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task
 from test_dynamics import kernel_accel
 
 # --- singular mass matrices --------------------------------------------------------

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 
 import tacitarm
-from tacitarm.paper import setup as P
 from tacitarm.experiments.cerebellar import (
     DEFAULT_LEVELS,
     PER_CYCLE,
@@ -18,6 +17,7 @@ from tacitarm.experiments.cerebellar import (
     cerebellar,
     hand_path_measures,
 )
+from tacitarm.paper import setup as P
 from tacitarm.plots import bastian
 
 

@@ -22,6 +22,7 @@ ALLOWED = {
     "collections",
     "__future__",
     "tacitarm._validation",
+    "tacitarm._registry",  # the registry make: the standard library and _validation only
     "tacitarm.kernel",
     "tacitarm.controllers",
 }

@@ -5,8 +5,8 @@ import pytest
 
 from tacitarm import ArmParams, simulate
 from tacitarm.engines.native import NativeEngine
-from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.model import forward_dynamics, inverse_dynamics, mass_matrix
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 

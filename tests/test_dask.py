@@ -19,9 +19,9 @@ import pytest
 pytest.importorskip("distributed")
 
 import tacitarm
+from tacitarm.spec import build_run
 from tacitarm.sweeps import run_sweep
 from tacitarm.sweeps.distributed import check_versions
-from tacitarm.sweeps.experiment import build_run
 from test_store import HERE, ROOT, assert_same_store, small_experiment
 
 DASK = Path(sys.executable).with_name("dask")

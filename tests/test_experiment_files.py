@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import tacitarm
 from tacitarm import ParameterError
+from tacitarm import spec as ex
 from tacitarm.controllers import CONTROLLERS
 from tacitarm.paper import setup as presets
 from tacitarm.sweeps import (
@@ -22,7 +23,6 @@ from tacitarm.sweeps import (
     load_experiment,
     resolve_run,
 )
-from tacitarm.sweeps import experiment as ex
 from tacitarm.tasks import TASKS
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -551,11 +551,11 @@ _KEYS = sorted(
     {
         *ex.RUN_KEYS,
         *CONTROLLERS.get("tacit").keys,
-        *ex._SEGMENT_KEYS,
+        *ex.run._SEGMENT_KEYS,
         *(k for name in TASKS.names() for k in TASKS.get(name).keys),
         "b",
         "B",
-        *ex._SPEC_KEYS,
+        *ex.sweep._SPEC_KEYS,
         "sample",
         "method",
         "n",

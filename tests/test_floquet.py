@@ -15,8 +15,8 @@ from tacitarm.analysis.floquet import (
     return_map,
 )
 from tacitarm.arm import kinematics
-from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task
 from tacitarm.model import mass_matrix
+from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task
 
 
 def _expm(A, T, steps=4096):

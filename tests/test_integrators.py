@@ -5,8 +5,8 @@ import pytest
 
 from conftest import random_arm
 from tacitarm.engines.native import NativeEngine
-from tacitarm.paper import paper_arm
 from tacitarm.model import lumped, mechanical_energy
+from tacitarm.paper import paper_arm
 
 
 def run_passive(arm, q0, qd0, dt, steps, integrator):

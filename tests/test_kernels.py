@@ -19,8 +19,8 @@ from tacitarm import (
     simulate,
     simulate_batch,
 )
-from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.metrics import cycle_metrics
+from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
 
 mujoco = pytest.importorskip("mujoco")
 

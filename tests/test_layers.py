@@ -26,14 +26,14 @@ ROOT = Path(tacitarm.__file__).parent
 #: From the ground up. A name is a subpackage or a module of ``tacitarm``; the
 #: longest declared prefix of a module's name gives its floor.
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("_version", "_validation", "_io", "kernel", "_registry"),
+    ("_version", "_validation", "_io", "kernel", "_registry", "_progress"),
     ("arm", "model"),
     ("controllers", "tasks", "engines"),
-    ("spec",),
     ("result",),
     ("metrics",),
     ("simulation",),
     ("paper",),
+    ("spec",),
     ("analysis", "optimal"),
     ("sweeps",),
     ("plots",),
@@ -57,6 +57,9 @@ OPTIONAL = {
     "PIL",
     "pandas",
     "scipy",
+    # standard library modules of one platform only (file locks)
+    "fcntl",
+    "msvcrt",
 }
 
 

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from tacitarm.paper import paper_arm, paper_task
 from tacitarm.metrics import cycle_metrics, energy_per_cycle
+from tacitarm.paper import paper_arm, paper_task
 from tacitarm.result import SimulationResult
 
 DT = 1e-3

@@ -14,14 +14,6 @@ from tacitarm import ParameterError, simulate
 from tacitarm.arm.model import ArmParams
 from tacitarm.cli import main
 from tacitarm.engines.native import NativeEngine
-from tacitarm.paper import published as paper
-from tacitarm.paper import (
-    START_POSTURE,
-    make_controller,
-    paper_arm,
-    paper_gains,
-    paper_task,
-)
 from tacitarm.metrics import cycle_metrics
 from tacitarm.model import inverse_dynamics
 from tacitarm.optimal import PlantModel
@@ -32,6 +24,14 @@ from tacitarm.optimal.periodic import (
     failure_message,
     solve_periodic,
 )
+from tacitarm.paper import (
+    START_POSTURE,
+    make_controller,
+    paper_arm,
+    paper_gains,
+    paper_task,
+)
+from tacitarm.paper import published as paper
 from tacitarm.tasks import LineTask
 
 ca = pytest.importorskip("casadi")

@@ -13,6 +13,7 @@ from matplotlib.figure import Figure
 
 from tacitarm import ParameterError, TacitarmWarning, TacitLearningController, simulate
 from tacitarm.experiments.figures import FIGURES, PaperRuns, make_figures, run_paper
+from tacitarm.metrics import cycle_metrics
 from tacitarm.paper import (
     CONTROLLER_NAMES,
     PAPER_LOADS,
@@ -22,7 +23,6 @@ from tacitarm.paper import (
     paper_task,
     scenario,
 )
-from tacitarm.metrics import cycle_metrics
 from tacitarm.plots import (
     plot_cycle_metrics,
     plot_endpoint_trajectory,

@@ -21,7 +21,7 @@ from tacitarm._validation import ParameterError
 from tacitarm.cli import main
 from tacitarm.controllers import CONTROLLERS
 from tacitarm.engines import ENGINES
-from tacitarm.sweeps.experiment import build_run, load_experiment
+from tacitarm.spec import build_run, load_experiment
 from tacitarm.tasks import TASKS
 
 PLUGIN = textwrap.dedent(

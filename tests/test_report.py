@@ -10,9 +10,9 @@ pytest.importorskip("matplotlib")
 from tacitarm.cli import main
 from tacitarm.experiments.claims import check_claims, summary, unchecked_claims
 from tacitarm.experiments.figures import FIGURES, make_figures, run_paper
-from tacitarm.paper import scenario
 from tacitarm.experiments.report import figure_notes, git_commit, provenance, write_report
 from tacitarm.experiments.table1 import tabulate
+from tacitarm.paper import scenario
 
 
 @pytest.fixture(scope="module")

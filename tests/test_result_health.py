@@ -10,7 +10,7 @@ import pytest
 import tacitarm
 from tacitarm import ParameterError, SimulationResult, simulate
 from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_task
-from tacitarm.simulation.simulate import check_step_stability
+from tacitarm.simulation.stability import check_step_stability
 
 
 @pytest.fixture(scope="module")

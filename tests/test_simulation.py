@@ -160,7 +160,7 @@ def test_batch_step_check_bound_is_never_below_the_exact_margin(rng, integrator)
     """The trace bound that lets a batch skip eigenvalues is an upper bound, posture by posture."""
     import importlib
 
-    sim = importlib.import_module("tacitarm.simulation.simulate")
+    sim = importlib.import_module("tacitarm.simulation.stability")
     arm = paper_arm(0.5)
     R = 200
     k = rng.uniform(0.0, 5000.0, R)

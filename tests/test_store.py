@@ -16,9 +16,9 @@ import pandas as pd
 import pytest
 
 import tacitarm
+from tacitarm.spec import Experiment, build_run, load_experiment
 from tacitarm.sweeps import load, run_sweep, status
 from tacitarm.sweeps import store as st
-from tacitarm.sweeps.experiment import Experiment, build_run, load_experiment
 from tacitarm.sweeps.store import StoreError
 
 HERE = Path(__file__).resolve().parent
@@ -395,13 +395,13 @@ def test_sigkill_at_wall_times(reference, tmp_path, delay):
 
 def test_chunk_of_resolved_specs_skips_the_checks_and_gives_the_same_tables(monkeypatch):
     # what a Dask worker does: its memo is empty, the client resolved the specs
-    from tacitarm.sweeps import experiment as ex
+    from tacitarm import spec as ex
     from tacitarm.sweeps.runner import compute_chunk
 
     exp = small_experiment(duration_s=2.0)
     specs = exp.specs()[:4]
     ref = compute_chunk(0, [0, 1, 2, 3], specs, build_run)
-    ex._MEMO.cache_clear()
+    ex.run._MEMO.cache_clear()
 
     def refuse(raw, where="run"):
         raise AssertionError("a resolved spec was checked again")
@@ -422,4 +422,4 @@ def test_chunk_of_resolved_specs_skips_the_checks_and_gives_the_same_tables(monk
         with pytest.raises(tacitarm.ParameterError, match=r"C \[1/s\] must be >= 0"):
             build_run(bad)
     finally:
-        ex._MEMO.cache_clear()  # leave no trusted bad table to later tests
+        ex.run._MEMO.cache_clear()  # leave no trusted bad table to later tests

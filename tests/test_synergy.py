@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import tacitarm
-from tacitarm.paper import setup as P
 from tacitarm.metrics.synergy import SynergyMetrics, principal_components, synergy_metrics
+from tacitarm.paper import setup as P
 
 T = np.linspace(0.0, 1.0, 400, endpoint=False)  # one whole period
 

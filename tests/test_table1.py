@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from tacitarm.cli import main
-from tacitarm.paper import published as paper
 from tacitarm.experiments.table1 import table1
+from tacitarm.paper import published as paper
 
 
 @pytest.fixture(scope="module")

@@ -14,8 +14,8 @@ from tacitarm.analysis.torques import (
     interaction_compensation,
     last_cycle_rows,
 )
-from tacitarm.paper import setup as P
 from tacitarm.model import dynamics as D
+from tacitarm.paper import setup as P
 
 quiet = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 

@@ -59,7 +59,7 @@ from tacitarm.controllers.feedback import (
 )
 from tacitarm.paper import START_POSTURE
 from tacitarm.simulation import batch
-from tacitarm.simulation.simulate import check_step_stability
+from tacitarm.simulation.stability import check_step_stability
 from tacitarm.tasks.base import Task
 
 __all__ = [

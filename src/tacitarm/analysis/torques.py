@@ -76,6 +76,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.arm import kinematics
+from tacitarm.engines.fields import field_from_dict
+from tacitarm.metrics.cycles import segment_rows
 from tacitarm.model import bias_torque, gravity_torque, mass_matrix
 from tacitarm.result import SimulationResult
 
@@ -97,8 +100,6 @@ def _field_torque(result: SimulationResult) -> np.ndarray:
     """Joint torques [N m] of the run's force field at each row (zeros without one)."""
     if result.field is None:
         return np.zeros_like(result.q)
-    from tacitarm.arm import kinematics
-    from tacitarm.engines.fields import field_from_dict
 
     fld = field_from_dict(result.field)
     lengths = result.arm.lengths
@@ -347,7 +348,6 @@ def last_cycle_rows(result: SimulationResult) -> tuple[int, int]:
     ParameterError
         When the run holds no whole cycle.
     """
-    from tacitarm.metrics.cycles import segment_rows
 
     bounds = segment_rows(result)
     if bounds.shape[0] == 0:

@@ -66,7 +66,7 @@ from tacitarm.simulation.batch import Run
 from tacitarm.sweeps import classify as cl
 from tacitarm.sweeps.classify import classify_run, run_class_inputs
 from tacitarm.sweeps.runner import run_sweep
-from tacitarm.sweeps.store import load
+from tacitarm.sweeps.store import load as load_store
 
 __all__ = [
     "DIRECTION_LOADS",
@@ -822,7 +822,7 @@ def run_atlas(
         run_sweep(exp, out / name, threads=threads, progress=progress)
         timings[f"{name} sweep"] = time.perf_counter() - t0
         t0 = time.perf_counter()
-        runs, cycles = load(out / name)
+        runs, cycles = load_store(out / name)
         table = _atlas_table(exp, runs, cycles)
         timings[f"{name} classify"] = time.perf_counter() - t0
         if floquet:

@@ -52,8 +52,8 @@ from tacitarm.controllers.feedback import FeedbackController, TacitLearningContr
 from tacitarm.metrics.cycles import cycle_metrics, segment_rows
 from tacitarm.metrics.synergy import principal_components, synergy_metrics
 from tacitarm.paper import PAPER_DURATION, START_POSTURE, paper_arm, paper_gains, paper_task
-from tacitarm.simulation.batch import Run, simulate_batch
 from tacitarm.result import SimulationResult
+from tacitarm.simulation.batch import Run, simulate_batch
 
 __all__ = [
     "DEFAULT_LEVELS",

@@ -36,6 +36,8 @@ from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
 from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
+from tacitarm.optimal.casadi_dynamics import import_casadi
+from tacitarm.optimal.periodic import OptimalControlError, OptimalControlSettings, solve_periodic
 from tacitarm.paper import (
     PAPER_DURATION,
     PAPER_LOADS,
@@ -314,6 +316,11 @@ class Contrasts:
     desired: dict[tuple[str, float], DesiredTrajectory]
 
     @property
+    def labels(self) -> dict[str, str]:
+        """Legend label of each controller that ran (:data:`CONTROLLER_LABELS`)."""
+        return {c: CONTROLLER_LABELS[c] for c in self.controllers}
+
+    @property
     def controllers(self) -> tuple[str, ...]:
         """Controllers that ran, in :data:`CONTRAST_CONTROLLERS` order."""
         ran = {c for c, _ in self.metrics}
@@ -535,13 +542,7 @@ def contrasts(
     solver = None
     if "fel_optimal" in wanted:
         try:
-            import casadi  # noqa: F401
-
-            from tacitarm.optimal.periodic import (
-                OptimalControlError,
-                OptimalControlSettings,
-                solve_periodic,
-            )
+            import_casadi()
 
             solver = (solve_periodic, OptimalControlError, OptimalControlSettings)
         except ImportError:

@@ -36,8 +36,8 @@ from tacitarm.engines.fields import ScheduledField
 from tacitarm.experiments.forcefield_fel import make_fel_a
 from tacitarm.metrics.cycles import cycle_metrics, segment_rows
 from tacitarm.paper import START_POSTURE, make_controller, paper_arm
-from tacitarm.simulation import simulate
 from tacitarm.result import SimulationResult
+from tacitarm.simulation import simulate
 from tacitarm.tasks.centre_out import CentreOutTask
 
 __all__ = ["FORCEFIELD_CONTROLLERS", "ForceFieldResult", "forcefield", "path_deviation"]

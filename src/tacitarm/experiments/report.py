@@ -23,8 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from tacitarm._version import __version__
 from tacitarm._io import write_text
+from tacitarm._version import __version__
 from tacitarm.experiments.claims import (
     CEREBELLAR_CLAIM_IDS,
     CONTRAST_CLAIM_IDS,

@@ -8,12 +8,24 @@ checked against it by ``tests/test_model_parity.py``.
 
 from __future__ import annotations
 
-import casadi as ca
+from typing import Any
 
 from tacitarm.arm.model import ArmParams
 from tacitarm.model import lumped
 
-__all__ = ["endpoint_function", "inverse_dynamics_function"]
+__all__ = ["endpoint_function", "import_casadi", "inverse_dynamics_function"]
+
+
+def import_casadi() -> Any:
+    """Import CasADi (the ``optimal`` extra) or raise an error that says how to install it."""
+    try:
+        import casadi
+    except ImportError as exc:  # pragma: no cover - depends on the environment
+        raise ImportError(
+            "model-based optimal control needs CasADi, which is not installed: "
+            "pip install 'tacitarm[optimal]' (or pip install casadi)"
+        ) from exc
+    return casadi
 
 
 def _absolute(x) -> list:
@@ -24,7 +36,7 @@ def _absolute(x) -> list:
     return out
 
 
-def inverse_dynamics_function(arm: ArmParams) -> ca.Function:
+def inverse_dynamics_function(arm: ArmParams) -> Any:
     """``tau = ID(q, qd, qdd)`` [N m] as a CasADi function of column vectors.
 
     Parameters
@@ -38,6 +50,7 @@ def inverse_dynamics_function(arm: ArmParams) -> ca.Function:
         Inputs ``q`` [rad], ``qd`` [rad/s] and ``qdd`` [rad/s^2], each ``(n, 1)``;
         output ``M(q) qdd + h(q, qd) + g(q) + B qd`` [N m], ``(n, 1)``.
     """
+    ca = import_casadi()
     n = arm.n_joints
     lp = lumped(arm)
     q, qd, qdd = ca.SX.sym("q", n), ca.SX.sym("qd", n), ca.SX.sym("qdd", n)
@@ -63,7 +76,7 @@ def inverse_dynamics_function(arm: ArmParams) -> ca.Function:
     return ca.Function("inverse_dynamics", [q, qd, qdd], [ca.vertcat(*tau)])
 
 
-def endpoint_function(arm: ArmParams) -> ca.Function:
+def endpoint_function(arm: ArmParams) -> Any:
     """Endpoint position [m] of joint angles ``q`` [rad] as a CasADi function.
 
     Parameters
@@ -76,6 +89,7 @@ def endpoint_function(arm: ArmParams) -> ca.Function:
     casadi.Function
         Input ``q`` [rad], ``(n, 1)``; output ``(x, y)`` [m], ``(2, 1)``.
     """
+    ca = import_casadi()
     n = arm.n_joints
     q = ca.SX.sym("q", n)
     phi = _absolute(q)

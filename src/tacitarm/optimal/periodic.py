@@ -39,6 +39,11 @@ from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.model import inverse_dynamics
+from tacitarm.optimal.casadi_dynamics import (
+    endpoint_function,
+    import_casadi,
+    inverse_dynamics_function,
+)
 from tacitarm.tasks.line import LineTask
 
 __all__ = [
@@ -329,9 +334,7 @@ def solve_periodic(
         ``User_Requested_Stop``, which is re-raised as an interrupt, not
         reported as a failure.
     """
-    import casadi as ca
-
-    from tacitarm.optimal.casadi_dynamics import endpoint_function, inverse_dynamics_function
+    ca = import_casadi()
 
     settings = OptimalControlSettings() if settings is None else settings
     if not isinstance(settings, OptimalControlSettings):

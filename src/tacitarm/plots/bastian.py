@@ -24,7 +24,6 @@ from matplotlib.lines import Line2D
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path
 from tacitarm.analysis.torques import TorqueDecomposition, decompose_torques, last_cycle_rows
-from tacitarm.experiments.cerebellar import PER_CYCLE, CerebellarResult
 from tacitarm.result import SimulationResult
 
 __all__ = [
@@ -200,10 +199,12 @@ def plot_bastian_torques(
 # --- the impairment scale ------------------------------------------------------------------
 def _result(result: Any):
 
-    if not isinstance(result, CerebellarResult):
+    # the plots take data: any object with the impairment scale's levels and per-cycle
+    # series (what tacitarm.experiments.cerebellar.cerebellar returns) is drawn
+    if not all(hasattr(result, a) for a in ("levels", "cycles")):
         raise v.ParameterError(
-            f"result must be a CerebellarResult (from tacitarm.experiments.cerebellar), "
-            f"got {type(result).__name__}"
+            "result must be what tacitarm.experiments.cerebellar.cerebellar returns (a "
+            f"CerebellarResult, with levels and cycles), got {type(result).__name__}"
         )
     return result
 
@@ -312,7 +313,7 @@ def plot_impairment_cycles(
 
     res = _result(result)
     ax = _ax(ax)
-    measure = v.choice("measure", measure, PER_CYCLE)
+    measure = v.choice("measure", measure, tuple(res.cycles))
     key = {"error_rms": "error_rms_m", "energy": "energy_j"}.get(measure, measure)
     label, factor = IMPAIRMENT_MEASURES[key]
     lines = []

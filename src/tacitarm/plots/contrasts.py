@@ -17,7 +17,6 @@ from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path
-from tacitarm.experiments.contrasts import CONTROLLER_LABELS, Contrasts
 
 __all__ = [
     "CONTRAST_FORMATS",
@@ -42,16 +41,29 @@ def _ax(ax: Any) -> Axes:
     return ax
 
 
+def _contrasts(result: Any) -> Any:
+    """``result`` if it reads like :class:`tacitarm.experiments.contrasts.Contrasts`.
+
+    The plots take data: any object with ``controllers``, ``loads``, ``metrics``
+    and ``labels`` (what the contrast run returns) is drawn.
+    """
+    if not all(hasattr(result, a) for a in ("controllers", "loads", "metrics", "labels")):
+        raise v.ParameterError(
+            "result must be what tacitarm.experiments.contrasts.contrasts returns (with "
+            f"controllers, loads, metrics and labels), got {type(result).__name__}"
+        )
+    return result
+
+
 def _check(result: Any, load_kg: float) -> float:
-    if not isinstance(result, Contrasts):
-        raise v.ParameterError(f"result must be a Contrasts, got {type(result).__name__}")
+    _contrasts(result)
     load = v.real("load_kg [kg]", load_kg, nonnegative=True)
     if load not in result.loads:
         raise v.ParameterError(f"load_kg [kg] must be one of {list(result.loads)}, got {load!r}")
     return load
 
 
-def _per_cycle(result: Contrasts, load_kg: float, attr: str, scale: float, ax: Any, ylabel: str):
+def _per_cycle(result: Any, load_kg: float, attr: str, scale: float, ax: Any, ylabel: str):
     load = _check(result, load_kg)
     ax = _ax(ax)
     lines: list[Line2D] = []
@@ -66,7 +78,7 @@ def _per_cycle(result: Contrasts, load_kg: float, attr: str, scale: float, ax: A
             ms=3,
             lw=1.2,
             color=COLOURS[c],
-            label=CONTROLLER_LABELS[c],
+            label=result.labels.get(c, c),
         )
         lines.append(line)
     ax.set_xlabel("end of cycle [s]")
@@ -75,7 +87,7 @@ def _per_cycle(result: Contrasts, load_kg: float, attr: str, scale: float, ax: A
     return lines
 
 
-def plot_contrast_error(result: Contrasts, load_kg: float, *, ax: Any = None) -> list[Line2D]:
+def plot_contrast_error(result: Any, load_kg: float, *, ax: Any = None) -> list[Line2D]:
     """Per-cycle RMS endpoint error [m] of each controller at ``load_kg`` [kg] (log scale)."""
     ax = _ax(ax)
     lines = _per_cycle(result, load_kg, "error_rms", 1.0, ax, "RMS error [m]")
@@ -83,21 +95,20 @@ def plot_contrast_error(result: Contrasts, load_kg: float, *, ax: Any = None) ->
     return lines
 
 
-def plot_contrast_energy(result: Contrasts, load_kg: float, *, ax: Any = None) -> list[Line2D]:
+def plot_contrast_energy(result: Any, load_kg: float, *, ax: Any = None) -> list[Line2D]:
     """Per-cycle energy [J] of each controller at ``load_kg`` [kg]."""
     unit = "N² m² s" if result.settings.get("energy") == "torque_squared" else "J"
     return _per_cycle(result, load_kg, "energy", 1.0, ax, f"energy per cycle [{unit}]")
 
 
-def plot_contrast_fb_share(result: Contrasts, load_kg: float, *, ax: Any = None) -> list[Line2D]:
+def plot_contrast_fb_share(result: Any, load_kg: float, *, ax: Any = None) -> list[Line2D]:
     """Per-cycle feedback share of the energy [%] of each controller at ``load_kg`` [kg]."""
     return _per_cycle(result, load_kg, "share_fb", 100.0, ax, "FB share of energy [%]")
 
 
-def contrast_figure(result: Contrasts) -> Figure:
+def contrast_figure(result: Any) -> Figure:
     """Error, energy and FB share (rows) per load (columns) for every controller."""
-    if not isinstance(result, Contrasts):
-        raise v.ParameterError(f"result must be a Contrasts, got {type(result).__name__}")
+    _contrasts(result)
     loads = result.loads
     fig = Figure(figsize=(5.0 * len(loads), 9.0), layout="constrained")
     axes = fig.subplots(3, len(loads), sharex=True, squeeze=False)
@@ -111,7 +122,7 @@ def contrast_figure(result: Contrasts) -> Figure:
 
 
 def make_contrast_figures(
-    result: Contrasts,
+    result: Any,
     out_dir: str | Path,
     *,
     formats: str | Sequence[str] = ("png", "pdf"),
@@ -124,7 +135,7 @@ def make_contrast_figures(
 
     Parameters
     ----------
-    result : Contrasts
+    result : Any
         From :func:`tacitarm.experiments.contrasts.contrasts`.
     out_dir : str or path-like
         Created when missing.

@@ -1,7 +1,7 @@
 """The simulation loop and its result."""
 
-from tacitarm.simulation.batch import BatchResult, Run, simulate_batch
 from tacitarm.result import SimulationDiverged, SimulationResult
+from tacitarm.simulation.batch import BatchResult, Run, simulate_batch
 from tacitarm.simulation.simulate import SimulationSettings, simulate
 
 __all__ = [

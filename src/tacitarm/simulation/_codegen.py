@@ -107,7 +107,9 @@ from numba.core.registry import CPUDispatcher
 
 from tacitarm import _io
 from tacitarm import _validation as v
+from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
 from tacitarm.kernel import fma
+from tacitarm.simulation import _loopparts
 
 log = logging.getLogger(__name__)
 
@@ -755,8 +757,6 @@ def loop_entry(
         If ``record`` is not one of :data:`RECORD_MODES`, or the cache folder
         (or numba's folder inside it) is not private to this user.
     """
-    from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
-    from tacitarm.simulation import _loopparts
 
     if record not in RECORD_MODES:
         raise v.ParameterError(f"record must be one of {RECORD_MODES}, got {record!r}")

@@ -35,8 +35,9 @@ from tacitarm.metrics.cycles import (
     segment_rows,
 )
 from tacitarm.metrics.health import assess
-from tacitarm.result import N_HEAD, n_slots
+from tacitarm.result import N_HEAD, SimulationResult, n_slots
 from tacitarm.simulation import _codegen, _loopparts
+from tacitarm.simulation.stability import check_batch_stability
 from tacitarm.tasks.base import Task
 
 __all__ = ["BatchResult", "Run", "parse_record", "simulate_batch"]
@@ -727,6 +728,48 @@ def _status_dict(p: _Prepared) -> dict[str, Any]:
     }
 
 
+def _times(rows: int, step: float) -> np.ndarray:
+    """``j * step`` [s] for ``j < rows``, in one array."""
+    t = np.arange(rows, dtype=float)
+    t *= step
+    return t
+
+
+def make_result(p, stride: int = 1) -> SimulationResult:
+    """The :class:`SimulationResult` of one prepared and executed run."""
+    run = p.run
+    s = p.series
+    rows = s["q"].shape[0]
+    settings = {
+        "duration": float(run.duration),
+        "dt": float(run.dt),
+        "integrator": run.integrator,
+        "engine": run.engine,
+        "max_speed": float(run.max_speed),
+        "compiled": None,
+        "path": p.path,
+        "path_reason": p.path_reason,
+        "record_stride": int(stride),
+        "delay": run.delay,
+        "motor_noise": run.motor_noise,
+        "seed": int(run.seed),
+    }
+    return SimulationResult(
+        t=_times(rows, run.dt * stride),
+        **s,
+        final_q=np.asarray(p.q, dtype=float),
+        final_qd=np.asarray(p.qd, dtype=float),
+        arm=run.arm,
+        task=run.task,
+        controller=run.controller.describe(),
+        settings=settings,
+        meta=dict(run.meta or {}),
+        learned_state=dict(p.state or {}),
+        field=None if run.field is None else run.field.to_dict(),
+        q0=p.q0,
+    )
+
+
 def simulate_batch(
     runs: Sequence[Run],
     record: str = "cycles",
@@ -739,8 +782,9 @@ def simulate_batch(
 
     Parameters
     ----------
-    runs : sequence of Run
-        The runs. Every run is validated before any work; a bad one raises a
+    runs : sequence of Run or RunSpec
+        The runs (a :class:`tacitarm.RunSpec` is built into its :class:`Run`).
+        Every run is validated before any work; a bad one raises a
         :class:`~tacitarm.ParameterError` naming its index and field.
     record : str
         ``"full"`` (every step's time series), ``"every:K"`` (every K-th step),
@@ -759,10 +803,9 @@ def simulate_batch(
     BatchResult
         A run that diverges stops and reports its own status; the others go on.
     """
-    from tacitarm.simulation.simulate import check_batch_stability, make_result
-
-    if isinstance(runs, Run) or not isinstance(runs, Sequence):
+    if isinstance(runs, Run) or hasattr(runs, "to_run") or not isinstance(runs, Sequence):
         raise v.ParameterError(f"runs must be a sequence of Run, got {type(runs).__name__}")
+    runs = [r.to_run() if hasattr(r, "to_run") and not isinstance(r, Run) else r for r in runs]
     mode, stride = parse_record(record)
     seen: dict[int, int] = {}
     for i, r in enumerate(runs):

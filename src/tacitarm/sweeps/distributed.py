@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from tacitarm._validation import ParameterError
+from tacitarm._version import __version__
 
 __all__ = ["WarmUp", "check_versions", "run_chunks"]
 
@@ -98,7 +100,9 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
         spec: Mapping[str, Any],
         build_run: Callable[[Mapping[str, Any]], Any],
         threads: int | None = None,
+        compute: Callable[..., Any] | None = None,
     ) -> None:
+        self.compute = compute
         self.spec = spec
         self.build_run = build_run
         self.threads = threads
@@ -114,13 +118,11 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
         (:data:`tacitarm.simulation._codegen.LANES`), with another loop than a
         batch of one; only a last chunk of one run compiles that one.
         """
-        import time
-
-        from tacitarm.sweeps.runner import compute_chunk
-
         t0 = time.perf_counter()
         try:
-            compute_chunk(-1, [0, 1], [self.spec, self.spec], self.build_run, self.threads, True)
+            if self.compute is None:
+                return
+            self.compute(-1, [0, 1], [self.spec, self.spec], self.build_run, self.threads, True)
             self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)
@@ -134,6 +136,7 @@ def run_chunks(
     tasks: Iterable[tuple[int, Any, list]],
     store: Callable[[Any], None],
     *,
+    compute: Callable[..., Any],
     build_run: Callable[[Mapping[str, Any]], Any],
     warm_spec: Mapping[str, Any],
     workers: int | None = None,
@@ -150,6 +153,10 @@ def run_chunks(
         ``(chunk index, run indices, run specs)`` of the chunks to compute.
     store : callable
         Called in this process with each :class:`~tacitarm.sweeps.runner.ChunkResult`.
+    compute : callable
+        What computes a chunk on a worker (:func:`tacitarm.sweeps.runner.compute_chunk`),
+        called as ``compute(index, ids, specs, build_run, threads, True)``; importable on
+        the workers.
     build_run : callable
         ``spec -> tacitarm.Run``; must be importable (or picklable) on the workers.
     warm_spec : mapping
@@ -178,11 +185,9 @@ def run_chunks(
         Seconds from the last chunk stored to the return (closing the client
         and the ``LocalCluster``).
     """
-    import time
 
     t0 = time.perf_counter()
     distributed = _distributed()
-    from tacitarm.sweeps.runner import compute_chunk
 
     if (workers is None) == (scheduler is None):
         raise ParameterError(
@@ -214,11 +219,13 @@ def run_chunks(
             raise RuntimeError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
         with client:
             check_versions(client)
-            client.register_plugin(WarmUp(warm_spec, build_run, threads), name=WarmUp.name)
+            client.register_plugin(
+                WarmUp(warm_spec, build_run, threads, compute), name=WarmUp.name
+            )
             setup_s = time.perf_counter() - t0
             futures = [
                 client.submit(
-                    compute_chunk,
+                    compute,
                     index,
                     list(ids),
                     specs,

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import json
 import logging
 import math
 import os
@@ -36,7 +37,16 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm import spec as ex
 from tacitarm._validation import ParameterError
+from tacitarm._version import __version__
+from tacitarm.simulation import batch
+from tacitarm.simulation.batch import merge_cycle_columns
+from tacitarm.spec import build_run, check_sweep, load_experiment
+from tacitarm.sweeps import classify, distributed
 from tacitarm.sweeps import store as st
 
 __all__ = ["ChunkResult", "SweepSummary", "compute_chunk", "run_sweep"]
@@ -100,10 +110,6 @@ class ChunkResult:
 
 
 def _classifier() -> tuple[Callable[..., tuple[str, str]] | None, Callable[..., dict] | None]:
-    try:
-        from tacitarm.sweeps import classify
-    except ImportError:
-        return None, None
     return getattr(classify, "classify_arrays", None), getattr(classify, "run_class_inputs", None)
 
 
@@ -114,10 +120,8 @@ def classifier_name() -> str:
 
 
 def _simulate(runs: list[Any], threads: int | None):
-    from tacitarm import simulate_batch
-
     with _SIM_LOCK:
-        return simulate_batch(runs, record="cycles", threads=threads)
+        return batch.simulate_batch(runs, record="cycles", threads=threads)
 
 
 def compute_chunk(
@@ -145,24 +149,18 @@ def compute_chunk(
     resolved : bool
         The specs were resolved by this package version (a sweep's client
         sends them so): they are not checked again
-        (:func:`tacitarm.sweeps.experiment.trust_resolved`).
+        (:func:`tacitarm.spec.trust_resolved`).
 
     Returns
     -------
     ChunkResult
     """
-    import numpy as np
     import pyarrow as pa
-
-    import tacitarm
-    from tacitarm.simulation.batch import merge_cycle_columns
 
     t0 = time.perf_counter()
     if len(run_ids) != len(specs):
         raise ParameterError(f"run_ids has {len(run_ids)} entries, specs {len(specs)}")
     if resolved:
-        from tacitarm.sweeps import experiment as ex
-
         if build_run is ex.build_run:
             # the package's own builder takes the tables as they are (no memo lookup)
             build_run = functools.partial(ex.build_run, resolved=True)
@@ -277,7 +275,7 @@ def compute_chunk(
         index=int(index),
         runs=runs_table,
         cycles=cycles_table,
-        version=tacitarm.__version__,
+        version=__version__,
         sim_s=sim_s,
         total_s=time.perf_counter() - t0,
     )
@@ -298,7 +296,6 @@ _FIXED = (
 
 def _runs_arrow(fixed, cycles, metric_cols, last, joints):
     """The runs table with fixed types (so every chunk has the same schema)."""
-    import numpy as np
     import pyarrow as pa
 
     cols = {name: pa.array(fixed[name], type=getattr(pa, typ)()) for name, typ in _FIXED}
@@ -356,14 +353,7 @@ class _SweptColumns:
 
 
 def _plain(v: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(v, np.generic):
-            return v.item()
-    except ImportError:  # pragma: no cover
-        pass
-    return v
+    return v.item() if isinstance(v, np.generic) else v
 
 
 # --- progress --------------------------------------------------------------------------------
@@ -574,15 +564,11 @@ def _builder(experiment: Any) -> Callable[[Mapping[str, Any]], Any]:
     fn = getattr(experiment, "build_run", None)
     if callable(fn):
         return fn
-    from tacitarm.sweeps.experiment import build_run
-
     return build_run
 
 
 def _rebuild(document: Mapping[str, Any]) -> Any:
-    """The :class:`~tacitarm.sweeps.experiment.Experiment` a manifest's document describes."""
-    from tacitarm.sweeps.experiment import load_experiment
-
+    """The :class:`~tacitarm.spec.Experiment` a manifest's document describes."""
     sweep = document.get("sweep") or {}
     table: dict[str, Any] = {k: {"values": list(v)} for k, v in sweep.get("grid", {}).items()}
     if sweep.get("sample") is not None:
@@ -612,8 +598,6 @@ def _changes(experiment: Any, manifest: Mapping[str, Any], document: Mapping[str
 
 
 def _json_round_trip(doc: Mapping[str, Any]) -> Any:
-    import json
-
     return json.loads(json.dumps(st._jsonable(doc)))
 
 
@@ -732,7 +716,7 @@ def run_sweep(
     Parameters
     ----------
     experiment : Experiment
-        What :func:`tacitarm.sweeps.experiment.load_experiment` returns (or an
+        What :func:`tacitarm.spec.load_experiment` returns (or an
         object with the same ``name``, ``run``, ``specs()``,
         ``swept_columns()``, ``swept_values(i)`` and ``digest()``).
     out_dir : str or path-like
@@ -778,9 +762,6 @@ def run_sweep(
         A file changed under the sweep after it was checked (named): the
         sweep ends with this error rather than with wrong tables.
     """
-    import tacitarm
-    from tacitarm import _validation as v
-
     if workers is not None:
         workers = v.integer("workers", workers, minimum=1)
     if threads is not None:
@@ -797,8 +778,6 @@ def run_sweep(
         )
     t0 = time.perf_counter()
     specs = list(experiment.specs())
-    from tacitarm.sweeps.experiment import check_sweep
-
     check_sweep(specs)  # before anything is written
     root = Path(out_dir)
     if root.exists() and not root.is_dir():
@@ -812,7 +791,7 @@ def run_sweep(
     except OSError as exc:
         raise st.StoreError(f"out_dir {str(root)!r} cannot be created: {exc}") from None
     total = len(specs)
-    version = tacitarm.__version__
+    version = __version__
     document = _experiment_document(experiment)
     build = _builder(experiment)
     with st.locked(root):
@@ -867,13 +846,10 @@ def run_sweep(
                         # the tables come from experiment.specs(), resolved in this process
                         store(compute_chunk(c, list(ids), chunk_specs, build, threads, True))
                 else:
-                    t_import = time.perf_counter()
-                    from tacitarm.sweeps import distributed  # imports dask.distributed
-
-                    import_s = time.perf_counter() - t_import
                     where, setup_s, teardown_s = distributed.run_chunks(
                         tasks(),
                         store,
+                        compute=compute_chunk,
                         build_run=build,
                         warm_spec=specs[0],
                         workers=workers,
@@ -882,7 +858,6 @@ def run_sweep(
                         retries=retries,
                         key_prefix=f"tacitarm-{manifest['digest'][:12]}",
                     )
-                    setup_s += import_s  # the first import in a process: set-up too
         finally:
             bar.close()
         if not manifest.get("complete"):

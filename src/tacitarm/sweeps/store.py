@@ -75,6 +75,8 @@ from collections.abc import Iterable, Iterator, Mapping
 from pathlib import Path
 from typing import Any, NamedTuple
 
+import numpy as np
+
 from tacitarm._io import atomic_path, write_text
 from tacitarm._validation import ParameterError
 
@@ -310,15 +312,10 @@ def _jsonable(value: Any) -> Any:
         return value
     if isinstance(value, float):
         return value if math.isfinite(value) else repr(value)
-    try:
-        import numpy as np
-
-        if isinstance(value, np.generic):
-            return _jsonable(value.item())
-        if isinstance(value, np.ndarray):
-            return _jsonable(value.tolist())
-    except ImportError:  # pragma: no cover
-        pass
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
     return repr(value)
 
 
@@ -667,8 +664,6 @@ def _ipc_buffer(table: Any):
 
 def _check_run_column(table: Any, ids: range, kind: str, index: int) -> None:
     """Raise :class:`RuntimeError` unless the table holds exactly the runs of its chunk."""
-    import numpy as np
-
     if "run" not in table.column_names:
         raise RuntimeError(f"chunk {index}: its {kind} table has no 'run' column")  # a bug
     run = table.column("run").to_numpy()
@@ -841,8 +836,6 @@ def _describe_parquet(data: bytes, manifest: Mapping[str, Any], name: str) -> st
 
 def _check_table_runs(table: Any, manifest: Mapping[str, Any], name: str) -> None:
     """Raise ValueError unless a consolidated table's run ids fit the sweep."""
-    import numpy as np
-
     total = int(manifest["runs"])
     if "run" not in table.column_names:
         raise ValueError("has no 'run' column")

@@ -1,0 +1,180 @@
+"""The one description of a run: :class:`RunSpec`, and its TOML text."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from collections.abc import Mapping
+from typing import Any
+
+from tacitarm._validation import ParameterError, _fmt
+from tacitarm._validation import did_you_mean as _did_you_mean
+from tacitarm._validation import quote_key as _quote
+from tacitarm.spec.experiment import load_experiment
+from tacitarm.spec.run import (
+    RUN_KEYS,
+    _canonical,
+    _dump,
+    build_run,
+    describe_spec,
+    resolve_run,
+)
+
+
+# --- the one description of a run ----------------------------------------------------------
+class RunSpec:
+    """One run, described once: what an experiment file's ``[run]`` table says, checked.
+
+    A run spec holds the run's table with every default filled in and every
+    value checked (:func:`resolve_run`): the arm (``"paper"``, ``"de_leva"``
+    or ``"custom"`` segments, ``mass_scale``, ``load_kg`` [kg]), the
+    controller by its registered name with its ``gains``, the ``task`` and
+    ``field`` tables, the start posture ``q0_deg`` [deg] and velocities
+    ``qd0_deg_s`` [deg/s], ``duration_s`` and ``dt_s`` [s], the integrator,
+    the engine, the ``record``, ``max_speed`` [rad/s], and when given the
+    sensory ``delay_s`` [s], the ``motor_noise`` [-] with its ``seed`` and
+    ``labels``. Every default is the paper's (:mod:`tacitarm.paper`).
+
+    It is frozen and compares by its table. :meth:`to_dict` and
+    :meth:`from_dict` round-trip exactly, and so do :meth:`to_toml` and
+    :meth:`from_toml`; :meth:`describe` is the one line the command line
+    and the reports print; :meth:`to_run` builds the :class:`tacitarm.Run`
+    (fresh parts) that :func:`tacitarm.simulate` and
+    :func:`tacitarm.simulate_batch` run (both take a run spec directly).
+
+    Parameters
+    ----------
+    table : mapping, optional
+        A ``[run]`` table; keys left out take their defaults.
+    **keys
+        Keys of the table, given directly (they replace those of ``table``).
+
+    Examples
+    --------
+    >>> spec = RunSpec(controller="pd", duration_s=10.0)
+    >>> spec.describe()
+    'pd (k 20 N/m); paper arm, load 0 kg (times 0.3); line tilted 0 deg at 0.5 Hz; 10 s'
+    >>> RunSpec.from_toml(spec.to_toml()) == spec
+    True
+    """
+
+    __slots__ = ("_table", "_text")
+
+    def __init__(self, table: Mapping[str, Any] | None = None, /, **keys: Any) -> None:
+        raw = {**dict(table or {}), **keys}
+        resolved = resolve_run(raw)
+        object.__setattr__(self, "_text", _dump(resolved))
+        object.__setattr__(self, "_table", resolved)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        raise AttributeError(f"RunSpec is frozen: use replace({name}=...) for a changed copy")
+
+    def __getattr__(self, name: str) -> Any:
+        table = object.__getattribute__(self, "_table")
+        if name in RUN_KEYS:
+            value = table.get(name)
+            return json.loads(json.dumps(value)) if isinstance(value, (dict, list)) else value
+        raise AttributeError(f"RunSpec has no key {name!r}; its keys are {sorted(table)}")
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, RunSpec) and other._text == self._text
+
+    def __hash__(self) -> int:
+        return hash(self._text)
+
+    def __repr__(self) -> str:
+        return f"RunSpec({self.describe()!r})"
+
+    def __reduce__(self):
+        return (RunSpec, (self.to_dict(),))
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> RunSpec:
+        """The run spec of a ``[run]`` table (for example one of :meth:`Experiment.specs`)."""
+        return cls(data)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The resolved table: plain JSON-ready values, every key written out (a fresh copy)."""
+        return json.loads(self._text)
+
+    @classmethod
+    def from_toml(cls, source: str | os.PathLike[str]) -> RunSpec:
+        """The run spec of a TOML text or file with a ``[run]`` table and nothing to sweep."""
+        exp = load_experiment(source)
+        if exp.n_runs != 1:
+            raise ParameterError(
+                f"a run spec is one run; this experiment has {exp.n_runs} (a [sweep] table): "
+                "use load_experiment and Experiment.specs for a sweep"
+            )
+        return cls(exp.spec(0))
+
+    def to_toml(self) -> str:
+        """The run as an experiment file's ``[run]`` table (TOML text)."""
+        return _toml_table("run", self.to_dict())
+
+    def replace(self, **changes: Any) -> RunSpec:
+        """A checked copy with ``changes``; a table (``gains={"k": 30.0}``) is merged key by key.
+
+        A changed ``controller``, ``task`` kind or ``field`` kind starts from that part's
+        own defaults.
+        """
+        table = self.to_dict()
+        for key, value in changes.items():
+            if key not in RUN_KEYS:
+                raise ParameterError(
+                    f"RunSpec has no key {key!r}; the keys are {sorted(RUN_KEYS)}"
+                    f"{_did_you_mean(key, RUN_KEYS)}"
+                )
+            if isinstance(value, Mapping) and isinstance(table.get(key), dict):
+                old = table[key]
+                if "kind" in value and value["kind"] != old.get("kind"):
+                    table[key] = dict(value)
+                else:
+                    table[key] = {**old, **value}
+            else:
+                table[key] = value
+        if "controller" in changes and changes["controller"] != self._table["controller"]:
+            table["gains"] = dict(changes.get("gains", {}))
+        return RunSpec(table)
+
+    def describe(self) -> str:
+        """One line: controller and gains, arm and load, task, field and duration."""
+        return describe_spec(self._table)
+
+    def digest(self) -> str:
+        """SHA-256 (hex) of the canonical table: equal specs, equal digests."""
+        return hashlib.sha256(_canonical(self._table).encode()).hexdigest()
+
+    def to_run(self):
+        """A :class:`tacitarm.Run` with fresh parts (:func:`build_run`)."""
+        return build_run(self._table, resolved=True)
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        return repr(value)  # the shortest text that reads back as the same double
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml_value(x) for x in value) + "]"
+    if isinstance(value, Mapping):
+        inner = ", ".join(f"{_quote(str(k))} = {_toml_value(x)}" for k, x in value.items())
+        return "{ " + inner + " }" if inner else "{}"
+    raise ParameterError(f"cannot write {_fmt(value)} as TOML")
+
+
+def _toml_table(name: str, table: Mapping[str, Any]) -> str:
+    """``table`` as TOML: its plain keys under ``[name]``, its tables as ``[name.key]``."""
+    head = [f"[{name}]"]
+    subs = []
+    for key, value in table.items():
+        if isinstance(value, Mapping):
+            subs.append(_toml_table(f"{name}.{_quote(str(key))}", value))
+        else:
+            head.append(f"{_quote(str(key))} = {_toml_value(value)}")
+    return "\n\n".join(["\n".join(head), *(sub.rstrip("\n") for sub in subs)]) + "\n"

@@ -1,0 +1,96 @@
+"""The library's reproduction pipeline, called from a script as the CLI calls it."""
+
+import json
+
+import pytest
+
+from tacitarm._validation import ParameterError
+from tacitarm.experiments import contrasts, figures, reproduce
+
+pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
+
+
+@pytest.fixture
+def quick(monkeypatch):
+    """reproduce_all on a short path: 4 s contrasts of tacit and FEL (a), no figures drawn."""
+    real = contrasts.contrasts
+
+    def short_contrasts(**kw):
+        return real(duration=4.0, controllers=("tacit", "fel_ik"), **kw)
+
+    monkeypatch.setattr(contrasts, "contrasts", short_contrasts)
+    monkeypatch.setattr(figures, "make_figures", lambda runs, out, **kw: {})
+
+
+def test_reproduce_all_from_a_script(tmp_path, quick):
+    (tmp_path / "report.html").write_text("stale")
+    steps: list[str] = []
+    done = reproduce.reproduce_all(tmp_path, formats="svg", table2=False, progress=steps.append)
+    assert isinstance(done, reproduce.Reproduction)
+    assert list(done.files) == [p for p in reproduce.ALL_PARTS if not p.startswith("table2")]
+    assert all(p.exists() for k, p in done.files.items() if k != "figures")  # none drawn
+    assert done.report == tmp_path / "report.html" and "stale" not in done.report.read_text()
+    assert done.table2 is None and done.table2_missing
+    claims = json.loads(done.files["claims.json"].read_text())
+    assert len(claims) == len(done.claims) and "claims reproduced" in done.summary()
+    reasons = {u.id: u.reason for u in done.unchecked}
+    assert reasons["optimum-energy"] == "left out (table2=False)"
+    # every step announced (the figures, faked here, announce theirs themselves)
+    assert len(steps) == reproduce.all_steps(table2=False) - len(figures.FIGURES)
+    assert steps[-1] == "claims and report"
+
+
+def test_reproduce_all_without_casadi_leaves_table2_out(tmp_path, quick, monkeypatch):
+    monkeypatch.setattr(reproduce, "casadi_missing", lambda: "No module named 'casadi' (test)")
+    done = reproduce.reproduce_all(tmp_path, formats=("png",))
+    assert "table2.json" not in done.files and done.table2 is None
+    assert {u.id: u.reason for u in done.unchecked}["optimum-energy"] == (
+        "needs casadi (No module named 'casadi' (test))"
+    )
+    assert reproduce.all_steps() == reproduce.figures_steps() + 3
+
+
+def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, monkeypatch):
+    def broken(*a, **k):
+        raise RuntimeError("no figures (test)")
+
+    monkeypatch.setattr(figures, "make_figures", broken)
+    with pytest.raises(RuntimeError, match="no figures") as info:
+        reproduce.reproduce_all(tmp_path, table2=False)
+    assert info.value.__notes__ == [
+        "no report was written; missing: figures, contrasts.json, cerebellar.json, "
+        f"claims.json, report.html (in {tmp_path})"
+    ]
+    assert (tmp_path / "table1.csv").exists() and not (tmp_path / "report.html").exists()
+
+
+def test_reproduce_all_refuses_before_any_work(tmp_path, monkeypatch):
+    def boom(*a, **k):
+        raise AssertionError("work started")
+
+    monkeypatch.setattr(figures, "run_paper", boom)
+    f = tmp_path / "file"
+    f.write_text("x")
+    with pytest.raises(ParameterError, match="existing file"):
+        reproduce.reproduce_all(f)
+    with pytest.raises(ParameterError, match="formats must each be one of"):
+        reproduce.reproduce_all(tmp_path / "o", formats=("bmp",))
+    assert not (tmp_path / "o").exists()
+
+
+def test_reproduce_table1_writes_its_csv(tmp_path):
+    steps: list[str] = []
+    done = reproduce.reproduce_table1(tmp_path / "t", dt=2e-3, progress=steps.append)
+    assert list(done.files) == ["table1.csv"]
+    assert done.files["table1.csv"].read_text() == done.result.to_csv()
+    assert len(steps) == reproduce.TABLE1_STEPS
+
+
+def test_step_counts_come_from_the_library():
+    assert reproduce.TABLE1_STEPS == 6 and reproduce.TABLE2_STEPS == 4
+    assert reproduce.paper_run_steps() == 9
+    assert reproduce.figures_steps() == 9 + len(figures.FIGURES)
+    assert reproduce.all_steps(table2=True) == reproduce.all_steps(table2=False) + 4
+    # Sobol: N (D + 2) settings, in chunks
+    assert reproduce.sensitivity_steps(2, "morris") == 1
+    assert reproduce.sensitivity_steps(None, "sobol") >= 1
