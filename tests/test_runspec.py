@@ -125,3 +125,23 @@ def test_an_experiment_file_and_a_spec_agree():
     assert RunSpec(exp.spec(0)) == RunSpec(controller="pd", load_kg=0.5)
     # the optional keys stay out of a table that does not give them: old digests hold
     assert "delay_s" not in exp.spec(0) and "labels" not in exp.spec(0)
+
+
+@pytest.mark.parametrize("name", tacitarm.paper.scenario_names())
+def test_a_scenario_is_a_run_table_bit_for_bit(name):
+    sc = tacitarm.scenario(name).with_changes(duration=2.0)
+    spec = RunSpec(sc.to_table())
+    assert spec.labels == {"scenario": sc.name} and spec.controller == sc.controller
+    a = tacitarm.simulate(spec)
+    b = sc.run()
+    np.testing.assert_array_equal(a.q, b.q)
+    np.testing.assert_array_equal(a.tau_ff, b.tau_ff)
+    assert a.meta == b.meta
+
+
+def test_a_scenario_with_another_arm_has_no_table():
+    import dataclasses
+
+    sc = dataclasses.replace(tacitarm.scenario("pd-0kg"), arm=tacitarm.paper_arm(0.2))
+    with pytest.raises(ParameterError, match="arm other than the paper's"):
+        sc.to_table()

@@ -46,8 +46,7 @@ def test_identity_holds_with_armature():
 
     Semi-implicit Euler's velocity difference is the engine's acceleration, so a
     mass matrix without the armature (the old ``batch_mass_matrix``) leaves a
-    residual of ``armature * qdd``, about 1e-3 N m here. (No damping: the
-    decomposition has no friction term.)
+    residual of ``armature * qdd``, about 1e-3 N m here.
     """
     arm = dataclasses.replace(P.paper_arm(0.5), armature=(1e-3, 5e-4, 1e-4), load_inertia=2e-4)
     r = tacitarm.simulate(
@@ -55,6 +54,23 @@ def test_identity_holds_with_armature():
     )
     dec = decompose_torques(r, "difference")
     assert np.max(np.abs(dec.residual)) < 1e-9
+
+
+@quiet
+def test_identity_holds_with_damping():
+    """The joints' viscous damping is a part of its own: ``-D qd``, in the identity.
+
+    Without it the identity of a damped arm leaves ``D qd`` (about 1e-3 N m here).
+    """
+    arm = dataclasses.replace(P.paper_arm(0.5), damping=(0.01, 0.008, 0.002))
+    r = tacitarm.simulate(
+        arm, P.make_controller("tacit"), P.paper_task(), P.START_POSTURE, duration=1.0
+    )
+    dec = decompose_torques(r, "difference")
+    assert np.max(np.abs(dec.residual)) < 1e-9
+    np.testing.assert_array_equal(dec.damping, -(np.array([0.01, 0.008, 0.002]) * r.qd))
+    assert np.max(np.abs(dec.damping)) > 1e-4
+    assert "damping" in dec.parts("shoulder")
 
 
 @quiet
@@ -179,6 +195,7 @@ def _hand_decomposition(ff, interaction):
         muscle_ff=ff,
         external=z.copy(),
         noise=z.copy(),
+        damping=z.copy(),
         acceleration="model",
         joint_names=("a", "b"),
         dt=1e-3,

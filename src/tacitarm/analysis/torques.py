@@ -9,18 +9,20 @@ Convention
 ----------
 The equations of motion of the chain are
 
-    M(q) qdd + h(q, qd) + g(q) = tau + tau_ext,
+    M(q) qdd + h(q, qd) + g(q) + D qd = tau + tau_ext,
 
 with ``M`` the mass matrix (joint armature included,
 :func:`~tacitarm.model.mass_matrix`), ``h`` the velocity-product (Coriolis and
 centripetal) torques (:func:`~tacitarm.model.bias_torque`), ``g`` the torque
 that gravity needs resisting (:func:`~tacitarm.model.gravity_torque`), ``tau`` the
 controller's torque (feedback plus feedforward) and ``tau_ext`` the joint
-torque of a force field at the hand (zero without one). Each part is a torque
+torque of a force field at the hand (zero without one); ``D`` is the joints'
+viscous damping (:func:`~tacitarm.model.damping_torque`, zero for the paper's
+arm). Each part is a torque
 *acting on* joint ``i`` (on the segments distal to it), in Bastian's sign, so
 that for every joint and instant
 
-    net = muscle + interaction + gravity + external,
+    net = muscle + interaction + gravity + external + damping,
 
 with
 
@@ -40,12 +42,15 @@ with
     :attr:`~TorqueDecomposition.muscle_fb` and :attr:`~TorqueDecomposition.muscle_ff`.
 ``external``
     ``tau_ext`` [N m]: the field's torque, zero without a field.
+``damping``
+    ``-D qd`` [N m]: the torque the joints' viscous damping applies, zero for
+    an undamped arm.
 ``noise``
     [N m]: the motor noise of a run with ``motor_noise`` (the plant's torque
     minus the recorded command, which the result does not store, recovered
     from the motion with ``acceleration="difference"``); zero otherwise, and
     then part of the identity ``net = muscle + noise + interaction + gravity
-    + external``.
+    + external + damping``.
 
 A muscle torque that *compensates* the interaction torque opposes it:
 ``muscle ~ -interaction``. :func:`interaction_compensation` measures how much
@@ -79,7 +84,7 @@ from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.engines.fields import field_from_dict
 from tacitarm.metrics.cycles import segment_rows
-from tacitarm.model import bias_torque, gravity_torque, mass_matrix
+from tacitarm.model import bias_torque, damping_torque, gravity_torque, mass_matrix
 from tacitarm.result import SimulationResult
 
 __all__ = [
@@ -136,6 +141,8 @@ class TorqueDecomposition:
         The force field's joint torque [N m] (zeros without a field).
     noise : ndarray, shape (N, n)
         The motor noise [N m] (zeros for a run without ``motor_noise``).
+    damping : ndarray, shape (N, n)
+        The joints' damping torque ``-D qd`` [N m] (zeros for an undamped arm).
     acceleration : str
         How ``qdd`` was obtained: ``"difference"`` or ``"model"``.
     joint_names : tuple of str
@@ -153,6 +160,7 @@ class TorqueDecomposition:
     muscle_ff: np.ndarray
     external: np.ndarray
     noise: np.ndarray
+    damping: np.ndarray
     acceleration: str
     joint_names: tuple[str, ...]
     dt: float
@@ -173,10 +181,15 @@ class TorqueDecomposition:
 
     @property
     def residual(self) -> np.ndarray:
-        """``net - (muscle + noise + interaction + gravity + external)`` [N m]: zero up to
-        rounding."""
+        """``net - (muscle + noise + interaction + gravity + external + damping)`` [N m]:
+        zero up to rounding."""
         return self.net - (
-            self.muscle + self.noise + self.interaction + self.gravity + self.external
+            self.muscle
+            + self.noise
+            + self.interaction
+            + self.gravity
+            + self.external
+            + self.damping
         )
 
     @property
@@ -218,7 +231,7 @@ class TorqueDecomposition:
 
     def parts(self, joint: int | str) -> dict[str, np.ndarray]:
         """The four torques of Bastian's figures at one joint [N m]: net, interaction, gravity,
-        muscle (and external, noise where a field or motor noise acts)."""
+        muscle (and external, noise, damping where a field, motor noise or damping acts)."""
         i = self.joint(joint)
         out = {
             "net": self.net[:, i],
@@ -230,6 +243,8 @@ class TorqueDecomposition:
             out["external"] = self.external[:, i]
         if np.any(self.noise[:, i]):
             out["noise"] = self.noise[:, i]
+        if np.any(self.damping[:, i]):
+            out["damping"] = self.damping[:, i]
         return out
 
 
@@ -244,6 +259,7 @@ _ARRAYS = (
     "muscle_ff",
     "external",
     "noise",
+    "damping",
 )
 
 
@@ -312,17 +328,18 @@ def decompose_torques(result: SimulationResult, acceleration: str = "auto") -> T
     M = mass_matrix(arm, q)
     h = bias_torque(arm, q, qd)
     g = gravity_torque(arm, q)
+    d = damping_torque(arm, qd)
     ext = _field_torque(result)
     if acceleration == "difference":
         qd_next = np.vstack([qd[1:], np.asarray(result.final_qd, dtype=float)[None]])
         qdd = (qd_next - qd) / result.dt
     else:
-        rhs = fb + ff + ext - h - g
+        rhs = fb + ff + ext - h - g - d
         qdd = np.linalg.solve(M, rhs[:, :, None])[:, :, 0]
     diag = np.einsum("kii->ki", M)
     net = diag * qdd
     full = np.einsum("kij,kj->ki", M, qdd)
-    noise = full + h + g - (fb + ff + ext) if noisy else np.zeros_like(qdd)
+    noise = full + h + g + d - (fb + ff + ext) if noisy else np.zeros_like(qdd)
     return TorqueDecomposition(
         t=np.array(result.t, dtype=float),
         qdd=qdd,
@@ -334,6 +351,7 @@ def decompose_torques(result: SimulationResult, acceleration: str = "auto") -> T
         muscle_ff=np.array(ff),
         external=ext,
         noise=noise,
+        damping=-d,
         acceleration=acceleration,
         joint_names=tuple(arm.joint_names),
         dt=result.dt,

@@ -32,6 +32,7 @@ __all__ = [
     "TacitLearningController",
     "TaskSpaceController",
     "TaskSpaceGains",
+    "eq1_feedback",
 ]
 
 
@@ -93,6 +94,39 @@ class TaskSpaceGains:
         return v.from_mapping(cls, data)
 
 
+def eq1_feedback(gains: TaskSpaceGains, obs: Observation, q_ref=None, qd_ref=None) -> np.ndarray:
+    """Eq. 1's feedback torque ``tau_1`` [N m], in numpy: the one written law.
+
+    ``-k J^T (p - r) - A (theta - theta_ref) - B (thetadot - thetadot_ref)``,
+    with ``theta_ref`` the neutral posture and ``thetadot_ref`` zero unless
+    given (a reference orbit, as the feedforward replay uses). The compiled
+    kernel (:func:`tacitarm.controllers._kernels.task_space_step`) is tied to
+    it by parity tests.
+
+    Parameters
+    ----------
+    gains : TaskSpaceGains
+        ``k`` [N/m], ``A`` [N m/rad], ``B`` [N m s/rad] and the neutral posture [rad].
+    obs : Observation
+        What the controller senses.
+    q_ref, qd_ref : array_like, optional
+        Reference angles [rad] and velocities [rad/s] instead of the neutral
+        posture and rest.
+    """
+    dp = np.asarray(obs.endpoint) - np.asarray(obs.target)
+    q_ref = np.asarray(gains.neutral) if q_ref is None else np.asarray(q_ref)
+    damping = (
+        np.asarray(gains.B) * np.asarray(obs.qd)
+        if qd_ref is None
+        else np.asarray(gains.B) * (np.asarray(obs.qd) - np.asarray(qd_ref))
+    )
+    return (
+        -gains.k * (np.asarray(obs.jacobian).T @ dp)
+        - np.asarray(gains.A) * (np.asarray(obs.q) - q_ref)
+        - damping
+    )
+
+
 class TaskSpaceController(Controller):
     """Eq. 1 (``learning=False``) or eq. 2 (``learning=True``).
 
@@ -134,12 +168,7 @@ class TaskSpaceController(Controller):
 
     def compute(self, obs: Observation) -> ControlOutput:
         g = self.gains
-        dp = np.asarray(obs.endpoint) - np.asarray(obs.target)
-        fb = (
-            -g.k * (np.asarray(obs.jacobian).T @ dp)
-            - np.asarray(g.A) * (np.asarray(obs.q) - np.asarray(g.neutral))
-            - np.asarray(g.B) * np.asarray(obs.qd)
-        )
+        fb = eq1_feedback(g, obs)
         ff = np.asarray(g.C) * self.integral_ if self.learning else np.zeros_like(fb)
         self.integral_ = self.integral_ + fb * obs.dt
         return ControlOutput(fb, ff)

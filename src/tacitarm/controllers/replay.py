@@ -10,7 +10,7 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm.controllers.base import Controller, ControlOutput, Observation
-from tacitarm.controllers.feedback import FeedbackController, TaskSpaceGains
+from tacitarm.controllers.feedback import FeedbackController, TaskSpaceGains, eq1_feedback
 
 __all__ = ["FeedforwardReplayController"]
 
@@ -57,17 +57,12 @@ class FeedforwardReplayController(Controller):
         if self.reference is None:
             fb, _ = self.feedback.compute(obs)
         else:
-            g = self.feedback.gains
             q_ref, qd_ref = self.reference
             f = phase - np.floor(phase + 1e-9)
             k1 = (k + 1) % K
             qr = (1 - f) * q_ref[k] + f * q_ref[k1]
             qdr = (1 - f) * qd_ref[k] + f * qd_ref[k1]
-            fb = (
-                -g.k * (obs.jacobian.T @ (obs.endpoint - obs.target))
-                - np.asarray(g.A) * (obs.q - qr)
-                - np.asarray(g.B) * (obs.qd - qdr)
-            )
+            fb = eq1_feedback(self.feedback.gains, obs, qr, qdr)
         return ControlOutput(fb, self.torques[k].copy())
 
     def describe(self) -> dict:

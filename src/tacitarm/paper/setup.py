@@ -238,6 +238,53 @@ class Scenario:
         changes["name"] = f"{self.name} ({', '.join(labels)})"
         return dataclasses.replace(self, **changes)
 
+    def to_table(self) -> dict[str, Any]:
+        """The scenario as an experiment file's ``[run]`` table (what :class:`tacitarm.RunSpec`
+        takes): the same run, bit for bit, with ``record = "full"`` and the scenario's
+        name in ``labels``.
+
+        Raises
+        ------
+        ParameterError
+            When the scenario's arm is not the paper's arm at its load (a table
+            names the arm by its recipe).
+        """
+        if self.arm != paper_arm(self.load_kg, com=self.com):
+            raise v.ParameterError(
+                f"scenario {self.name!r} has an arm other than the paper's at "
+                f"{self.load_kg:g} kg; a run table names the paper's arm by its load and "
+                "centres of mass"
+            )
+        g = self.controller_gains
+        t = self.task
+        deg = [math.degrees(x) for x in g.neutral]
+        return {
+            "arm": "paper",
+            "com": self.com,
+            "mass_scale": PAPER_MASS_SCALE,
+            "load_kg": float(self.load_kg),
+            "controller": self.controller,
+            "gains": {
+                "k": g.k,
+                "A": list(g.A),
+                "B": list(g.B),
+                "C": list(g.C),
+                "neutral_deg": deg,
+            },
+            "task": {
+                "kind": "line",
+                "p1": list(t.p1),
+                "p2": list(t.p2),
+                "frequency_hz": t.frequency,
+                "tilt_deg": math.degrees(t.tilt),
+                "phase_deg": math.degrees(t.phase),
+            },
+            "q0_deg": [math.degrees(x) for x in self.q0],
+            "duration_s": float(self.duration),
+            "record": "full",
+            "labels": {"scenario": self.name},
+        }
+
     def describe(self) -> str:
         """One line: controller and gains, load, task and duration."""
         g = self.controller_gains

@@ -797,7 +797,6 @@ def loop_entry(
         "endpoint_jacobian_kernel": endpoint_jacobian_kernel,
         "state_ok": _loopparts.state_ok,
         "record_row": _loopparts.record_row,
-        "accumulate": _loopparts.accumulate,
         "next_normal": _loopparts.next_normal,
     }
     h = hashlib.sha256()

@@ -15,7 +15,7 @@ next: about a fifth of a step on this machine (back to back, one run of 70 s).
 In-loop metrics
 ---------------
 ``acc[k]`` accumulates segment ``k`` (a reaching cycle or a trial) in
-:data:`N_HEAD` + 9 n slots:
+:data:`tacitarm.result.N_HEAD` + 9 n slots:
 
 ``0`` steps, ``1`` sum of squared endpoint error [m^2], ``2, 3`` the first
 shoulder and elbow angle of the segment [rad] (the shift of the sums below),
@@ -34,8 +34,6 @@ import numpy as np
 from numba import njit, types
 from numba.core import cgutils
 from numba.extending import intrinsic
-
-from tacitarm.result import N_HEAD
 
 OK = 0
 NONFINITE = 1
@@ -117,46 +115,6 @@ def record_row(n, row, q, qd, fb, ff, p, r, rec_joint, rec_task):  # pragma: no 
     rec_task[0, row, 1] = p[1]
     rec_task[1, row, 0] = r[0]
     rec_task[1, row, 1] = r[1]
-
-
-@njit(nogil=True, error_model="numpy", inline="always")
-def accumulate(n, seg, q, qd, fb, ff, p, r, acc):  # pragma: no cover - compiled
-    """Add one step to segment ``seg`` of ``acc`` (layout in the module docstring)."""
-    a = acc[seg]
-    if a[0] == 0.0:
-        a[2] = q[0]
-        a[3] = q[1]
-    a[0] += 1.0
-    dx = p[0] - r[0]
-    dy = p[1] - r[1]
-    a[1] += dx * dx + dy * dy
-    x = q[0] - a[2]
-    y = q[1] - a[3]
-    a[4] += x
-    a[5] += y
-    a[6] += x * x
-    a[7] += y * y
-    a[8] += x * y
-    for i in range(n):
-        w = qd[i]
-        f = fb[i]
-        g = ff[i]
-        t = f + g
-        k = N_HEAD + 3 * i
-        pw = t * w
-        a[k] += abs(pw)
-        a[k + 1] += pw
-        a[k + 2] += t * t
-        k = N_HEAD + 3 * (n + i)
-        pw = f * w
-        a[k] += abs(pw)
-        a[k + 1] += pw
-        a[k + 2] += f * f
-        k = N_HEAD + 3 * (2 * n + i)
-        pw = g * w
-        a[k] += abs(pw)
-        a[k + 1] += pw
-        a[k + 2] += g * g
 
 
 # --- motor noise: a counter-based generator, the same bits on every path -------------------
