@@ -11,7 +11,7 @@ and the paper's setup (:mod:`tacitarm.paper`).
 """
 
 from tacitarm._registry import Param
-from tacitarm._validation import ParameterError, TacitarmWarning
+from tacitarm._validation import MachineError, ParameterError, TacitarmWarning
 from tacitarm._version import __version__
 from tacitarm.arm import ArmParams, Segment, de_leva_arm
 from tacitarm.controllers import (
@@ -60,6 +60,7 @@ __all__ = [
     "ForceField",
     "Kernel",
     "LineTask",
+    "MachineError",
     "MujocoEngine",
     "NativeEngine",
     "Observation",

@@ -26,6 +26,14 @@ class ParameterError(ValueError):
     """
 
 
+class MachineError(ParameterError):
+    """A request this machine cannot meet (threads, memory, a library it lacks).
+
+    An error of the environment, not of the run: a sweep never stores it as a
+    run's result or class, and stops instead, naming the option.
+    """
+
+
 class TacitarmWarning(UserWarning):
     """Base class of the warnings tacitarm emits (for example a target out of reach)."""
 

@@ -488,7 +488,7 @@ def execute(prepared: list[_Prepared], record: str, threads: int | None) -> None
     old = numba.get_num_threads()
     want = old if threads is None else v.integer("threads", threads, minimum=1)
     if want > numba.config.NUMBA_NUM_THREADS:
-        raise v.ParameterError(
+        raise v.MachineError(
             f"threads must be at most {numba.config.NUMBA_NUM_THREADS} on this machine, got {want}"
         )
     numba.set_num_threads(want)

@@ -37,6 +37,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
+import numba
 import numpy as np
 
 from tacitarm import _validation as v
@@ -196,6 +197,8 @@ def compute_chunk(
         sim_s += time.perf_counter() - t_sim
         if batch is not None:
             take(batch, ok_idx)
+    except v.MachineError:
+        raise  # the machine's, not the runs': never stored as their result
     except ParameterError:
         # one run's parameters are refused (e.g. a step too large for its gains):
         # run them one by one (same bits) and store the refused ones as invalid
@@ -205,6 +208,8 @@ def compute_chunk(
                 t_sim = time.perf_counter()
                 one = _simulate([built[k]], threads)
                 sim_s += time.perf_counter() - t_sim
+            except v.MachineError:
+                raise
             except ParameterError as exc:
                 errors[k] = str(exc).removeprefix("runs[0]: ")
                 continue
@@ -766,6 +771,17 @@ def run_sweep(
         workers = v.integer("workers", workers, minimum=1)
     if threads is not None:
         threads = v.integer("threads", threads, minimum=1)
+        if workers is None and scheduler is None and threads > numba.config.NUMBA_NUM_THREADS:
+            # an option of this machine, checked before any work: never a run's result
+            raise v.MachineError(
+                f"threads must be at most {numba.config.NUMBA_NUM_THREADS} on this machine "
+                f"(its cores), got {threads}"
+            )
+        if workers is not None and threads * workers > 4 * (os.cpu_count() or 1):
+            raise v.MachineError(
+                f"threads ({threads}) times workers ({workers}) must be at most four times "
+                f"this machine's {os.cpu_count()} cores, got {threads * workers}"
+            )
     if chunk_size is not None:
         chunk_size = v.integer("chunk_size", chunk_size, minimum=1)
     retries = v.integer("retries", retries, minimum=0)
