@@ -7,9 +7,12 @@ import math
 import pytest
 
 from tacitarm import cli
+from tacitarm._progress import Progress
 from tacitarm.cli import main
+from tacitarm.cli._parser import join_negative_values
+from tacitarm.experiments import reproduce
 from tacitarm.metrics.cycles import ENERGY_READINGS
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 
 
 def _err_line(capsys) -> str:
@@ -28,7 +31,7 @@ def test_version(capsys):
 
 
 def test_scenarios_describes_each(capsys):
-    from tacitarm.experiments.presets import scenario_names
+    from tacitarm.paper import scenario_names
 
     assert main(["scenarios"]) == 0
     out = capsys.readouterr().out.splitlines()
@@ -89,12 +92,12 @@ def test_negative_dt_either_spelling(argv, tmp_path, capsys):
 
 def test_negative_values_are_joined():
     opts = {"--dt", "--tilt"}
-    assert cli._join_negative_values(["run", "x", "--tilt", "-5", "-v"], opts) == [
+    assert join_negative_values(["run", "x", "--tilt", "-5", "-v"], opts) == [
         "run", "x", "--tilt=-5", "-v",
     ]  # fmt: skip
-    assert cli._join_negative_values(["--dt", "-1e-3"], opts) == ["--dt=-1e-3"]
-    assert cli._join_negative_values(["-v", "-1"], opts) == ["-v", "-1"]
-    assert cli._join_negative_values(["--", "--dt", "-1"], opts) == ["--", "--dt", "-1"]
+    assert join_negative_values(["--dt", "-1e-3"], opts) == ["--dt=-1e-3"]
+    assert join_negative_values(["-v", "-1"], opts) == ["-v", "-1"]
+    assert join_negative_values(["--", "--dt", "-1"], opts) == ["--", "--dt", "-1"]
 
 
 def test_negative_tilt_is_a_value(capsys):
@@ -241,7 +244,7 @@ def test_all_interrupted_exits_130_without_a_report(tmp_path, monkeypatch, capsy
         raise KeyboardInterrupt
 
     monkeypatch.setattr(figures, "make_figures", interrupted)
-    monkeypatch.setattr(cli, "_import_table2", lambda: (None, None, "casadi removed (test)"))
+    monkeypatch.setattr(reproduce, "casadi_missing", lambda: "casadi removed (test)")
     assert main(["reproduce", "all", "--out", str(tmp_path)]) == 130
     err = capsys.readouterr().err
     last = err.splitlines()[-1]
@@ -258,7 +261,7 @@ def test_ctrl_c_anywhere_is_one_line(monkeypatch, capsys):
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_scenarios", interrupted)
+    monkeypatch.setattr(cli.scenarios, "command", interrupted)
     assert main(["scenarios"]) == 130
     assert capsys.readouterr().err == "tacitarm: interrupted\n"
 
@@ -267,7 +270,7 @@ def test_internal_error_is_one_line(monkeypatch, capsys):
     def broken(args):
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(cli, "_scenarios", broken)
+    monkeypatch.setattr(cli.scenarios, "command", broken)
     assert main(["scenarios"]) == 2
     assert _err_line(capsys) == (
         "tacitarm: error: internal error ZeroDivisionError: boom (run with -v for the traceback)"
@@ -284,7 +287,7 @@ def test_save_and_out_that_are_folders(tmp_path, capsys):
 
 
 def test_animate_caps_frames_before_simulating(monkeypatch, capsys):
-    from tacitarm.experiments import presets
+    from tacitarm.paper import setup as presets
 
     def boom(*a, **k):
         raise AssertionError("simulated")
@@ -297,7 +300,7 @@ def test_animate_caps_frames_before_simulating(monkeypatch, capsys):
 
 def test_progress_plain_lines_off_a_terminal():
     stream = io.StringIO()
-    with cli._Progress(2, stream=stream) as progress:
+    with Progress(2, stream=stream) as progress:
         progress("first")
         progress("second")
     lines = stream.getvalue().splitlines()
@@ -313,7 +316,7 @@ def test_progress_bar_on_a_terminal():
             return True
 
     stream = Tty()
-    with cli._Progress(3, stream=stream) as progress:
+    with Progress(3, stream=stream) as progress:
         progress("running pd")
         progress("running tacit")
     text = stream.getvalue()

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
+from tacitarm.cli import atlas as cli_atlas
 from tacitarm.cli import main
-from tacitarm.simulation.result import SimulationResult
+from tacitarm.result import SimulationResult
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 
@@ -269,7 +270,7 @@ def test_atlas_is_wired_to_run_atlas(tmp_path, capsys, monkeypatch):
 
     fake = types.ModuleType("tacitarm.experiments.atlas")
     fake.run_atlas = run_atlas
-    monkeypatch.setitem(sys.modules, "tacitarm.experiments.atlas", fake)
+    monkeypatch.setattr(cli_atlas, "atlas_experiment", fake)
     assert main(["atlas", "--out", str(tmp_path / "a"), "--quick", "--threads", "1"]) == 0
     assert seen == {"out": tmp_path / "a", "quick": True, "threads": 1, "progress": None}
     out = capsys.readouterr().out
@@ -280,7 +281,8 @@ def test_atlas_is_wired_to_run_atlas(tmp_path, capsys, monkeypatch):
 
 
 def test_atlas_missing_or_bad_out(tmp_path, capsys, monkeypatch):
-    monkeypatch.setitem(sys.modules, "tacitarm.experiments.atlas", None)
+    monkeypatch.setattr(cli_atlas, "atlas_experiment", None)  # as without pyarrow or matplotlib
+    monkeypatch.setattr(cli_atlas, "ATLAS_MISSING", "No module named 'pyarrow' (test)")
     assert main(["atlas", "--out", str(tmp_path)]) == 2
     assert "the atlas is not available" in _err_line(capsys)
     f = _file(tmp_path, "x", "file")

@@ -1,0 +1,7 @@
+"""``python -m tacitarm.cli``: the ``tacitarm`` command."""
+
+import sys
+
+from tacitarm.cli import main
+
+sys.exit(main())

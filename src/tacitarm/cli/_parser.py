@@ -1,0 +1,319 @@
+"""What every command shares: the parser, its options, the checks made before any work.
+
+The values the options offer (engines, integrators, controllers, centres of
+mass, energy readings, ...) and the reaching cycle the checks hold a step or
+a duration to are the library's own (:mod:`tacitarm.paper`,
+:mod:`tacitarm.engines`, ...), never copies.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from tacitarm._validation import ParameterError
+from tacitarm.engines import engine_names
+from tacitarm.experiments import reproduce
+from tacitarm.metrics.cycles import ENERGY_READINGS
+from tacitarm.optimal.periodic import COSTS, TRACKING
+from tacitarm.paper import COM_CHOICES, PAPER_DURATION, paper_task
+from tacitarm.simulation.batch import INTEGRATORS
+
+#: The paper's reaching cycle [s] (eq. 3), from its task: a step or a run length divides it.
+CYCLE_S = paper_task().period
+#: The engine every simulation defaults to: tacitarm's own.
+DEFAULT_ENGINE = "native"
+
+
+class UsageError(Exception):
+    """A command line that argparse rejects."""
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse, with its errors raised (``main`` prints them as one line).
+
+    Abbreviated options are off: ``--format`` must not pass for ``--formats``.
+    """
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def error(self, message: str):  # type: ignore[override]
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+# --- options -------------------------------------------------------------------------------
+def add_out(p: argparse.ArgumentParser, what: str) -> None:
+    """``--out DIR``, default ``./tacitarm-results``."""
+    p.add_argument(
+        "--out",
+        default="tacitarm-results",
+        metavar="DIR",
+        help=f"folder for {what} (default: ./tacitarm-results)",
+    )
+
+
+def add_format(p: argparse.ArgumentParser, choices: Sequence[str], what: str = "") -> None:
+    """``--format`` of what a command prints."""
+    p.add_argument(
+        "--format",
+        choices=tuple(choices),
+        default=choices[0],
+        help=what or f"what to print (default: {choices[0]})",
+    )
+
+
+def add_engine(g: Any) -> None:
+    """``--engine``, of the registered engines (:func:`tacitarm.engines.engine_names`)."""
+    names = engine_names()
+    choices = (DEFAULT_ENGINE, *(n for n in names if n != DEFAULT_ENGINE))  # the default first
+    g.add_argument(
+        "--engine",
+        choices=choices,
+        default=DEFAULT_ENGINE,
+        help=f"physics engine (default: {DEFAULT_ENGINE})",
+    )
+
+
+def add_sim_options(p: argparse.ArgumentParser, *, energy: bool = True) -> None:
+    """The simulation group: engine, integrator, step, centres of mass (and energy reading)."""
+    g = p.add_argument_group("simulation")
+    add_engine(g)
+    g.add_argument(
+        "--integrator",
+        choices=INTEGRATORS,
+        default=INTEGRATORS[0],
+        help=f"integrator (default: {INTEGRATORS[0]})",
+    )
+    g.add_argument(
+        "--dt",
+        type=float,
+        default=1e-3,
+        metavar="S",
+        help=f"step [s], > 0, dividing the {CYCLE_S:g} s cycle into whole steps (default: 0.001)",
+    )
+    g.add_argument(
+        "--com",
+        choices=COM_CHOICES,
+        default=COM_CHOICES[0],
+        help="centres of mass: De Leva's (default) or mid-segment",
+    )
+    if energy:
+        g.add_argument(
+            "--energy",
+            choices=ENERGY_READINGS,
+            default="abs_work",
+            help="energy reading of the metrics: "
+            + ", ".join(ENERGY_READINGS)
+            + " (default: abs_work; see tacitarm.metrics.cycles)",
+        )
+
+
+def add_table2_options(p: argparse.ArgumentParser) -> None:
+    """The optimiser's settings of Table 2."""
+    g = p.add_argument_group("Table 2 (model-based optimal control)")
+    g.add_argument(
+        "--intervals",
+        type=int,
+        default=50,
+        metavar="N",
+        help="collocation intervals per cycle (default: 50)",
+    )
+    g.add_argument(
+        "--cost",
+        choices=COSTS,
+        default=COSTS[0],
+        help=f"the optimiser's cost (default: {COSTS[0]})",
+    )
+    g.add_argument(
+        "--tracking",
+        choices=TRACKING,
+        default=TRACKING[0],
+        help=f"how the endpoint is held on the target (default: {TRACKING[0]})",
+    )
+
+
+def add_formats(p: argparse.ArgumentParser, default: str, note: str = "") -> None:
+    """``--formats LIST`` of figure formats."""
+    formats = ", ".join(reproduce.FIGURE_FORMATS) or "(matplotlib is not installed)"
+    p.add_argument(
+        "--formats",
+        default=default,
+        metavar="LIST",
+        help=f"comma-separated figure formats, of {formats} (default: {default}){note}",
+    )
+
+
+def add_duration(p: argparse.ArgumentParser, help_: str | None = None) -> None:
+    """``--duration S``, default the paper's 70 s."""
+    p.add_argument(
+        "--duration",
+        type=float,
+        default=PAPER_DURATION,
+        metavar="S",
+        help=help_ or f"run length [s] (default: {PAPER_DURATION:g})",
+    )
+
+
+def add_load(p: argparse.ArgumentParser, default: float) -> None:
+    """``--load KG``."""
+    p.add_argument(
+        "--load",
+        type=float,
+        default=default,
+        metavar="KG",
+        help=f"hand load [kg] (default: {default:g})",
+    )
+
+
+def add_threads(p: Any, help_: str = "numba threads (default: all cores)") -> None:
+    """``--threads N``."""
+    p.add_argument("--threads", type=int, default=None, metavar="N", help=help_)
+
+
+# --- negative numbers ----------------------------------------------------------------------
+def value_options(parser: argparse.ArgumentParser) -> set[str]:
+    """Every option string, in any subcommand, that takes a value."""
+    out: set[str] = set()
+    stack = [parser]
+    while stack:
+        p = stack.pop()
+        for action in p._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                stack.extend(action.choices.values())
+            elif action.option_strings and action.nargs != 0:
+                out.update(action.option_strings)
+    return out
+
+
+def is_negative_number(token: str) -> bool:
+    """Whether ``token`` reads as a negative number (``-5``, ``-1e-3``)."""
+    if not token.startswith("-") or len(token) < 2:
+        return False
+    try:
+        float(token)
+    except ValueError:
+        return False
+    return True
+
+
+def join_negative_values(argv: Sequence[str], options: set[str]) -> list[str]:
+    """``--dt -1e-3`` -> ``--dt=-1e-3``, so that argparse reads it as a value.
+
+    argparse takes a token such as ``-1e-3`` for an option and answers
+    "expected one argument"; joining it to its option with ``=`` makes both
+    spellings give the same (clear) validation error.
+    """
+    out: list[str] = []
+    i = 0
+    argv = list(argv)
+    while i < len(argv):
+        tok = argv[i]
+        if tok == "--":
+            out.extend(argv[i:])
+            break
+        if tok in options and i + 1 < len(argv) and is_negative_number(argv[i + 1]):
+            out.append(f"{tok}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(tok)
+        i += 1
+    return out
+
+
+# --- checks made before any work -------------------------------------------------------------
+def check_dt(dt: float) -> float:
+    """``--dt`` [s]: > 0, finite, a whole number (>= 2) of steps per reaching cycle."""
+    if not math.isfinite(dt) or dt <= 0.0:
+        raise ParameterError(f"--dt {dt!r}: the step dt [s] must be > 0 and finite")
+    period = CYCLE_S
+    steps = round(period / dt)
+    if steps < 2 or abs(steps * dt - period) > 1e-9 * period:
+        raise ParameterError(
+            f"--dt {dt!r}: the {period:g} s reaching cycle must be a whole number (>= 2) of "
+            f"steps of dt [s], got {period:g} / {dt!r} = {period / dt:.6g} steps "
+            "(for example 0.001, 0.0005 or 0.002)"
+        )
+    return dt
+
+
+def check_out_folder(out: str) -> Path:
+    """``--out``: a folder, or nothing yet."""
+    path = Path(out)
+    if path.exists() and not path.is_dir():
+        raise ParameterError(f"--out {out!r} is an existing file; --out must be a folder")
+    return path
+
+
+def check_out_file(out: str, option: str) -> Path:
+    """An option naming a file to write: not a folder, in a folder."""
+    path = Path(out)
+    if path.is_dir():
+        raise ParameterError(f"{option} {out!r} is a folder; {option} must name a file")
+    if path.parent.exists() and not path.parent.is_dir():
+        raise ParameterError(f"{option} {out!r}: {str(path.parent)!r} is a file, not a folder")
+    return path
+
+
+def require_figures() -> None:
+    """Refuse a command that draws figures where matplotlib is missing."""
+    if reproduce.PLOTS_MISSING is not None:
+        raise ParameterError(
+            f"figures need matplotlib ({reproduce.PLOTS_MISSING}); install it with pip "
+            "install 'tacitarm[plots]'"
+        )
+
+
+def parse_formats(text: str, *, need_png: bool = False) -> tuple[str, ...]:
+    """``--formats LIST``: comma-separated, each of the figure formats."""
+    allowed = reproduce.FIGURE_FORMATS
+    items = tuple(dict.fromkeys(x.strip() for x in text.split(",") if x.strip()))
+    bad = [x for x in items if x not in allowed]
+    if bad or not items:
+        raise ParameterError(
+            f"--formats {text!r}: each format must be one of {list(allowed)}, "
+            f"comma-separated, got {bad or 'none'}"
+        )
+    if need_png and "png" not in items:
+        items = ("png", *items)
+    return items
+
+
+def positive_option(option: str, value: int | None) -> None:
+    """An optional count that must be >= 1."""
+    if value is not None and value < 1:
+        raise ParameterError(f"{option} must be >= 1, got {value}")
+
+
+def check_seed(seed: int) -> None:
+    """``--seed``: >= 0."""
+    if seed < 0:
+        raise ParameterError(f"--seed must be >= 0, got {seed}")
+
+
+def check_cycles(value: float) -> float:
+    """``--duration`` [s] of the studies: > 0, finite, a whole number of reaching cycles."""
+    if not (math.isfinite(value) and value > 0.0):
+        raise ParameterError(f"--duration must be > 0 [s] and finite, got {value!r}")
+    cycles = round(value / CYCLE_S)
+    if cycles < 1 or abs(cycles * CYCLE_S - value) > 1e-9:
+        raise ParameterError(
+            f"--duration must be a whole number of {CYCLE_S:g} s cycles [s], got {value!r}"
+        )
+    return value
+
+
+def check_load(value: float) -> float:
+    """``--load`` [kg]: >= 0 and finite."""
+    if not (math.isfinite(value) and value >= 0.0):
+        raise ParameterError(f"--load must be >= 0 [kg] and finite, got {value!r}")
+    return value
+
+
+def sim_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """Engine, integrator and step of the simulation options."""
+    return {"engine": args.engine, "integrator": args.integrator, "dt": args.dt}

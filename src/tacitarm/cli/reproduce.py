@@ -1,0 +1,175 @@
+"""``tacitarm reproduce``: the paper's tables, figures and report, and the studies beyond it.
+
+Each subcommand checks its options, calls one function of
+:mod:`tacitarm.experiments.reproduce` (which computes and writes the files)
+and prints what it returned. ``sensitivity``, ``forcefield``, ``contrasts``,
+``cerebellar`` and ``sensorimotor`` are in :mod:`tacitarm.cli.studies`.
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from tacitarm._progress import Progress
+from tacitarm._validation import ParameterError
+from tacitarm.cli import studies
+from tacitarm.cli._parser import (
+    add_format,
+    add_formats,
+    add_out,
+    add_sim_options,
+    add_table2_options,
+    check_dt,
+    check_out_folder,
+    parse_formats,
+    require_figures,
+    sim_kwargs,
+)
+from tacitarm.experiments import reproduce
+from tacitarm.experiments.claims import summary
+from tacitarm.optimal.periodic import OptimalControlSettings
+
+
+def add_parser(sub: Any) -> None:
+    """``reproduce WHAT`` and its options."""
+    rep = sub.add_parser("reproduce", help="reproduce the paper's tables, figures and report")
+    what = rep.add_subparsers(dest="what", required=True, metavar="WHAT")
+    t1 = what.add_parser("table1", help="Table 1: PD, tacit and high-gain PD, 0 and 0.5 kg")
+    add_format(t1, ("text", "json", "csv"), "what to print (default: text, the paper's layout)")
+    add_out(t1, "table1.csv")
+    add_sim_options(t1)
+    t2 = what.add_parser("table2", help="Table 2: model-based optimal control (needs casadi)")
+    add_format(t2, ("text", "json", "csv"))
+    add_out(t2, "table2.json and table2.csv")
+    add_table2_options(t2)
+    add_sim_options(t2)
+    fig = what.add_parser("figures", help="Figs. 3-9 from the nine 70 s runs")
+    add_out(fig, "figures/")
+    add_formats(fig, "png,pdf")
+    add_sim_options(fig)
+    studies.add_parsers(what)
+    allp = what.add_parser("all", help="tables, figures, claims.json and the HTML report")
+    add_out(allp, "everything")
+    add_formats(allp, "png,pdf", "; png is always written, for the report")
+    add_table2_options(allp)
+    add_sim_options(allp)
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run ``reproduce WHAT``."""
+    commands = {
+        "table1": table1,
+        "table2": table2,
+        "figures": figures,
+        "all": everything,
+        **studies.commands(),
+    }
+    return commands[args.what](args)
+
+
+def _print_table(tab: Any, fmt: str, written: str) -> None:
+    if fmt == "json":
+        print(tab.to_json())
+    elif fmt == "csv":
+        print(tab.to_csv(), end="")
+    else:
+        print(tab.to_text())
+        print(written)
+
+
+def table1(args: argparse.Namespace) -> int:
+    """``reproduce table1``."""
+    out = check_out_folder(args.out)
+    check_dt(args.dt)
+    with Progress(reproduce.TABLE1_STEPS) as progress:
+        done = reproduce.reproduce_table1(
+            out, com=args.com, energy=args.energy, progress=progress, **sim_kwargs(args)
+        )
+    _print_table(done.result, args.format, f"CSV written to {done.files['table1.csv']}")
+    return 0
+
+
+def _optimal(args: argparse.Namespace, *, need_casadi: bool) -> OptimalControlSettings:
+    """Check --intervals (and casadi, where needed); the optimiser's settings."""
+    missing = reproduce.casadi_missing()
+    if missing is not None and need_casadi:
+        raise ParameterError(
+            f"table2 needs casadi ({missing}); install it with pip install 'tacitarm[optimal]'"
+        )
+    if args.intervals < 2:
+        raise ParameterError(f"--intervals must be >= 2, got {args.intervals}")
+    return OptimalControlSettings(
+        n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
+    )
+
+
+def table2(args: argparse.Namespace) -> int:
+    """``reproduce table2``."""
+    out = check_out_folder(args.out)
+    check_dt(args.dt)
+    optimal = _optimal(args, need_casadi=True)
+    with Progress(reproduce.TABLE2_STEPS) as progress:
+        done = reproduce.reproduce_table2(
+            out, optimal, com=args.com, energy=args.energy, progress=progress, **sim_kwargs(args)
+        )
+    files = done.files
+    _print_table(
+        done.result,
+        args.format,
+        f"JSON written to {files['table2.json']}, CSV to {files['table2.csv']}",
+    )
+    return 0
+
+
+def figures(args: argparse.Namespace) -> int:
+    """``reproduce figures``."""
+    out = check_out_folder(args.out)
+    check_dt(args.dt)
+    formats = parse_formats(args.formats)
+    require_figures()
+    with Progress(reproduce.figures_steps()) as progress:
+        done = reproduce.reproduce_figures(
+            out,
+            formats=formats,
+            com=args.com,
+            energy=args.energy,
+            progress=progress,
+            **sim_kwargs(args),
+        )
+    for name, ps in done.figures.items():
+        print(f"{name}: " + ", ".join(str(p) for p in ps))
+    return 0
+
+
+def everything(args: argparse.Namespace) -> int:
+    """``reproduce all``."""
+    out = check_out_folder(args.out)
+    check_dt(args.dt)
+    formats = parse_formats(args.formats, need_png=True)
+    require_figures()
+    optimal = _optimal(args, need_casadi=False)
+    with Progress(reproduce.all_steps()) as progress:
+        done = reproduce.reproduce_all(
+            out,
+            formats=formats,
+            com=args.com,
+            energy=args.energy,
+            optimal=optimal,
+            progress=progress,
+            **sim_kwargs(args),
+        )
+    print(done.table1.to_text())
+    if done.table2 is not None:
+        print(done.table2.to_text())
+    print()
+    print(summary(done.claims))
+    for c in done.claims:
+        print(f"[{c.verdict}] {c.text}: {c.ours}")
+    for u in done.unchecked:
+        print(f"[not checked] {u.text}: {u.reason}")
+    print(
+        f"\nreport written to {done.report}; claims in {done.files['claims.json']}; "
+        f"figures in {done.files['figures']}"
+    )
+    return 0

@@ -1,0 +1,276 @@
+"""``tacitarm run``: simulate a named scenario or an experiment file, print its cycles, save it."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+from tacitarm._progress import Progress
+from tacitarm._validation import ParameterError
+from tacitarm.cli._parser import (
+    DEFAULT_ENGINE,
+    add_sim_options,
+    check_dt,
+    check_out_file,
+    sim_kwargs,
+)
+from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
+from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, Scenario, scenario, scenario_names
+from tacitarm.simulation import batch
+from tacitarm.spec import Experiment, build_run, describe_spec, load_experiment
+
+#: Options of ``run`` for named scenarios: (attribute, option, default, key in an experiment file).
+_SCENARIO_OPTIONS = (
+    ("controller", "--controller", None, "run.controller"),
+    ("load", "--load", None, "run.load_kg"),
+    ("k", "--k", None, "run.gains.k"),
+    ("C", "--C", None, "run.gains.C"),
+    ("tilt", "--tilt", None, "run.task.tilt_deg"),
+    ("duration", "--duration", None, "run.duration_s"),
+    ("engine", "--engine", DEFAULT_ENGINE, "run.engine"),
+    ("integrator", "--integrator", batch.INTEGRATORS[0], "run.integrator"),
+    ("dt", "--dt", 1e-3, "run.dt_s"),
+    ("com", "--com", "de_leva", "run.com"),
+)
+
+
+def add_parser(sub: Any) -> None:
+    """``run SCENARIO|FILE.toml`` and its options."""
+    run = sub.add_parser(
+        "run", help="simulate a named scenario or an experiment file, print its cycles, save it"
+    )
+    run.add_argument(
+        "scenario",
+        metavar="SCENARIO|FILE.toml",
+        help="scenario name (see 'tacitarm scenarios') or an experiment file without a sweep "
+        "(the changes below are for scenarios only)",
+    )
+    g = run.add_argument_group("changes to the scenario")
+    g.add_argument(
+        "--controller",
+        choices=CONTROLLER_NAMES,
+        default=None,
+        help="controller, with its paper gains (default: the scenario's)",
+    )
+    g.add_argument(
+        "--load",
+        type=float,
+        default=None,
+        metavar="KG",
+        help="hand load as the paper states it [kg], >= 0 (simulated: 0.3 times)",
+    )
+    g.add_argument(
+        "--k",
+        type=float,
+        default=None,
+        metavar="N_PER_M",
+        help="task-space stiffness k [N/m] (paper: 20; high-gain PD: 80)",
+    )
+    g.add_argument(
+        "--C",
+        type=float,
+        default=None,
+        metavar="PER_S",
+        help="tacit learning's integration gain C [1/s] (paper: 0.15)",
+    )
+    g.add_argument(
+        "--tilt",
+        type=float,
+        default=None,
+        metavar="DEG",
+        help="tilt of the line [degrees], counterclockwise, replacing the scenario's",
+    )
+    g.add_argument(
+        "--duration",
+        type=float,
+        default=None,
+        metavar="S",
+        help=f"simulated time [s] (default: the scenario's, {PAPER_DURATION:g} s)",
+    )
+    run.add_argument(
+        "--format",
+        choices=("text", "csv"),
+        default="text",
+        help="the per-cycle table as text (default) or CSV",
+    )
+    run.add_argument(
+        "--save", default=None, metavar="FILE.npz", help="write the result to this .npz file"
+    )
+    add_sim_options(run)
+
+
+# --- checks ------------------------------------------------------------------------------------
+def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    for option, value, allowed, ok in (
+        ("--load", args.load, ">= 0 [kg]", lambda x: x >= 0.0),
+        ("--k", args.k, "> 0 [N/m]", lambda x: x > 0.0),
+        ("--C", args.C, "> 0 [1/s]", lambda x: x > 0.0),
+        ("--tilt", args.tilt, "a finite angle [degrees]", lambda x: True),
+    ):
+        if value is not None and not (math.isfinite(value) and ok(value)):
+            raise ParameterError(f"{option} must be {allowed}, got {value!r}")
+    if args.C is not None and (args.controller or scenario(args.scenario).controller) != "tacit":
+        ctrl = args.controller or scenario(args.scenario).controller
+        raise ParameterError(
+            f"--C {args.C!r}: C is tacit learning's integration gain; controller {ctrl!r} does "
+            "not use it (use --C with a tacit scenario or --controller tacit)"
+        )
+    sc = scenario(args.scenario, com=args.com)
+    return sc.with_changes(
+        controller=args.controller,
+        load_kg=args.load,
+        k=args.k,
+        C=args.C,
+        tilt_deg=args.tilt,
+        duration=args.duration,
+    )
+
+
+def _check_duration(duration: float, dt: float, period: float) -> None:
+    if not math.isfinite(duration) or duration <= 0.0:
+        raise ParameterError(f"--duration {duration!r}: the duration [s] must be > 0 and finite")
+    steps = round(duration / dt)
+    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+        raise ParameterError(
+            f"--duration {duration!r}: must be a whole number of steps of --dt {dt!r}, "
+            f"got {duration / dt:.6g} steps"
+        )
+    if duration < period:
+        raise ParameterError(
+            f"--duration {duration!r}: must be at least one {period:g} s reaching cycle"
+        )
+
+
+def _is_experiment_file(name: str) -> bool:
+    """A name ending in .toml, or an existing file that is not a scenario's name."""
+    if name.endswith(".toml"):
+        return True
+    return name not in scenario_names() and Path(name).is_file()
+
+
+def load_experiment_file(name: str) -> Experiment:
+    """The experiment file ``name``, or a one-line error if there is none."""
+    path = Path(name)
+    if not path.is_file():
+        raise ParameterError(f"experiment file {name!r} does not exist")
+    return load_experiment(path)
+
+
+# --- printing ----------------------------------------------------------------------------------
+def cycle_table(m: CycleMetrics, fmt: str) -> str:
+    """The per-cycle metrics as text (aligned columns) or CSV."""
+    cols = (
+        "t_end_s",
+        "error_rms_m",
+        "energy_j",
+        "energy_ff_j",
+        "energy_fb_j",
+        "share_ff",
+        "share_fb",
+    )
+    rows = [
+        (
+            m.t_end[i],
+            m.error_rms[i],
+            m.energy[i],
+            m.energy_ff[i],
+            m.energy_fb[i],
+            m.share_ff[i],
+            m.share_fb[i],
+        )
+        for i in range(len(m))
+    ]
+    if fmt == "csv":
+        lines = [",".join(cols)] + [",".join(repr(float(x)) for x in r) for r in rows]
+        return "\n".join(lines) + "\n"
+    head = (
+        f"{'t_end [s]':>9} {'error [m]':>9} {'energy [J]':>10} {'FF [J]':>8} {'FB [J]':>8} "
+        f"{'FF share':>8} {'FB share':>8}"
+    )
+    lines = [head]
+    for t, e, E, ff, fb, sff, sfb in rows:
+        lines.append(
+            f"{t:>9g} {e:>9.4f} {E:>10.2f} {ff:>8.2f} {fb:>8.2f} "
+            f"{100 * sff:>7.1f}% {100 * sfb:>7.1f}%"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def _print_cycles(args: argparse.Namespace, m: CycleMetrics, head: str, unit: str) -> None:
+    if args.format == "csv":
+        print(cycle_table(m, "csv"), end="")
+    else:
+        print(head)
+        print(f"{len(m)} {unit}, energy reading {args.energy}; shares are each over the total")
+        print(cycle_table(m, "text"), end="")
+
+
+def _saved(args: argparse.Namespace, path: Path) -> None:
+    print(f"result saved to {path}", file=sys.stderr if args.format == "csv" else sys.stdout)
+
+
+def _make_parent(save: Path) -> None:
+    if str(save.parent):
+        save.parent.mkdir(parents=True, exist_ok=True)
+
+
+# --- commands ----------------------------------------------------------------------------------
+def _run_file(args: argparse.Namespace) -> int:
+    for attr, option, default, key in _SCENARIO_OPTIONS:
+        if getattr(args, attr) != default:
+            raise ParameterError(
+                f"{option} changes a named scenario; an experiment file sets its own runs "
+                f"(set {key} in {args.scenario!r})"
+            )
+    save = None
+    if args.save:
+        save = check_out_file(args.save, "--save")
+    exp = load_experiment_file(args.scenario)
+    if exp.swept_columns():
+        raise ParameterError(
+            f"{args.scenario!r} holds a sweep of {exp.n_runs} runs (over "
+            f"{', '.join(exp.swept_columns())}); run it with 'tacitarm sweep "
+            f"{args.scenario} --out DIR' ('--dry-run' to see it first)"
+        )
+    spec = exp.spec(0)
+    record = "full" if save is not None and spec["record"] == "cycles" else spec["record"]
+    with Progress(1) as progress:
+        progress(f"simulating {exp.name}, {spec['duration_s']:g} s")
+        result = batch.simulate_batch([build_run(spec)], record=record)
+    st = result.status[0]
+    if st["status"] != "ok":
+        raise RuntimeError(
+            f"{exp.name}: the run diverged at t = {st['t_stop_s']:g} s ({st['joint']}: "
+            f"{st['reason']})"
+        )
+    m = result.segment_metrics(0, energy=args.energy)
+    unit = "cycles" if spec["task"]["kind"] == "line" else "trials"
+    _print_cycles(args, m, f"{exp.name}: {describe_spec(spec)}", unit)
+    if save is not None:
+        _make_parent(save)
+        _saved(args, result.results[0].save(save))
+    return 0
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run ``run``."""
+    if _is_experiment_file(args.scenario):
+        return _run_file(args)
+    check_dt(args.dt)
+    save = None
+    if args.save:
+        save = check_out_file(args.save, "--save")
+    sc = _scenario_from_args(args)
+    _check_duration(sc.duration, args.dt, sc.task.period)
+    with Progress(1) as progress:
+        progress(f"simulating {sc.name}, {sc.duration:g} s")
+        res = sc.run(**sim_kwargs(args))
+    m = cycle_metrics(res, energy=args.energy)
+    _print_cycles(args, m, f"{sc.name}: {sc.describe()}", "cycles")
+    if save is not None:
+        _make_parent(save)
+        _saved(args, res.save(save))
+    return 0

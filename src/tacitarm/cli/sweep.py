@@ -1,0 +1,195 @@
+"""``tacitarm sweep``: run an experiment file's sweep into a resumable store (or look at one)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+from typing import Any
+
+from tacitarm._validation import ParameterError
+from tacitarm.cli._parser import add_threads, check_out_folder, positive_option
+from tacitarm.cli.run import load_experiment_file
+from tacitarm.spec import (
+    FIXED_OVERHEAD_S,
+    RUN_OVERHEAD_S,
+    STEP_COST_S,
+    Experiment,
+    check_sweep,
+)
+from tacitarm.sweeps import runner, store
+
+
+def add_parser(sub: Any) -> None:
+    """``sweep FILE.toml --out DIR`` (or ``--dry-run``, ``--status DIR``)."""
+    sw = sub.add_parser(
+        "sweep",
+        help="run an experiment file's sweep into a resumable store (or --dry-run, --status)",
+    )
+    sw.add_argument("file", nargs="?", default=None, metavar="FILE.toml", help="experiment file")
+    sw.add_argument(
+        "--out",
+        default=None,
+        metavar="DIR",
+        help="the sweep's folder (runs.parquet, cycles.parquet); the same --out resumes",
+    )
+    sw.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the number of runs, the swept keys and a time estimate; run nothing",
+    )
+    sw.add_argument(
+        "--status", default=None, metavar="DIR", help="print how far the sweep in DIR got"
+    )
+    g = sw.add_argument_group("where it runs")
+    g.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="start a Dask LocalCluster of N worker processes (default: threads here)",
+    )
+    g.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="tcp://HOST:PORT",
+        help="send the runs to this running Dask scheduler (same tacitarm on every worker)",
+    )
+    add_threads(g, "numba threads per chunk of runs (default: all cores)")
+    g.add_argument(
+        "--chunk-size",
+        type=int,
+        default=None,
+        metavar="N",
+        help="runs per stored chunk (default: the store's choice)",
+    )
+
+
+def _values_text(values: list[Any]) -> str:
+    if len(values) <= 6:
+        return ", ".join(f"{x:g}" if isinstance(x, float) else str(x) for x in values)
+    a, b = values[0], values[-1]
+    ends = [f"{x:g}" if isinstance(x, float) else str(x) for x in (a, b)]
+    return f"{ends[0]} ... {ends[1]}"
+
+
+def _dry_run(exp: Experiment, args: argparse.Namespace) -> int:
+    specs = exp.specs()
+    check_sweep(specs)  # what the sweep would refuse, the dry run refuses too
+    durations = sorted({s["duration_s"] for s in specs})
+    steps = exp.total_steps()
+    threads = args.threads
+    if threads is None:
+        threads = os.cpu_count() or 1
+    where = f" ({exp.source})" if exp.source else ""
+    print(f"experiment {exp.name!r}{where}: {exp.n_runs} runs, digest {exp.digest()[:12]}")
+    cols = exp.swept_columns()
+    if cols:
+        parts = []
+        for key in cols:
+            if key in exp.sweep["grid"]:
+                vals = exp.sweep["grid"][key]
+                parts.append(f"{key} ({len(vals)} values: {_values_text(vals)})")
+            else:
+                smp = exp.sweep["sample"]
+                lo, hi = smp["ranges"][key]
+                scale = ", log" if key in smp["log"] else ""
+                parts.append(f"{key} ({smp['method']} sample of {smp['n']} in [{lo:g}, {hi:g}]"
+                             f"{scale})")  # fmt: skip
+        print("swept: " + "; ".join(parts))
+    else:
+        print("swept: nothing (a single run; 'tacitarm run' prints its cycles)")
+    span = f"{durations[0]:g} s" if len(durations) == 1 else (
+        f"{durations[0]:g} to {durations[-1]:g} s"
+    )  # fmt: skip
+    print(f"runs of {span}; {steps:.3g} arm steps in all")
+    secs = exp.estimated_seconds(threads)
+    print(
+        f"estimated time: {secs:.3g} s on {threads} thread{'s' * (threads != 1)} here "
+        f"({STEP_COST_S * 1e9:.0f} ns per arm step and thread, {RUN_OVERHEAD_S * 1e3:.2g} ms "
+        f"per run and {FIXED_OVERHEAD_S:g} s per sweep, as measured on a 2-core machine; the "
+        "process start and a first compile are not included)"
+    )
+    if args.out is not None and Path(args.out).is_dir():
+        try:
+            info = store.status(args.out)
+        except (ParameterError, OSError, KeyError):
+            info = None
+        if info is None:
+            print(f"{args.out} holds no sweep yet")
+        elif info.get("digest") == exp.digest():
+            print(
+                f"{args.out} holds {info['runs_done']} of {info['runs_total']} runs of this "
+                "sweep; running it would resume"
+            )
+        else:
+            print(
+                f"{args.out} holds another experiment ({info.get('name')!r}); running this one "
+                "there would be refused"
+            )
+    return 0
+
+
+def _status(args: argparse.Namespace) -> int:
+    given = [o for o, x in (("FILE.toml", args.file), ("--out", args.out),
+                            ("--dry-run", args.dry_run or None), ("--workers", args.workers),
+                            ("--scheduler", args.scheduler), ("--threads", args.threads),
+                            ("--chunk-size", args.chunk_size)) if x is not None]  # fmt: skip
+    if given:
+        raise ParameterError(
+            f"--status DIR reads a sweep folder and takes nothing else, got {', '.join(given)}"
+        )
+    folder = Path(args.status)
+    if not folder.is_dir():
+        raise ParameterError(f"--status {args.status!r}: no such folder")
+    print(store.format_status(store.status(folder)))
+    return 0
+
+
+def command(args: argparse.Namespace) -> int:
+    """Run ``sweep``."""
+    if args.status is not None:
+        return _status(args)
+    if args.file is None:
+        raise ParameterError(
+            "sweep needs an experiment FILE.toml (or --status DIR); see 'tacitarm sweep --help'"
+        )
+    for option, value in (("--workers", args.workers), ("--threads", args.threads),
+                          ("--chunk-size", args.chunk_size)):  # fmt: skip
+        positive_option(option, value)
+    if args.workers is not None and args.scheduler is not None:
+        raise ParameterError(
+            "give --workers N (a LocalCluster here) or --scheduler ADDRESS (a running "
+            "cluster), not both"
+        )
+    if args.scheduler is not None and "://" not in args.scheduler:
+        raise ParameterError(
+            f"--scheduler {args.scheduler!r}: must be a Dask scheduler address such as "
+            "tcp://HOST:PORT"
+        )
+    exp = load_experiment_file(args.file)
+    if args.dry_run:
+        return _dry_run(exp, args)
+    if args.out is None:
+        raise ParameterError(
+            "sweep needs --out DIR, the folder of its store (the same --out resumes it)"
+        )
+    out = check_out_folder(args.out)
+    try:
+        summary = runner.run_sweep(
+            exp,
+            out,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            threads=args.threads,
+            chunk_size=args.chunk_size,
+        )
+    except KeyboardInterrupt as exc:
+        exc.add_note(f"the stored runs are kept; rerun the same command to resume into {out}")
+        raise
+    print(summary)
+    print(
+        f"tables: {out / 'runs.parquet'}, {out / 'cycles.parquet'} "
+        f"(tacitarm.sweeps.load({str(out)!r}))"
+    )
+    return 0
