@@ -13,25 +13,122 @@ worker that computed it), and registers a worker plugin that compiles the
 simulation loop once on each worker (a one-run chunk of the sweep's first
 run), current and future workers alike, so no chunk pays for compilation
 or for the first imports.
+
+Trust model
+-----------
+Dask's scheduler, workers and clients exchange pickled Python objects, and
+unpickling runs code. Whoever can open a connection to an unsecured
+scheduler (``tcp://``) can therefore run any code, as the user who started
+them, on every worker (``client.run``, a replaced
+:func:`~tacitarm.sweeps.runner.compute_chunk` that stores wrong numbers) and
+in the process that runs the sweep (a "chunk result" that runs a command
+when it is unpickled). Nothing in tacitarm can check this afterwards: a
+``tcp://`` cluster is only as safe as its network.
+
+- ``workers=N`` (a ``LocalCluster``) binds the scheduler, the workers and
+  their nannies to ``127.0.0.1`` only and serves no dashboard: nothing
+  listens on another interface. Other users *of the same machine* can still
+  reach ``127.0.0.1``; on a shared machine pass ``security`` too, and the
+  local cluster runs on ``tls://`` with those certificates.
+- ``scheduler="tcp://HOST:PORT"`` (or ``"HOST:PORT"``) is for a network that
+  only you can reach (one machine, an SSH tunnel, a private cluster network).
+- Beyond that use ``scheduler="tls://HOST:PORT"`` with mutual TLS: one
+  certificate authority (CA) for the cluster, and a certificate and key
+  signed by it for the scheduler, for every worker and for this client.
+  Every side then proves itself to the other, and a peer without a
+  certificate of that CA is refused before any message is read. Anyone who
+  holds such a certificate and key is trusted as fully as you: use a CA of
+  your own for the cluster (not a public one), and keep the keys readable
+  only by you (``chmod 600``).
+
+Setting up mutual TLS, for example with ``openssl`` (one certificate for
+every role is allowed; a certificate each is better)::
+
+    openssl req -x509 -newkey rsa:3072 -nodes -days 365 -subj /CN=my-dask-ca \\
+        -keyout ca.key -out ca.pem
+    openssl req -newkey rsa:3072 -nodes -subj /CN=dask -keyout node.key -out node.csr
+    openssl x509 -req -days 365 -in node.csr -CA ca.pem -CAkey ca.key \\
+        -CAcreateserial -out node.pem
+
+    dask scheduler --host HOST --port 8786 \\
+        --no-dashboard --dashboard-address 127.0.0.1:0 \\
+        --tls-ca-file ca.pem --tls-cert node.pem --tls-key node.key
+    dask worker tls://HOST:8786 --no-dashboard --dashboard-address 127.0.0.1:0 \\
+        --tls-ca-file ca.pem --tls-cert node.pem --tls-key node.key
+
+and in Python ``run_sweep(..., scheduler="tls://HOST:8786",
+security=TLSFiles("ca.pem", "node.pem", "node.key"))``. (``--no-dashboard``
+alone still leaves Dask's HTTP server, with worker information, JSON state
+and metrics and without authentication, on every interface at port 8787:
+``--dashboard-address 127.0.0.1:0`` keeps it on the loopback.) Instead of
+``security``, Dask's own configuration may provide the files
+(``distributed.comm.tls.ca-file``, ``distributed.comm.tls.client.cert`` and
+``distributed.comm.tls.client.key``, in a Dask YAML file or as the
+environment variables ``DASK_DISTRIBUTED__COMM__TLS__CA_FILE``,
+``DASK_DISTRIBUTED__COMM__TLS__CLIENT__CERT`` and
+``DASK_DISTRIBUTED__COMM__TLS__CLIENT__KEY``): with ``security=None`` a
+``tls://`` scheduler is reached with ``distributed.security.Security()``,
+which reads them.
+
+The scheduler's address is checked before any connection (only ``tcp://``
+and ``tls://``), and the first connection gives up after
+:data:`CONNECT_TIMEOUT_S`, naming the address.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import os
+import re
+import ssl
+import stat
+import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from tacitarm._validation import ParameterError
 from tacitarm._version import __version__
 
-__all__ = ["WarmUp", "check_versions", "run_chunks"]
+if TYPE_CHECKING:
+    from distributed.security import Security
+
+__all__ = [
+    "CONNECT_TIMEOUT_S",
+    "TLSFiles",
+    "WarmUp",
+    "check_scheduler",
+    "check_versions",
+    "cluster_security",
+    "run_chunks",
+]
 
 log = logging.getLogger(__name__)
 
-#: How long the client tries to reach the scheduler [s].
-CONNECT_TIMEOUT_S = 30.0
+#: How long the client tries to reach the scheduler at first, TCP and TLS handshakes
+#: included, before it gives up [s]. A refused port fails after this long (Dask retries
+#: until then, for a scheduler that is still starting).
+CONNECT_TIMEOUT_S = 5.0
+
+#: The schemes a scheduler address may have; ``"HOST:PORT"`` means ``tcp://``.
+SCHEMES = ("tcp", "tls")
+
+#: What each :class:`TLSFiles` field is called in messages: the field and the option of
+#: ``dask scheduler`` / ``dask worker`` (and ``tacitarm sweep``) that gives it.
+TLS_OPTIONS = {
+    "ca_file": "ca_file (--tls-ca-file)",
+    "cert_file": "cert_file (--tls-cert)",
+    "key_file": "key_file (--tls-key)",
+}
+
+_ADDRESS = re.compile(
+    r"(?:(?P<scheme>[A-Za-z][A-Za-z0-9+.-]*)://)?"
+    r"(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_](?:[A-Za-z0-9_.-]*[A-Za-z0-9_])?)"
+    r":(?P<port>[0-9]{1,5})"
+)
+_EXPECTED = "give tcp://HOST:PORT, or tls://HOST:PORT for a cluster secured with TLS"
 
 
 def _distributed():
@@ -44,8 +141,270 @@ def _distributed():
     return distributed
 
 
+def check_scheduler(scheduler: str) -> tuple[str, str, int]:
+    """Check a scheduler address without connecting; return ``(scheme, host, port)``.
+
+    Parameters
+    ----------
+    scheduler : str
+        ``"tcp://HOST:PORT"``, ``"tls://HOST:PORT"`` or ``"HOST:PORT"`` (which is
+        ``tcp://``); an IPv6 host in brackets, ``"tcp://[::1]:8786"``.
+
+    Returns
+    -------
+    scheme : str
+        ``"tcp"`` or ``"tls"``.
+    host : str
+        As given (brackets kept for IPv6).
+    port : int
+        1 to 65535.
+
+    Raises
+    ------
+    ParameterError
+        Another scheme (``http://``, ``ws://``, ``inproc://``, ...), no port, or
+        anything that is not an address; the message names the value.
+    """
+    if not isinstance(scheduler, str):
+        raise ParameterError(f"scheduler must be an address string, got {scheduler!r}")
+    text = scheduler.strip()
+    scheme = text.split("://", 1)[0].lower() if "://" in text else "tcp"
+    if scheme not in SCHEMES:
+        raise ParameterError(
+            f"scheduler {scheduler!r} has the scheme {scheme + '://'!r}, which a Dask "
+            f"scheduler does not serve to tacitarm: {_EXPECTED}"
+        )
+    m = _ADDRESS.fullmatch(text)
+    port = int(m["port"]) if m else 0
+    if m is None or not 1 <= port <= 65535:
+        raise ParameterError(
+            f"scheduler {scheduler!r} is not a Dask scheduler address: {_EXPECTED}"
+        )
+    return scheme, m["host"], port
+
+
+def _check_pem_file(what: str, path: str | os.PathLike[str]) -> Path:
+    """``path`` as a :class:`~pathlib.Path`, if it is a readable PEM file; ``what`` names it."""
+    try:
+        p = Path(os.fspath(path)).expanduser()
+    except TypeError:
+        raise ParameterError(f"TLS {what} must be a path, got {path!r}") from None
+    if not p.exists():
+        raise ParameterError(f"TLS {what} {str(p)!r} does not exist")
+    if not p.is_file():
+        raise ParameterError(f"TLS {what} {str(p)!r} is not a file")
+    try:
+        with p.open("rb") as f:
+            head = f.read(1 << 20)
+    except OSError as exc:
+        raise ParameterError(f"TLS {what} {str(p)!r} cannot be read: {exc.strerror}") from None
+    if b"-----BEGIN " not in head:
+        raise ParameterError(f"TLS {what} {str(p)!r} is not a PEM file (no '-----BEGIN')")
+    return p
+
+
+def _no_password() -> bytes:
+    raise ParameterError("encrypted")
+
+
+def _check_tls(what: Mapping[str, str], ca: Any, cert: Any, key: Any) -> None:
+    """Load CA, certificate and key as Dask will, so a wrong file fails now, named."""
+    paths = {}
+    for field, value in (("ca_file", ca), ("cert_file", cert), ("key_file", key)):
+        if value is None or (isinstance(value, str) and "\n" in value):  # in memory
+            continue
+        paths[field] = _check_pem_file(what[field], value)
+    try:
+        if "ca_file" in paths:
+            ctx = ssl.create_default_context(cafile=str(paths["ca_file"]))
+        else:
+            ctx = ssl.create_default_context(cadata=ca)
+    except ssl.SSLError as exc:
+        raise ParameterError(
+            f"TLS {what['ca_file']} {str(paths.get('ca_file', '<in memory>'))!r} holds no "
+            f"CA certificate: {exc.reason or exc}"
+        ) from None
+    if "cert_file" not in paths or (key is not None and "key_file" not in paths):
+        return  # in memory: Dask writes it to a file and loads it itself
+    key_path = paths.get("key_file")
+    try:
+        ctx.load_cert_chain(str(paths["cert_file"]), key_path and str(key_path), _no_password)
+    except ParameterError:
+        raise ParameterError(
+            f"TLS {what['key_file']} {str(key_path or paths['cert_file'])!r} is encrypted "
+            "with a password, which Dask cannot ask for: give a key without one "
+            "(openssl pkey -in KEY -out KEY.plain), readable only by you"
+        ) from None
+    except ssl.SSLError as exc:
+        if key_path is None:
+            raise ParameterError(
+                f"TLS {what['cert_file']} {str(paths['cert_file'])!r} is not a certificate "
+                f"followed by its key ({exc.reason or exc}): give the key as {what['key_file']}"
+            ) from None
+        raise ParameterError(
+            f"TLS {what['cert_file']} {str(paths['cert_file'])!r} and {what['key_file']} "
+            f"{str(key_path or paths['cert_file'])!r} are not a certificate and its key: "
+            f"{exc.reason or exc}"
+        ) from None
+    mode = (key_path or paths["cert_file"]).stat().st_mode
+    if mode & (stat.S_IRWXG | stat.S_IRWXO):
+        log.warning(
+            "TLS key %s can be read by other users (mode %o): chmod 600 it",
+            key_path or paths["cert_file"],
+            stat.S_IMODE(mode),
+        )
+
+
+@dataclasses.dataclass(frozen=True)
+class TLSFiles:
+    """The PEM files for mutual TLS with a Dask cluster (``tls://``).
+
+    Checked when made: each file exists, is readable and is PEM; the CA loads,
+    and the certificate and key belong together (a key with a password is
+    refused, since Dask cannot ask for it). Messages name the field, the
+    matching ``dask scheduler``/``dask worker`` option and the path.
+
+    Parameters
+    ----------
+    ca_file : str or path-like
+        The certificate of the cluster's certificate authority (CA): a peer
+        (scheduler, worker) must present a certificate signed by it.
+    cert_file : str or path-like
+        This side's certificate, signed by that CA, presented to the scheduler
+        and the workers (mutual TLS).
+    key_file : str or path-like, optional
+        The private key of ``cert_file``, without a password (default: the key
+        is in ``cert_file``, after the certificate).
+    """
+
+    ca_file: str | os.PathLike[str]
+    cert_file: str | os.PathLike[str]
+    key_file: str | os.PathLike[str] | None = None
+
+    def __post_init__(self) -> None:
+        _check_tls(TLS_OPTIONS, self.ca_file, self.cert_file, self.key_file)
+        for field in ("ca_file", "cert_file", "key_file"):
+            value = getattr(self, field)
+            if value is not None:
+                object.__setattr__(self, field, str(Path(os.fspath(value)).expanduser()))
+
+    def security(self, *, local_cluster: bool = False) -> Security:
+        """A ``distributed.security.Security`` that requires TLS and presents ``cert_file``.
+
+        Parameters
+        ----------
+        local_cluster : bool
+            Also give the certificate to the scheduler and workers roles (for a
+            ``LocalCluster`` this process starts); otherwise the client role only.
+
+        Returns
+        -------
+        distributed.security.Security
+        """
+        from distributed.security import Security
+
+        roles = ("client", "scheduler", "worker") if local_cluster else ("client",)
+        kwargs: dict[str, Any] = {"tls_ca_file": self.ca_file}
+        for role in roles:
+            kwargs[f"tls_{role}_cert"] = self.cert_file
+            kwargs[f"tls_{role}_key"] = self.key_file
+        return Security(require_encryption=True, **kwargs)
+
+
+_CONFIG = {
+    "ca_file": "distributed.comm.tls.ca-file",
+    "cert_file": "distributed.comm.tls.client.cert",
+    "key_file": "distributed.comm.tls.client.key",
+}
+
+_SECURITY_FIELDS = {
+    "ca_file": "Security.tls_ca_file",
+    "cert_file": "Security.tls_client_cert",
+    "key_file": "Security.tls_client_key",
+}
+
+
+def cluster_security(
+    scheduler: str | None, security: Any = None, *, workers: int | None = None
+) -> tuple[str | None, Security | None]:
+    """Check the address and the TLS settings of a Dask sweep, before any connection.
+
+    Parameters
+    ----------
+    scheduler : str or None
+        The scheduler's address (:func:`check_scheduler`), or ``None`` for a
+        ``LocalCluster`` (``workers``).
+    security : TLSFiles or distributed.security.Security, optional
+        The client's TLS credentials. ``None``: for ``tls://``, what Dask's
+        configuration gives (``distributed.comm.tls.*``, read by
+        ``Security()``); for ``tcp://`` and a ``LocalCluster``, none.
+    workers : int, optional
+        Given for a ``LocalCluster``: ``security`` then also serves its
+        scheduler and workers, which run on ``tls://``.
+
+    Returns
+    -------
+    address : str or None
+        The scheduler's address with its scheme (``"HOST:PORT"`` becomes
+        ``"tcp://HOST:PORT"``); ``None`` for a ``LocalCluster``.
+    security : distributed.security.Security or None
+        What the client (and a ``LocalCluster``) is to use; ``None``: Dask's
+        default.
+
+    Raises
+    ------
+    ParameterError
+        A bad address; ``tls://`` without a CA, certificate and key (given or
+        configured); credentials with a ``tcp://`` address; a file that is
+        missing, unreadable or not what it should be (named).
+    """
+    sec: Security | None
+    if isinstance(security, TLSFiles):
+        sec = security.security(local_cluster=workers is not None)
+    elif security is None:
+        sec = None
+    else:
+        from distributed.security import Security
+
+        if not isinstance(security, Security):
+            raise ParameterError(
+                "security must be a tacitarm.sweeps.distributed.TLSFiles or a "
+                f"distributed.security.Security, got {type(security).__name__}"
+            )
+        sec = security
+    if scheduler is None:
+        return None, sec
+    scheme, host, port = check_scheduler(scheduler)
+    address = f"{scheme}://{host}:{port}"
+    if scheme == "tcp":
+        if sec is not None and sec.require_encryption:
+            raise ParameterError(
+                f"scheduler {scheduler!r} is unencrypted (tcp://) but security asks for "
+                f"TLS: give tls://{host}:{port} for a scheduler started with TLS"
+            )
+        return address, sec
+    what = _CONFIG if security is None else _SECURITY_FIELDS
+    if sec is None:
+        from distributed.security import Security
+
+        sec = Security()  # what Dask's configuration (distributed.comm.tls.*) gives
+    if not (sec.tls_ca_file and sec.tls_client_cert):
+        raise ParameterError(
+            f"scheduler {scheduler!r} needs TLS credentials: pass the cluster's CA "
+            "certificate, this client's certificate and its key (security=TLSFiles(ca_file, "
+            "cert_file, key_file); tacitarm sweep --tls-ca-file, --tls-cert, --tls-key), or "
+            "set Dask's distributed.comm.tls.ca-file, distributed.comm.tls.client.cert and "
+            "distributed.comm.tls.client.key"
+        )
+    if not isinstance(security, TLSFiles):
+        _check_tls(what, sec.tls_ca_file, sec.tls_client_cert, sec.tls_client_key)
+    return address, sec
+
+
 def _worker_info() -> dict[str, Any]:
-    return {"tacitarm": __version__, "pid": os.getpid(), "cpus": os.cpu_count()}
+    # the package's attribute, read now (a worker's tacitarm is the one it imported)
+    version = getattr(sys.modules.get("tacitarm"), "__version__", __version__)
+    return {"tacitarm": version, "pid": os.getpid(), "cpus": os.cpu_count()}
 
 
 def check_versions(client: Any) -> dict[str, dict[str, Any]]:
@@ -132,6 +491,59 @@ def _threads_per_process(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // workers)
 
 
+def _local_cluster(distributed: Any, workers: int, security: Security | None) -> Any:
+    """A ``LocalCluster`` on 127.0.0.1 only, without a dashboard (``tls://`` with ``security``).
+
+    Dask's scheduler and workers always start an HTTP server besides their
+    comms (without the dashboard it still serves worker info, JSON state,
+    Prometheus metrics and a proxy); here it gets no routes and a free port on
+    127.0.0.1, so it answers nothing but 404.
+    """
+    import dask
+
+    no_http = {"distributed.scheduler.http.routes": [], "distributed.worker.http.routes": []}
+    with dask.config.set(no_http):  # read as the scheduler and the nannies start
+        return distributed.LocalCluster(
+            n_workers=workers,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",  # scheduler, workers and nannies: nothing on another interface
+            protocol="tls://"
+            if security is not None and security.require_encryption
+            else "tcp://",
+            security=security,
+            dashboard_address="127.0.0.1:0",  # the HTTP server's address, without routes
+            scheduler_kwargs={"dashboard": False},
+            worker_dashboard_address=None,
+            silence_logs=logging.WARNING,
+        )
+
+
+def _connect(distributed: Any, address: str, security: Security | None) -> Any:
+    """A ``Client`` of ``address``; a scheduler not reached in time is one line naming it."""
+    import dask
+
+    timeout = f"{CONNECT_TIMEOUT_S}s"
+    try:
+        with dask.config.set({"distributed.comm.timeouts.connect": timeout}):
+            return distributed.Client(
+                address, timeout=timeout, security=security, set_as_default=False
+            )
+    except (OSError, TimeoutError) as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        if address.startswith("tls://"):
+            hint = (
+                "is a TLS scheduler listening there, signed by this CA, and does it "
+                "accept this certificate?"
+            )
+        else:
+            hint = "is a scheduler listening there? (one started with TLS needs tls://)"
+        raise RuntimeError(
+            f"cannot reach the Dask scheduler {address!r} within {CONNECT_TIMEOUT_S:g} s "
+            f"({reason}): {hint}"
+        ) from None
+
+
 def run_chunks(
     tasks: Iterable[tuple[int, Any, list]],
     store: Callable[[Any], None],
@@ -141,6 +553,7 @@ def run_chunks(
     warm_spec: Mapping[str, Any],
     workers: int | None = None,
     scheduler: str | None = None,
+    security: TLSFiles | Security | None = None,
     threads: int | None = None,
     retries: int = 2,
     key_prefix: str = "tacitarm-chunk",
@@ -163,9 +576,18 @@ def run_chunks(
         The spec the workers compile with once (:class:`WarmUp`).
     workers : int, optional
         Start a ``LocalCluster`` of this many worker processes, one Dask
-        thread each, for this call.
+        thread each, for this call, listening on 127.0.0.1 only, without a
+        dashboard.
     scheduler : str, optional
-        The address of a running scheduler, ``"tcp://HOST:PORT"``.
+        The address of a running scheduler: ``"tcp://HOST:PORT"`` (or
+        ``"HOST:PORT"``), or ``"tls://HOST:PORT"`` for one secured with TLS
+        (:func:`check_scheduler`; the module's "Trust model").
+    security : TLSFiles or distributed.security.Security, optional
+        This client's TLS credentials, needed with ``tls://`` unless Dask's
+        configuration gives them (``distributed.comm.tls.ca-file``,
+        ``distributed.comm.tls.client.cert``, ``distributed.comm.tls.client.key``).
+        With ``workers``: the ``LocalCluster`` runs on ``tls://`` with them
+        (a :class:`TLSFiles` certificate serves every role).
     threads : int, optional
         numba threads per chunk (default: cores / ``workers`` on a
         ``LocalCluster``, the worker's numba setting on a cluster).
@@ -184,39 +606,38 @@ def run_chunks(
     teardown_s : float
         Seconds from the last chunk stored to the return (closing the client
         and the ``LocalCluster``).
+
+    Raises
+    ------
+    ParameterError
+        Not exactly one of ``workers`` and ``scheduler``; a bad address or TLS
+        setting (:func:`cluster_security`), before any connection.
+    RuntimeError
+        The scheduler was not reached within :data:`CONNECT_TIMEOUT_S` (named),
+        it has no workers, or a worker runs another tacitarm version.
     """
 
     t0 = time.perf_counter()
-    distributed = _distributed()
-
     if (workers is None) == (scheduler is None):
         raise ParameterError(
             f"give exactly one of workers and scheduler, got workers={workers!r}, "
             f"scheduler={scheduler!r}"
         )
+    address, sec = cluster_security(scheduler, security, workers=workers)
+    distributed = _distributed()
     cluster = None
     t_last = None
     if workers is not None:
         if threads is None:
             threads = _threads_per_process(workers)
-        cluster = distributed.LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.WARNING,
-        )
+        cluster = _local_cluster(distributed, workers, sec)
         where = f"LocalCluster({workers})"
         address = cluster.scheduler_address
     else:
-        where = address = str(scheduler)
+        where = str(address)
+    assert address is not None
     try:
-        try:
-            client = distributed.Client(
-                address, timeout=f"{CONNECT_TIMEOUT_S}s", set_as_default=False
-            )
-        except (OSError, TimeoutError) as exc:
-            raise RuntimeError(f"cannot reach the Dask scheduler at {address!r}: {exc}") from None
+        client = _connect(distributed, address, sec)
         with client:
             check_versions(client)
             client.register_plugin(

@@ -715,6 +715,7 @@ def run_sweep(
     chunk_size: int | None = None,
     progress: Any = None,
     retries: int = 2,
+    security: Any = None,
 ) -> SweepSummary:
     """Run every run of ``experiment`` into the store ``out_dir``, resuming if it is there.
 
@@ -734,8 +735,9 @@ def run_sweep(
     workers : int, optional
         Start a Dask ``LocalCluster`` of this many worker processes.
     scheduler : str, optional
-        Address of a running Dask scheduler (``"tcp://HOST:PORT"``) to send
-        the chunks to. At most one of ``workers`` and ``scheduler``.
+        Address of a running Dask scheduler (``"tcp://HOST:PORT"``, or
+        ``"tls://HOST:PORT"`` with ``security``) to send the chunks to. At
+        most one of ``workers`` and ``scheduler``.
     threads : int, optional
         numba threads per chunk (default: all cores locally; on a
         ``LocalCluster``, the cores divided by ``workers``; on a cluster,
@@ -752,6 +754,13 @@ def run_sweep(
     retries : int
         With Dask: times a chunk whose task raised is resubmitted (a chunk
         whose worker died is rerun by the scheduler in any case).
+    security : tacitarm.sweeps.distributed.TLSFiles or distributed.security.Security, optional
+        With Dask: the client's TLS credentials (cluster CA, certificate, key)
+        for ``scheduler="tls://HOST:PORT"``, needed unless Dask's configuration
+        gives them (``distributed.comm.tls.*``); with ``workers``, the
+        ``LocalCluster`` then runs on TLS too. An unsecured scheduler lets
+        anyone who reaches it run code here and on the workers: see
+        :mod:`tacitarm.sweeps.distributed`, "Trust model".
 
     Returns
     -------
@@ -870,6 +879,7 @@ def run_sweep(
                         warm_spec=specs[0],
                         workers=workers,
                         scheduler=scheduler,
+                        security=security,
                         threads=threads,
                         retries=retries,
                         key_prefix=f"tacitarm-{manifest['digest'][:12]}",
