@@ -216,7 +216,8 @@ def test_sweep_passes_its_options_to_run_sweep(tmp_path, capsys, monkeypatch):
             "tcp://127.0.0.1:8786", "--threads", "3", "--chunk-size", "7"]  # fmt: skip
     assert main(argv) == 0
     assert seen == {"workers": None, "scheduler": "tcp://127.0.0.1:8786", "threads": 3,
-                    "chunk_size": 7, "name": "tiny", "out": tmp_path / "s"}  # fmt: skip
+                    "chunk_size": 7, "name": "tiny", "out": tmp_path / "s",
+                    "security": None}  # fmt: skip
     assert main(["sweep", str(path), "--out", str(tmp_path / "s"), "--workers", "2"]) == 0
     assert seen["workers"] == 2 and seen["scheduler"] is None
 
@@ -231,7 +232,15 @@ def test_sweep_passes_its_options_to_run_sweep(tmp_path, capsys, monkeypatch):
         (["{file}", "--out", "{tmp}/o", "--workers", "2", "--scheduler", "tcp://h:1"],
          "not both"),
         (["{file}", "--out", "{tmp}/o", "--scheduler", "localhost"],
-         "--scheduler 'localhost': must be a Dask scheduler address"),
+         "--scheduler 'localhost' is not a Dask scheduler address"),
+        (["{file}", "--out", "{tmp}/o", "--scheduler", "http://h:1"],
+         "--scheduler 'http://h:1' has the scheme 'http://'"),
+        (["{file}", "--out", "{tmp}/o", "--scheduler", "tls://127.0.0.1:1"],
+         "--scheduler 'tls://127.0.0.1:1' needs TLS credentials"),
+        (["{file}", "--out", "{tmp}/o", "--tls-ca-file", "{tmp}/ca.pem"],
+         "secure a Dask cluster: give them with --scheduler"),
+        (["{file}", "--out", "{tmp}/o", "--scheduler", "tls://127.0.0.1:1", "--tls-cert",
+          "{tmp}/c.pem"], "mutual TLS needs --tls-ca-file"),
         (["{file}", "--out", "{tmp}/exp.toml"], "is an existing file; --out must be a folder"),
         (["{tmp}/missing.toml", "--dry-run"], "does not exist"),
         (["--status", "{tmp}/nowhere"], "--status '{tmp}/nowhere': no such folder"),

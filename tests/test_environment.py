@@ -48,3 +48,32 @@ def test_a_machine_error_inside_a_chunk_is_raised_not_stored():
 
 def test_a_machine_error_is_a_parameter_error_for_callers_that_catch_those():
     assert issubclass(MachineError, ParameterError)
+
+
+def test_a_record_larger_than_the_machine_is_refused_before_work(monkeypatch):
+    import tacitarm
+    from tacitarm.simulation import batch
+
+    monkeypatch.setattr(batch, "physical_memory", lambda: 2**30)  # a 1 GiB machine
+    spec = tacitarm.RunSpec(duration_s=4000.0, record="full")  # 4e6 rows: about 1.2 GiB
+    with pytest.raises(
+        MachineError, match=r"duration \[s\] = 4000.0 .* record 'full' needs about"
+    ):
+        tacitarm.simulate(spec)
+    with pytest.raises(MachineError, match="record='cycles' keeps only the per-cycle metrics"):
+        tacitarm.simulate_batch([spec], record="full")
+    # the per-cycle record of the same run is small: it passes the check
+    batch.check_memory([batch.prepare(0, spec.to_run(), compiled=None, reset=True)], "cycles", 1)
+
+
+def test_a_run_longer_than_the_documented_limit_is_refused():
+    import tacitarm
+    from tacitarm.simulation.batch import MAX_STEPS
+
+    run = tacitarm.RunSpec(duration_s=4.0).to_run()
+    long = tacitarm.Run(run.arm, run.controller, run.task, run.q0, duration=1e9)
+    with pytest.raises(ParameterError, match=r"1e\+12 steps, more than the 1e\+10"):
+        tacitarm.simulate_batch([long])
+    with pytest.raises(ParameterError, match=r"run\.duration_s: at most 1e\+10 steps"):
+        tacitarm.RunSpec(duration_s=1e9)
+    assert MAX_STEPS == 10**10

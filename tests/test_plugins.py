@@ -154,9 +154,22 @@ def test_a_plugin_runs_from_an_experiment_file(plugin):
 def test_a_plugin_runs_from_the_command_line(plugin, capsys):
     path = plugin / "mine.toml"
     path.write_text(TOML)
-    assert main(["run", str(path)]) == 0
+    # a joint-space hold does not follow the line: its health says so, as for any run
+    with pytest.warns(tacitarm.TacitarmWarning, match="strayed"):
+        assert main(["run", str(path)]) == 0
     out = capsys.readouterr().out
-    assert "joint_hold" in out or "cycle" in out
+    assert out.startswith("mine: joint_hold (kp 3 N m/rad, kd 0.2 N m s/rad, hold_deg")
+    assert "vertical_line (centre [0.3, -0.3] m, length_m 0.1 m, frequency_hz 0.5 Hz)" in out
+    # the same parts by --plugin, for a file that does not name its module
+    path2 = plugin / "mine2.toml"
+    path2.write_text(TOML.replace('[plugins]\nmodules = ["my_tacitarm_parts"]\n', ""))
+    sys.modules.pop("my_tacitarm_parts", None)
+    for reg, name in ((CONTROLLERS, "joint_hold"), (TASKS, "vertical_line"), (ENGINES, "native2")):
+        reg.unregister(name)
+    assert main(["run", str(path2)]) == 2
+    assert "run.controller: must be one of" in capsys.readouterr().err
+    with pytest.warns(tacitarm.TacitarmWarning, match="strayed"):
+        assert main(["run", str(path2), "--plugin", "my_tacitarm_parts"]) == 0
 
 
 def test_a_failing_plugin_names_the_module_and_the_error(tmp_path, monkeypatch):

@@ -145,3 +145,24 @@ def test_a_scenario_with_another_arm_has_no_table():
     sc = dataclasses.replace(tacitarm.scenario("pd-0kg"), arm=tacitarm.paper_arm(0.2))
     with pytest.raises(ParameterError, match="arm other than the paper's"):
         sc.to_table()
+
+
+def test_a_file_run_reports_its_health_as_the_scenario_does(tmp_path, capsys):
+    """``run FILE.toml`` and ``run SCENARIO`` are one path: same run, same warnings, same table."""
+    import warnings
+
+    from tacitarm.cli import main
+
+    sc = tacitarm.scenario("tacit-0.5kg").with_changes(load_kg=1.0, duration=20.0)
+    path = tmp_path / "heavy.toml"
+    path.write_text(RunSpec(sc.to_table()).to_toml())
+    outputs = []
+    for argv in (["run", "tacit-0.5kg", "--load", "1.0", "--duration", "20"], ["run", str(path)]):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            assert main(argv) == 0
+        outputs.append(
+            (sorted(str(w.message) for w in caught), capsys.readouterr().out.split("\n", 1)[1])
+        )
+    assert outputs[0] == outputs[1]
+    assert any("strayed" in m or "turned" in m for m in outputs[0][0])

@@ -314,6 +314,18 @@ def check_load(value: float) -> float:
     return value
 
 
+def add_plugin_option(p: argparse.ArgumentParser) -> None:
+    """``--plugin MODULE`` (repeatable): modules that register a user's own parts."""
+    p.add_argument(
+        "--plugin",
+        action="append",
+        default=None,
+        metavar="MODULE",
+        help="import MODULE first, to register your own controllers, tasks, fields or engines "
+        "(repeatable; an experiment file can name them under [plugins] modules)",
+    )
+
+
 def sim_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """Engine, integrator and step of the simulation options."""
     return {"engine": args.engine, "integrator": args.integrator, "dt": args.dt}

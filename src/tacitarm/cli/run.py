@@ -9,9 +9,11 @@ from pathlib import Path
 from typing import Any
 
 from tacitarm._progress import Progress
+from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError
 from tacitarm.cli._parser import (
     DEFAULT_ENGINE,
+    add_plugin_option,
     add_sim_options,
     check_dt,
     check_out_file,
@@ -20,7 +22,8 @@ from tacitarm.cli._parser import (
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
 from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, Scenario, scenario, scenario_names
 from tacitarm.simulation import batch
-from tacitarm.spec import Experiment, build_run, describe_spec, load_experiment
+from tacitarm.simulation.simulate import simulate
+from tacitarm.spec import Experiment, RunSpec, load_experiment
 
 #: Options of ``run`` for named scenarios: (attribute, option, default, key in an experiment file).
 _SCENARIO_OPTIONS = (
@@ -99,6 +102,7 @@ def add_parser(sub: Any) -> None:
     run.add_argument(
         "--save", default=None, metavar="FILE.npz", help="write the result to this .npz file"
     )
+    add_plugin_option(run)
     add_sim_options(run)
 
 
@@ -218,6 +222,26 @@ def _make_parent(save: Path) -> None:
 
 
 # --- commands ----------------------------------------------------------------------------------
+def _run_spec(args: argparse.Namespace, spec: RunSpec, name: str, save: Path | None) -> int:
+    """One run, whatever described it: simulate, print its cycles and health, save it.
+
+    A scenario and an experiment file both arrive here as a :class:`tacitarm.RunSpec`,
+    so they are run, described and judged alike: the result's health (strayed,
+    spinning, unsettled) is issued as a warning either way.
+    """
+    record = spec.record if spec.record.startswith("every:") else "full"
+    with Progress(1) as progress:
+        progress(f"simulating {name}, {spec.duration_s:g} s")
+        result = simulate(spec, record=record)
+    m = cycle_metrics(result, energy=args.energy)
+    unit = "cycles" if result.task.segment_kind == "cycle" else "trials"
+    _print_cycles(args, m, f"{name}: {spec.describe()}", unit)
+    if save is not None:
+        _make_parent(save)
+        _saved(args, result.save(save))
+    return 0
+
+
 def _run_file(args: argparse.Namespace) -> int:
     for attr, option, default, key in _SCENARIO_OPTIONS:
         if getattr(args, attr) != default:
@@ -235,28 +259,12 @@ def _run_file(args: argparse.Namespace) -> int:
             f"{', '.join(exp.swept_columns())}); run it with 'tacitarm sweep "
             f"{args.scenario} --out DIR' ('--dry-run' to see it first)"
         )
-    spec = exp.spec(0)
-    record = "full" if save is not None and spec["record"] == "cycles" else spec["record"]
-    with Progress(1) as progress:
-        progress(f"simulating {exp.name}, {spec['duration_s']:g} s")
-        result = batch.simulate_batch([build_run(spec)], record=record)
-    st = result.status[0]
-    if st["status"] != "ok":
-        raise RuntimeError(
-            f"{exp.name}: the run diverged at t = {st['t_stop_s']:g} s ({st['joint']}: "
-            f"{st['reason']})"
-        )
-    m = result.segment_metrics(0, energy=args.energy)
-    unit = "cycles" if spec["task"]["kind"] == "line" else "trials"
-    _print_cycles(args, m, f"{exp.name}: {describe_spec(spec)}", unit)
-    if save is not None:
-        _make_parent(save)
-        _saved(args, result.results[0].save(save))
-    return 0
+    return _run_spec(args, RunSpec(exp.spec(0)), exp.name, save)
 
 
 def command(args: argparse.Namespace) -> int:
     """Run ``run``."""
+    load_plugins(args.plugin or [], "--plugin")
     if _is_experiment_file(args.scenario):
         return _run_file(args)
     check_dt(args.dt)
@@ -265,12 +273,6 @@ def command(args: argparse.Namespace) -> int:
         save = check_out_file(args.save, "--save")
     sc = _scenario_from_args(args)
     _check_duration(sc.duration, args.dt, sc.task.period)
-    with Progress(1) as progress:
-        progress(f"simulating {sc.name}, {sc.duration:g} s")
-        res = sc.run(**sim_kwargs(args))
-    m = cycle_metrics(res, energy=args.energy)
-    _print_cycles(args, m, f"{sc.name}: {sc.describe()}", "cycles")
-    if save is not None:
-        _make_parent(save)
-        _saved(args, res.save(save))
-    return 0
+    kw = sim_kwargs(args)
+    spec = RunSpec(sc.to_table(), dt_s=kw["dt"], integrator=kw["integrator"], engine=kw["engine"])
+    return _run_spec(args, spec, sc.name, save)

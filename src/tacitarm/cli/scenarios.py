@@ -6,6 +6,7 @@ import argparse
 from typing import Any
 
 from tacitarm.paper import scenario, scenario_names
+from tacitarm.spec import RunSpec
 
 
 def add_parser(sub: Any) -> None:
@@ -14,9 +15,9 @@ def add_parser(sub: Any) -> None:
 
 
 def command(args: argparse.Namespace) -> int:
-    """Run ``scenarios``: one line per scenario, its name and :meth:`Scenario.describe`."""
+    """Run ``scenarios``: one line per scenario, its name and its run spec's ``describe()``."""
     names = scenario_names()
     width = max(len(n) for n in names)
     for name in names:
-        print(f"{name:<{width}}  {scenario(name).describe()}")
+        print(f"{name:<{width}}  {RunSpec(scenario(name).to_table()).describe()}")
     return 0

@@ -7,8 +7,14 @@ import os
 from pathlib import Path
 from typing import Any
 
+from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError
-from tacitarm.cli._parser import add_threads, check_out_folder, positive_option
+from tacitarm.cli._parser import (
+    add_plugin_option,
+    add_threads,
+    check_out_folder,
+    positive_option,
+)
 from tacitarm.cli.run import load_experiment_file
 from tacitarm.spec import (
     FIXED_OVERHEAD_S,
@@ -17,7 +23,7 @@ from tacitarm.spec import (
     Experiment,
     check_sweep,
 )
-from tacitarm.sweeps import runner, store
+from tacitarm.sweeps import distributed, runner, store
 
 
 def add_parser(sub: Any) -> None:
@@ -53,7 +59,8 @@ def add_parser(sub: Any) -> None:
         "--scheduler",
         default=None,
         metavar="tcp://HOST:PORT",
-        help="send the runs to this running Dask scheduler (same tacitarm on every worker)",
+        help="send the runs to this running Dask scheduler, tcp://HOST:PORT or tls://HOST:PORT "
+        "(same tacitarm on every worker; see the trust model in tacitarm.sweeps.distributed)",
     )
     add_threads(g, "numba threads per chunk of runs (default: all cores)")
     g.add_argument(
@@ -62,6 +69,29 @@ def add_parser(sub: Any) -> None:
         default=None,
         metavar="N",
         help="runs per stored chunk (default: the store's choice)",
+    )
+    _add_tls_options(g)
+    add_plugin_option(sw)
+
+
+def _add_tls_options(g: Any) -> None:
+    g.add_argument(
+        "--tls-ca-file",
+        default=None,
+        metavar="FILE",
+        help="mutual TLS: the PEM certificate of the cluster's certificate authority",
+    )
+    g.add_argument(
+        "--tls-cert",
+        default=None,
+        metavar="FILE",
+        help="mutual TLS: this client's PEM certificate (signed by that CA)",
+    )
+    g.add_argument(
+        "--tls-key",
+        default=None,
+        metavar="FILE",
+        help="mutual TLS: the key of --tls-cert, if not in the same file",
     )
 
 
@@ -134,7 +164,8 @@ def _status(args: argparse.Namespace) -> int:
     given = [o for o, x in (("FILE.toml", args.file), ("--out", args.out),
                             ("--dry-run", args.dry_run or None), ("--workers", args.workers),
                             ("--scheduler", args.scheduler), ("--threads", args.threads),
-                            ("--chunk-size", args.chunk_size)) if x is not None]  # fmt: skip
+                            ("--chunk-size", args.chunk_size), ("--tls-ca-file", args.tls_ca_file),
+                            ("--plugin", args.plugin)) if x is not None]  # fmt: skip
     if given:
         raise ParameterError(
             f"--status DIR reads a sweep folder and takes nothing else, got {', '.join(given)}"
@@ -162,11 +193,28 @@ def command(args: argparse.Namespace) -> int:
             "give --workers N (a LocalCluster here) or --scheduler ADDRESS (a running "
             "cluster), not both"
         )
-    if args.scheduler is not None and "://" not in args.scheduler:
+    tls = (args.tls_ca_file, args.tls_cert, args.tls_key)
+    if any(x is not None for x in tls) and args.scheduler is None and args.workers is None:
         raise ParameterError(
-            f"--scheduler {args.scheduler!r}: must be a Dask scheduler address such as "
-            "tcp://HOST:PORT"
+            "--tls-ca-file, --tls-cert and --tls-key secure a Dask cluster: give them with "
+            "--scheduler tls://HOST:PORT or --workers N, not for a sweep on this machine"
         )
+    security = None
+    if any(x is not None for x in tls):
+        if args.tls_ca_file is None or args.tls_cert is None:
+            raise ParameterError(
+                "mutual TLS needs --tls-ca-file (the cluster's CA) and --tls-cert (this "
+                "client's certificate; --tls-key for its key if not in the same file)"
+            )
+        security = distributed.TLSFiles(args.tls_ca_file, args.tls_cert, args.tls_key)
+    if args.scheduler is not None or args.workers is not None:
+        # the address and the credentials, checked before anything is written
+        try:
+            distributed.cluster_security(args.scheduler, security, workers=args.workers)
+        except ParameterError as exc:
+            text = str(exc)
+            raise ParameterError(f"--{text}" if text.startswith("scheduler ") else text) from None
+    load_plugins(args.plugin or [], "--plugin")
     exp = load_experiment_file(args.file)
     if args.dry_run:
         return _dry_run(exp, args)
@@ -183,6 +231,7 @@ def command(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             threads=args.threads,
             chunk_size=args.chunk_size,
+            security=security,
         )
     except KeyboardInterrupt as exc:
         exc.add_note(f"the stored runs are kept; rerun the same command to resume into {out}")

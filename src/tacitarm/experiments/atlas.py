@@ -49,7 +49,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path, write_text
@@ -271,6 +270,7 @@ _PARAMS = ("gains.k", "gains.C", "load_kg", "task.tilt_deg")
 
 def _atlas_table(experiment: AtlasExperiment, runs, cycles):
     """One row per primary run: its parameters, class with the twin, last-cycle metrics."""
+    import pandas as pd
 
     specs = experiment.specs()
     by_run = dict(iter(cycles.groupby("run", sort=False))) if len(cycles) else {}

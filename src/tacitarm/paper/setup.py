@@ -285,21 +285,6 @@ class Scenario:
             "labels": {"scenario": self.name},
         }
 
-    def describe(self) -> str:
-        """One line: controller and gains, load, task and duration."""
-        g = self.controller_gains
-        gain = f"k {g.k:g} N/m"
-        if self.controller == "tacit":
-            cs = sorted(set(g.C))
-            gain += f", C {cs[0]:g} 1/s" if len(cs) == 1 else f", C {list(g.C)} 1/s"
-        simulated = self.arm.load_mass
-        return (
-            f"{self.controller} ({gain}); load {self.load_kg:g} kg (simulated "
-            f"{simulated:.3g} kg); {self.task.name} line tilted "
-            f"{math.degrees(self.task.tilt):g} deg at {self.task.frequency:g} Hz; "
-            f"{self.duration:g} s"
-        )
-
 
 def _load_label(load: float) -> str:
     return f"{load:g}kg"
@@ -380,9 +365,10 @@ def _pd_summary(name: str):
 
 def _tacit_summary(g: Mapping[str, Any]) -> str:
     c = g["C"]
-    return f"tacit (k {g['k']:g} N/m, " + (
-        f"C {c:g} 1/s)" if isinstance(c, float) else f"C {c} 1/s)"
-    )
+    if isinstance(c, list) and len(set(c)) == 1:
+        c = c[0]  # the same gain on every joint
+    shown = f"{c:g}" if isinstance(c, float) else f"{c}"
+    return f"tacit (k {g['k']:g} N/m, C {shown} 1/s)"
 
 
 _K = paper_gains().k

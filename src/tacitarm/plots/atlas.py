@@ -9,11 +9,12 @@ marked with a white-edged star.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
 
 from tacitarm import _validation as v
 
@@ -37,6 +38,8 @@ CLASS_COLOURS = {
 
 
 def _ax(ax: Any) -> Axes:
+    from matplotlib.axes import Axes
+
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -132,6 +135,8 @@ def metric_map(
     dict
         ``{"mesh": QuadMesh, "colorbar": Colorbar, "mark": Line2D or None}``.
     """
+    from matplotlib.colors import LogNorm
+
     ax = _ax(ax)
     x, y, z = _grid(x, y, values, "values")
     z = np.ma.masked_invalid(np.asarray(z, dtype=float))
@@ -185,6 +190,8 @@ def class_map(
     dict
         ``{"mesh": QuadMesh, "mark": Line2D or None, "legend": Legend or None}``.
     """
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
     ax = _ax(ax)
     x, y, z = _grid(x, y, classes, "classes")
     names = list(CLASS_COLOURS)

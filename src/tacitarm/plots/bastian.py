@@ -14,12 +14,14 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path
@@ -76,6 +78,8 @@ IMPAIRMENT_MEASURES: dict[str, tuple[str, float]] = {
 
 
 def _ax(ax: Any, field: str = "ax") -> Axes:
+    from matplotlib.axes import Axes
+
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -149,6 +153,8 @@ def plot_torques(
 
 
 def _axes_grid(ax: Any, rows: int, cols: int) -> np.ndarray:
+    from matplotlib.axes import Axes
+
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -388,6 +394,8 @@ _SCALE_PANELS: tuple[tuple[str, str | None], ...] = (
 
 
 def _figure_scale(res) -> Figure:
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(12.0, 9.0), layout="constrained")
     axes = fig.subplots(3, 3).ravel()
     for ax, (measure, joint) in zip(axes, _SCALE_PANELS, strict=True):
@@ -417,6 +425,8 @@ def _figure_scale(res) -> Figure:
 
 
 def _figure_paths(res) -> Figure:
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(6.0, 6.0), layout="constrained")
     ax = fig.subplots()
     plot_impairment_paths(res, ax)
@@ -425,6 +435,8 @@ def _figure_paths(res) -> Figure:
 
 
 def _figure_learning(res) -> Figure:
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(10.0, 7.0), layout="constrained")
     axes = fig.subplots(2, 2).ravel()
     for ax, measure in zip(
@@ -437,6 +449,8 @@ def _figure_learning(res) -> Figure:
 
 def _figure_synergy(res) -> Figure:
     """Synergy beyond one correlation: the first principal component's share per cycle."""
+    from matplotlib.figure import Figure
+
     fig = Figure(figsize=(10.0, 3.6), layout="constrained")
     axes = fig.subplots(1, 3)
     for ax, measure in zip(
@@ -449,6 +463,8 @@ def _figure_synergy(res) -> Figure:
 
 
 def _figure_torques(res) -> Figure:
+    from matplotlib.figure import Figure
+
     levels = (float(res.levels.max()), float(res.levels.min()))
     levels = levels[:1] if levels[0] == levels[1] else levels
     fig = Figure(figsize=(10.0, 3.4 * len(levels)), layout="constrained")

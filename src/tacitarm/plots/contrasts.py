@@ -9,11 +9,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
-from matplotlib.lines import Line2D
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+    from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
 from tacitarm._io import atomic_path
@@ -32,6 +33,8 @@ COLOURS = {"pd": "tab:gray", "tacit": "tab:red", "fel_ik": "tab:blue", "fel_opti
 
 
 def _ax(ax: Any) -> Axes:
+    from matplotlib.axes import Axes
+
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -108,6 +111,8 @@ def plot_contrast_fb_share(result: Any, load_kg: float, *, ax: Any = None) -> li
 
 def contrast_figure(result: Any) -> Figure:
     """Error, energy and FB share (rows) per load (columns) for every controller."""
+    from matplotlib.figure import Figure
+
     _contrasts(result)
     loads = result.loads
     fig = Figure(figsize=(5.0 * len(loads), 9.0), layout="constrained")

@@ -11,13 +11,14 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from matplotlib import patheffects
-from matplotlib.axes import Axes
-from matplotlib.collections import LineCollection
-from matplotlib.lines import Line2D
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+    from matplotlib.collections import LineCollection
+    from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
 from tacitarm.metrics.cycles import CycleMetrics
@@ -55,6 +56,8 @@ def energy_unit(reading: str) -> str:
 
 # --- helpers ---------------------------------------------------------------------------
 def _ax(ax: Any, field: str = "ax") -> Axes:
+    from matplotlib.axes import Axes
+
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -68,6 +71,8 @@ def _ax(ax: Any, field: str = "ax") -> Axes:
 
 def _axes_seq(ax: Any, count: int, what: str) -> list[Axes]:
     """``ax`` as a list of ``count`` Axes (a new figure when ``None``)."""
+    from matplotlib.axes import Axes
+
     if ax is None:
         import matplotlib.pyplot as plt
 
@@ -138,6 +143,8 @@ def _every(result: SimulationResult, rate: float = DRAW_RATE) -> int:
 
 
 def _timed_line(ax, x, y, t, cmap, linewidth=1.0) -> LineCollection:
+    from matplotlib.collections import LineCollection
+
     points = np.column_stack([x, y])
     segments = np.stack([points[:-1], points[1:]], axis=1)
     lc = LineCollection(segments, cmap=cmap, linewidths=linewidth)
@@ -184,6 +191,8 @@ def plot_endpoint_trajectory(
     LineCollection
         The coloured path (its colour bar, when drawn, is ``lc.colorbar``).
     """
+    from matplotlib import patheffects
+
     ax = _ax(ax)
     k = _every(result)
     p, t = result.endpoint[::k], result.t[::k]
@@ -404,6 +413,8 @@ def plot_feedback_integral_cycles(
     LineCollection
         One polyline per whole cycle, coloured by the cycle's mid time [s].
     """
+    from matplotlib.collections import LineCollection
+
     ax = _ax(ax)
     j = _joint(result, joint)
     C = _gain_C(result, j, gain)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -45,6 +46,62 @@ __all__ = ["BatchResult", "Run", "parse_record", "simulate_batch"]
 log = logging.getLogger(__name__)
 
 INTEGRATORS = ("semi_implicit_euler", "rk4")
+
+#: The most steps one run may take (a documented limit: 1e10 steps of 1 ms is 116 days).
+MAX_STEPS = 10**10
+#: The share of this machine's memory [-] that the records of one call may take.
+MEMORY_SHARE = 0.5
+
+
+def physical_memory() -> int | None:
+    """This machine's memory [bytes], or ``None`` where the system does not say."""
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):  # pragma: no cover - not POSIX
+        return None
+
+
+def record_bytes(n_joints: int, n_steps: int, segments: int, mode: str, stride: int) -> int:
+    """Bytes the loop allocates for one run's record [bytes].
+
+    ``"full"``/``"every"``: ``4 n + 4`` doubles a recorded row (angles,
+    velocities, both torques, endpoint, target), twice (the loop's block and
+    the result's arrays); ``"cycles"``: :func:`tacitarm.result.n_slots` doubles
+    a segment.
+    """
+    if mode == "cycles":
+        return 8 * segments * n_slots(n_joints)
+    rows = -(-n_steps // stride)
+    return 2 * 8 * rows * (4 * n_joints + 4)
+
+
+def check_memory(prepared: Sequence[Any], mode: str, stride: int) -> None:
+    """Refuse, before any work, records that would take over :data:`MEMORY_SHARE` of memory."""
+    total = 0
+    worst = None
+    for p in prepared:
+        period = p.run.task.period
+        segments = int(p.n_steps * p.run.dt / period) + 1
+        nbytes = record_bytes(p.n, p.n_steps, segments, mode, stride)
+        total += nbytes
+        if worst is None or nbytes > worst[0]:
+            worst = (nbytes, p)
+    memory = physical_memory()
+    if memory is None or worst is None or total <= MEMORY_SHARE * memory:
+        return
+    nbytes, p = worst
+    where = "" if p.index is None or len(prepared) == 1 else f"runs[{p.index}]: "
+    advice = (
+        "record='cycles' keeps only the per-cycle metrics, or record='every:K' every K-th step"
+        if mode != "cycles"
+        else "a shorter duration"
+    )
+    raise v.MachineError(
+        f"{where}duration [s] = {p.run.duration!r} at dt [s] = {p.run.dt!r} ({p.n_steps} steps) "
+        f"with record {mode!r} needs about {total / 2**30:.3g} GiB for "
+        f"{len(prepared)} run(s), more than {MEMORY_SHARE:g} of this machine's "
+        f"{memory / 2**30:.3g} GiB: {advice}"
+    )
 
 
 def parse_record(record: str) -> tuple[str, int]:
@@ -181,6 +238,11 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
             raise v.ParameterError(
                 f"duration [s] = {duration!r} is not a whole number of steps of dt [s] = {dt!r}: "
                 f"choose a dt that divides it"
+            )
+        if n_steps > MAX_STEPS:
+            raise v.ParameterError(
+                f"duration [s] = {duration!r} at dt [s] = {dt!r} is {n_steps:.3g} steps, more "
+                f"than the {MAX_STEPS:.0e} steps a run may take"
             )
         v.choice("integrator", run.integrator, INTEGRATORS)
         v.choice("engine", run.engine, engine_names())
@@ -817,6 +879,7 @@ def simulate_batch(
                     "give each run its own controller (their learned states would mix)"
                 )
     prepared = [prepare(i, r, compiled=compiled, reset=reset) for i, r in enumerate(runs)]
+    check_memory(prepared, mode, stride)
     check_batch_stability(prepared)
     execute(prepared, record, threads)
     results = None

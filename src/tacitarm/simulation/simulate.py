@@ -204,6 +204,7 @@ def simulate(
         seed,
     )
     p = batch.prepare(None, run, compiled=compiled, reset=reset)
+    batch.check_memory([p], mode, stride)
     if task.max_distance() > arm.reach:
         warnings.warn(
             f"the target reaches {task.max_distance():.4g} m from the shoulder, beyond the "

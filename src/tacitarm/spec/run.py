@@ -29,7 +29,7 @@ from tacitarm.engines import ENGINES, engine_names
 from tacitarm.engines.fields import FIELDS
 from tacitarm.paper import PAPER_DURATION, paper_arm
 from tacitarm.paper.setup import posture_deg
-from tacitarm.simulation.batch import INTEGRATORS, Run, parse_record
+from tacitarm.simulation.batch import INTEGRATORS, MAX_STEPS, Run, parse_record
 from tacitarm.tasks import TASKS
 
 _MISSING = object()
@@ -213,8 +213,10 @@ def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
             f"{where}.duration_s: must be a whole number of steps of dt_s = {dt!r}, got "
             f"{duration!r} ({duration / dt:.6g} steps)"
         )
-    if steps > 10**10:
-        raise ParameterError(f"{where}.duration_s: at most 1e10 steps, got {steps:.3g} steps")
+    if steps > MAX_STEPS:
+        raise ParameterError(
+            f"{where}.duration_s: at most {MAX_STEPS:.0e} steps, got {steps:.3g} steps"
+        )
     if steps < per:
         raise ParameterError(
             f"{where}.duration_s: must be at least one {period:g} s cycle of the task, got "

@@ -78,6 +78,7 @@ and ``tls://``), and the first connection gives up after
 from __future__ import annotations
 
 import dataclasses
+import functools
 import logging
 import os
 import re
@@ -98,7 +99,6 @@ if TYPE_CHECKING:
 __all__ = [
     "CONNECT_TIMEOUT_S",
     "TLSFiles",
-    "WarmUp",
     "check_scheduler",
     "check_versions",
     "cluster_security",
@@ -433,14 +433,12 @@ def check_versions(client: Any) -> dict[str, dict[str, Any]]:
     return info
 
 
-try:
-    from distributed.diagnostics.plugin import WorkerPlugin as _WorkerPluginBase
-except ImportError:  # pragma: no cover
-    _WorkerPluginBase = object  # type: ignore[assignment,misc]
-
-
-class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
+class _WarmUpBody:
     """A worker plugin that compiles the simulation loop once, when the worker starts.
+
+    ``WarmUp`` is this class with Dask's ``WorkerPlugin`` as a second base, made
+    the first time it is asked for (:func:`_warm_up_class`), so that importing
+    tacitarm does not import Dask (about a second).
 
     Parameters
     ----------
@@ -485,6 +483,24 @@ class WarmUp(_WorkerPluginBase):  # type: ignore[misc,valid-type]
             self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)
+
+
+@functools.cache
+def _warm_up_class() -> type:
+    """``WarmUp``: :class:`_WarmUpBody` as a Dask ``WorkerPlugin`` (one class per process)."""
+    plugin = _distributed().diagnostics.plugin.WorkerPlugin
+    return type(
+        "WarmUp",
+        (_WarmUpBody, plugin),
+        {"__module__": __name__, "__qualname__": "WarmUp", "__doc__": _WarmUpBody.__doc__},
+    )
+
+
+def __getattr__(name: str) -> Any:
+    # ``WarmUp`` on demand: a worker unpickling the plugin looks it up here
+    if name == "WarmUp":
+        return _warm_up_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _threads_per_process(workers: int) -> int:
@@ -641,7 +657,7 @@ def run_chunks(
         with client:
             check_versions(client)
             client.register_plugin(
-                WarmUp(warm_spec, build_run, threads, compute), name=WarmUp.name
+                _warm_up_class()(warm_spec, build_run, threads, compute), name=_WarmUpBody.name
             )
             setup_s = time.perf_counter() - t0
             futures = [

@@ -13,6 +13,7 @@ own data in parallel.
 
 from __future__ import annotations
 
+import functools
 import glob
 import os
 
@@ -31,10 +32,19 @@ def _library() -> str | None:
     return libs[0] if libs else None
 
 
-LIBRARY = _library()
-AVAILABLE = LIBRARY is not None
-if AVAILABLE:
-    llvm.load_library_permanently(LIBRARY)
+@functools.cache
+def available() -> bool:
+    """Whether MuJoCo's shared library is there; the first call loads its symbols.
+
+    Called when a MuJoCo engine builds its kernel, so that importing tacitarm
+    does not import MuJoCo (about half a second).
+    """
+    library = _library()
+    if library is None:  # pragma: no cover - platform dependent
+        return False
+    llvm.load_library_permanently(library)
+    return True
+
 
 _mj_step = types.ExternalFunction("mj_step", types.void(types.voidptr, types.voidptr))
 

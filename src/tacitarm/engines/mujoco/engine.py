@@ -76,7 +76,7 @@ class MujocoEngine(Engine):
         alive during the run (the simulation holds it).
         """
 
-        if not _kernels.AVAILABLE:  # pragma: no cover - platform dependent
+        if not _kernels.available():  # pragma: no cover - platform dependent
             return None
         d = self.data
         params = (
