@@ -251,7 +251,9 @@ def test_version_change_is_refused(tmp_path, monkeypatch):
     out = tmp_path / "s"
     exp = small_experiment(ks=(20.0,))
     run_sweep(exp, out, progress=False)
-    monkeypatch.setattr(tacitarm, "__version__", "9.9.9")
+    from tacitarm.sweeps import runner
+
+    monkeypatch.setattr(runner, "__version__", "9.9.9")  # the version this process runs
     with pytest.raises(StoreError, match=r"written by tacitarm 0\.1\.0, this is tacitarm 9\.9\.9"):
         run_sweep(exp, out, progress=False)
 
@@ -406,7 +408,7 @@ def test_chunk_of_resolved_specs_skips_the_checks_and_gives_the_same_tables(monk
     def refuse(raw, where="run"):
         raise AssertionError("a resolved spec was checked again")
 
-    monkeypatch.setattr(ex, "_resolve", refuse)
+    monkeypatch.setattr(ex.run, "_resolve", refuse)
     with pytest.raises(AssertionError, match="checked again"):
         compute_chunk(0, [0, 1, 2, 3], specs, build_run)
     out = compute_chunk(0, [0, 1, 2, 3], specs, build_run, resolved=True)
