@@ -166,3 +166,34 @@ def test_a_file_run_reports_its_health_as_the_scenario_does(tmp_path, capsys):
         )
     assert outputs[0] == outputs[1]
     assert any("strayed" in m or "turned" in m for m in outputs[0][0])
+
+
+def test_the_atlas_runs_are_run_specs_with_the_old_bits():
+    """The atlas builds each run as a RunSpec; the runs are those it built by hand before."""
+    import math
+
+    from tacitarm.experiments import atlas
+    from tacitarm.paper import START_POSTURE, make_controller, paper_arm, paper_gains, paper_task
+
+    def by_hand(s):  # the atlas's own builder before it used the run description
+        gains = paper_gains().replace(k=s["gains.k"], C=s["gains.C"])
+        task = paper_task().tilted_deg(s["task.tilt_deg"]) if s["task.tilt_deg"] else paper_task()
+        q0 = list(START_POSTURE)
+        q0[0] += atlas.TWIN_DQ * s["twin"]
+        return tacitarm.Run(
+            paper_arm(s["load_kg"]), make_controller("tacit", gains), task, tuple(q0),
+            s["duration_s"],
+        )  # fmt: skip
+
+    specs = [
+        {"gains.k": 30.0, "gains.C": 0.4, "load_kg": 1.0, "task.tilt_deg": -30.0, "twin": 1,
+         "duration_s": 4.0},
+        {"gains.k": 20.0, "gains.C": 0.15, "load_kg": 0.5, "task.tilt_deg": 0.0, "twin": 0,
+         "duration_s": 4.0},
+    ]  # fmt: skip
+    assert atlas.atlas_run_spec(specs[0]).q0_deg[0] == math.degrees(atlas.TWIN_DQ)
+    a = tacitarm.simulate_batch([by_hand(s) for s in specs], record="full")
+    b = tacitarm.simulate_batch([atlas.build_atlas_run(s) for s in specs], record="full")
+    for x, y in zip(a.results, b.results, strict=True):
+        np.testing.assert_array_equal(x.q, y.q)
+        np.testing.assert_array_equal(x.tau_ff, y.tau_ff)

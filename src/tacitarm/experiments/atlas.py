@@ -55,13 +55,9 @@ from tacitarm._io import atomic_path, write_text
 from tacitarm.analysis.floquet import LoopSystem, floquet_batch, warmup_states
 from tacitarm.paper import (
     START_POSTURE,
-    make_controller,
-    paper_arm,
-    paper_gains,
-    paper_task,
 )
 from tacitarm.plots.atlas import class_map, metric_map, radius_map
-from tacitarm.simulation.batch import Run
+from tacitarm.spec import RunSpec
 from tacitarm.sweeps import classify as cl
 from tacitarm.sweeps.classify import classify_run, run_class_inputs
 from tacitarm.sweeps.runner import run_sweep
@@ -214,24 +210,27 @@ class AtlasExperiment:
         )
 
 
-def build_atlas_run(spec: Mapping[str, Any]):
-    """The run of one atlas spec: tacit learning, the paper's arm, gains, line and start."""
-
-    gains = paper_gains().replace(k=float(spec["gains.k"]), C=float(spec["gains.C"]))
-    task = paper_task()
-    tilt = float(spec.get("task.tilt_deg", 0.0))
-    if tilt:
-        task = task.tilted_deg(tilt)
+def atlas_run_spec(spec: Mapping[str, Any]) -> RunSpec:
+    """The :class:`tacitarm.RunSpec` of one atlas spec: tacit learning on the paper's arm,
+    gains, line and start, with its ``gains.k`` [N/m], ``gains.C`` [1/s], ``load_kg``
+    [kg], ``task.tilt_deg`` [degrees], and for a twin the shoulder offset by
+    :data:`TWIN_DQ` [rad]."""
     q0 = list(START_POSTURE)
     if int(spec.get("twin", 0)):
         q0[0] += TWIN_DQ
-    return Run(
-        paper_arm(float(spec["load_kg"])),
-        make_controller("tacit", gains),
-        task,
-        tuple(q0),
-        float(spec["duration_s"]),
+    return RunSpec(
+        controller="tacit",
+        gains={"k": float(spec["gains.k"]), "C": float(spec["gains.C"])},
+        load_kg=float(spec["load_kg"]),
+        task={"kind": "line", "tilt_deg": float(spec.get("task.tilt_deg", 0.0))},
+        q0_deg=[math.degrees(x) for x in q0],
+        duration_s=float(spec["duration_s"]),
     )
+
+
+def build_atlas_run(spec: Mapping[str, Any]):
+    """The :class:`tacitarm.Run` of one atlas spec (:func:`atlas_run_spec`)."""
+    return atlas_run_spec(spec).to_run()
 
 
 def gain_experiment(quick: bool = False) -> AtlasExperiment:
