@@ -113,7 +113,7 @@ class ForceFieldResult:
     settings: dict[str, Any]
 
     def summary(self) -> dict[str, dict[str, float]]:
-        """Per controller: mean |deviation| [m] early and late in the field, after-effect."""
+        """Per controller: mean ``|deviation|`` [m] early and late in the field, after-effect."""
         out = {}
         ph = self.phases
         field_idx = np.flatnonzero(ph == "field")

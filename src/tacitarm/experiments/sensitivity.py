@@ -5,7 +5,7 @@ but not the centres of mass, any joint damping or armature, nor how the hand
 load is attached. With De Leva's centres of mass, no damping, no armature and
 a point load our errors at 70 s match Table 1 within 5 % while our energies
 differ by 6 to 27 %. This module varies those unstated parameters over
-physically plausible ranges (:data:`PARAMETERS`), reruns the six runs of
+physically plausible ranges (:func:`parameter_space`), reruns the six runs of
 Table 1 for every sampled setting, and measures how much each parameter
 moves each cell (Sobol indices from Saltelli sampling, or Morris elementary
 effects), and whether any sampled setting brings every cell within tolerance

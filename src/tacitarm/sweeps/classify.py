@@ -74,7 +74,7 @@ CONVERGED_TOL = CONVERGED_TOLERANCE
 PART_TOL = 1e-3
 #: Fewest whole cycles needed to judge convergence or a trend.
 MIN_CYCLES = 3
-#: Extent of the paper's line (eq. 3), |p1 - p2| [m]: the default lost-tracking error.
+#: Extent of the paper's line (eq. 3), ``|p1 - p2|`` [m]: the default lost-tracking error.
 DEFAULT_EXTENT_M = paper_task().extent()
 
 
