@@ -37,7 +37,6 @@ Torque decomposition
 
 from __future__ import annotations
 
-import json
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -47,6 +46,7 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._report import Report
 from tacitarm.analysis.torques import decompose_torques, interaction_compensation
 from tacitarm.controllers.feedback import FeedbackController, TacitLearningController
 from tacitarm.metrics.cycles import cycle_metrics, segment_rows
@@ -137,7 +137,7 @@ def hand_path_measures(result: SimulationResult) -> dict[str, np.ndarray]:
 
 
 @dataclass(frozen=True)
-class CerebellarResult:
+class CerebellarResult(Report):
     """The impairment scale: one summary row and per-cycle series per learning level.
 
     Attributes
@@ -191,8 +191,8 @@ class CerebellarResult:
         """The summary rows as plain dicts."""
         return [dict(r) for r in self.rows]
 
-    def to_json(self) -> str:
-        """JSON object: ``settings``, ``rows`` (one per level) and ``cycles`` (per-cycle series).
+    def document(self) -> dict[str, Any]:
+        """``settings``, ``rows`` (one per level) and ``cycles`` (per-cycle series).
 
         Row keys: ``level``, ``C_per_s``, ``controller``, ``status``,
         ``error_rms_m``, ``energy_j``, ``share_ff``, ``path_deviation``,
@@ -202,12 +202,11 @@ class CerebellarResult:
         :data:`BASTIAN_JOINTS`: ``interaction_rms_J_nm``, ``net_rms_J_nm``,
         ``muscle_vs_interaction_corr_J``, ``muscle_vs_interaction_slope_J``,
         ``ff_vs_interaction_corr_J``, ``ff_oscillation_rms_J_nm``,
-        ``ff_mean_J_nm`` and ``gravity_hold_J_nm``. NaN becomes null.
+        ``ff_mean_J_nm`` and ``gravity_hold_J_nm``; :meth:`to_json` writes NaN as null.
         """
         cycles = {"t_end_s": self.t_end.tolist()}
-        cycles |= {k: _clean(a.tolist()) for k, a in self.cycles.items()}
-        doc = {"settings": self.settings, "rows": _clean(self.records()), "cycles": cycles}
-        return json.dumps(doc, indent=1)
+        cycles |= {k: a.tolist() for k, a in self.cycles.items()}
+        return {"settings": self.settings, "rows": self.records(), "cycles": cycles}
 
     def to_text(self) -> str:
         """A table across the impairment scale, last cycle of each level."""
@@ -267,16 +266,6 @@ class CerebellarResult:
             "FFmean/g: mean feedforward over the mean torque that holds the arm against gravity.",
         ]
         return "\n".join(lines)
-
-
-def _clean(x):
-    if isinstance(x, dict):
-        return {k: _clean(e) for k, e in x.items()}
-    if isinstance(x, list | tuple):
-        return [_clean(e) for e in x]
-    if isinstance(x, float | np.floating):
-        return None if not math.isfinite(float(x)) else float(x)
-    return x
 
 
 def _levels(levels: Sequence[float]) -> np.ndarray:

@@ -22,8 +22,6 @@ fast each learns.
 
 from __future__ import annotations
 
-import json
-import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -32,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._report import Report
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.fel import DesiredTrajectory, FELController, FELGains
@@ -292,7 +291,7 @@ def learning_cycles(error: np.ndarray, fraction: float = LEARN_FRACTION) -> dict
 
 # --- the experiment -------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Contrasts:
+class Contrasts(Report):
     """The contrast of PD, tacit learning and FEL (a), (b) at each load.
 
     Attributes
@@ -345,20 +344,6 @@ class Contrasts:
     def records(self) -> list[dict[str, Any]]:
         """Rows as plain dicts (the ``--format json`` output)."""
         return [dict(r) for r in self.rows]
-
-    def to_json(self) -> str:
-        """JSON list, one object per controller and load; NaN becomes null."""
-
-        def clean(x):
-            if isinstance(x, float) and not math.isfinite(x):
-                return None
-            if isinstance(x, dict):
-                return {k: clean(y) for k, y in x.items()}
-            if isinstance(x, list):
-                return [clean(y) for y in x]
-            return x
-
-        return json.dumps([clean(r) for r in self.rows], indent=1)
 
     def to_text(self) -> str:
         """Per load, one line per controller: error, energy, FB share, learning speed."""

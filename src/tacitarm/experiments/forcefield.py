@@ -22,7 +22,6 @@ between trials).
 
 from __future__ import annotations
 
-import json
 import logging
 import warnings
 from collections.abc import Callable, Sequence
@@ -32,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._report import Report
 from tacitarm.engines.fields import ScheduledField
 from tacitarm.experiments.forcefield_fel import make_fel_a
 from tacitarm.metrics.cycles import cycle_metrics, segment_rows
@@ -88,7 +88,7 @@ def path_deviation(result: SimulationResult, task: CentreOutTask) -> np.ndarray:
 
 
 @dataclass(frozen=True)
-class ForceFieldResult:
+class ForceFieldResult(Report):
     """Per-trial learning curves of each controller.
 
     Attributes
@@ -136,20 +136,17 @@ class ForceFieldResult:
             }
         return out
 
-    def to_json(self) -> str:
-        """Curves, phases and the summary as JSON."""
-        return json.dumps(
-            {
-                "settings": self.settings,
-                "phases": self.phases.tolist(),
-                "curves": {
-                    n: {k: (list(map(float, x)) if k != "status" else x) for k, x in c.items()}
-                    for n, c in self.curves.items()
-                },
-                "summary": self.summary(),
+    def document(self) -> dict[str, Any]:
+        """Curves, phases and the summary (what :meth:`to_json` writes)."""
+        return {
+            "settings": self.settings,
+            "phases": self.phases.tolist(),
+            "curves": {
+                n: {k: (list(map(float, x)) if k != "status" else x) for k, x in c.items()}
+                for n, c in self.curves.items()
             },
-            indent=2,
-        )
+            "summary": self.summary(),
+        }
 
     def to_text(self) -> str:
         """The summary as a table [mm]."""

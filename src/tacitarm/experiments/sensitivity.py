@@ -63,7 +63,6 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
-import json
 import math
 import time
 import warnings
@@ -74,6 +73,7 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._report import Report
 from tacitarm._validation import ParameterError
 from tacitarm.arm.anthropometry import DE_LEVA
 from tacitarm.arm.model import ArmParams, Segment
@@ -454,7 +454,7 @@ _ATTR = {
 
 
 @dataclass(frozen=True)
-class SensitivityResult:
+class SensitivityResult(Report):
     """A global sensitivity analysis of Table 1 to its unstated parameters.
 
     Attributes
@@ -607,9 +607,9 @@ class SensitivityResult:
             "cells": cells,
         }
 
-    def to_json(self) -> str:
-        """The summary as JSON (NaN and infinity become null)."""
-        return json.dumps(self.summary(), indent=1)
+    def document(self) -> dict[str, Any]:
+        """The summary (what :meth:`to_json` writes; NaN and infinity become null)."""
+        return self.summary()
 
     def to_csv(self) -> str:
         """One line per sampled setting: its values, run flags, criterion score and cells."""

@@ -11,12 +11,12 @@ converging.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from tacitarm import _validation as v
+from tacitarm._report import Report
 from tacitarm.paper import PAPER_DURATION, START_POSTURE, make_controller, paper_arm, paper_task
 from tacitarm.simulation.batch import Run, simulate_batch
 from tacitarm.sweeps.classify import classify_run, run_class_inputs
@@ -30,7 +30,7 @@ DEFAULT_NOISES = (0.0, 0.05, 0.1, 0.2, 0.4)
 
 
 @dataclass(frozen=True)
-class SensorimotorResult:
+class SensorimotorResult(Report):
     """One row per run: ``kind`` (delay or noise), ``level``, ``seed``, class and metrics."""
 
     rows: list[dict[str, Any]]
@@ -41,16 +41,13 @@ class SensorimotorResult:
         bad = [r["level"] for r in self.rows if r["kind"] == "delay" and r["class"] != "converged"]
         return min(bad) if bad else None
 
-    def to_json(self) -> str:
-        """Rows, settings and the first failing delay as JSON."""
-        return json.dumps(
-            {
-                "settings": self.settings,
-                "rows": self.rows,
-                "first_failing_delay_s": self.first_failing_delay(),
-            },
-            indent=2,
-        )
+    def document(self) -> dict[str, Any]:
+        """Rows, settings and the first failing delay (what :meth:`to_json` writes)."""
+        return {
+            "settings": self.settings,
+            "rows": self.rows,
+            "first_failing_delay_s": self.first_failing_delay(),
+        }
 
     def to_text(self) -> str:
         """A table of the runs."""

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from tacitarm._report import Report
 from tacitarm._validation import ParameterError
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
 from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, PAPER_LOADS, scenario
@@ -19,7 +17,7 @@ __all__ = ["Table1", "table1", "tabulate"]
 
 
 @dataclass(frozen=True)
-class Table1:
+class Table1(Report):
     """Our Table 1 beside the paper's.
 
     Attributes
@@ -39,23 +37,6 @@ class Table1:
     def records(self) -> list[dict[str, Any]]:
         """Rows as plain dicts (the ``--format json`` output)."""
         return [dict(r) for r in self.rows]
-
-    def to_json(self) -> str:
-        """JSON list, one object per row; NaN becomes null."""
-
-        def clean(x):
-            return None if isinstance(x, float) and math.isnan(x) else x
-
-        return json.dumps([{k: clean(v) for k, v in r.items()} for r in self.rows], indent=1)
-
-    def to_csv(self) -> str:
-        """CSV, one line per row."""
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(self.rows[0]), lineterminator="\n")
-        writer.writeheader()
-        for r in self.rows:
-            writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
-        return buf.getvalue()
 
     def to_text(self) -> str:
         """The paper's layout: per load, per time, our values, the paper's and their ratio."""

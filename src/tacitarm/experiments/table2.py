@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
 from tacitarm import _validation as v
+from tacitarm._report import Report
 from tacitarm.controllers.replay import FeedforwardReplayController
 from tacitarm.metrics.cycles import ENERGY_READINGS, cycle_metrics
 from tacitarm.optimal.periodic import OptimalControlSettings, OptimalSolution, solve_periodic
@@ -65,25 +63,12 @@ def evaluate_solution(
 
 
 @dataclass(frozen=True)
-class Table2:
+class Table2(Report):
     """Our Table 2 beside the paper's and tacit learning's converged energy."""
 
     rows: list[dict[str, Any]]
     solutions: dict[float, OptimalSolution]
     settings: dict[str, Any]
-
-    def to_json(self) -> str:
-        """JSON list, one object per load."""
-        return json.dumps(self.rows, indent=1)
-
-    def to_csv(self) -> str:
-        """CSV, one line per load, the columns of :meth:`to_json`."""
-        buf = io.StringIO()
-        writer = csv.DictWriter(buf, fieldnames=list(self.rows[0]), lineterminator="\n")
-        writer.writeheader()
-        for r in self.rows:
-            writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
-        return buf.getvalue()
 
     def to_text(self) -> str:
         """A short table in the paper's layout, with ours beside theirs."""
