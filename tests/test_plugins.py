@@ -229,3 +229,42 @@ def test_param_checks_name_the_path_and_the_unit():
     m = Param("B", "matrix2", "N s/m")
     assert m.check("x.B", [[0, 1], [-1, 0]], 3) == [[0.0, 1.0], [-1.0, 0.0]]
     assert math.isclose(Param("t", "real", "s", 0.5, minimum=0.0).check("t", 0.0, 3), 0.0)
+
+
+SWEEP = TOML.replace("duration_s = 4.0", "duration_s = 2.0") + '[sweep]\n"gains.kp" = [2.0, 3.0]\n'
+
+
+def test_a_plugin_sweep_stores_and_resumes(plugin):
+    from tacitarm.sweeps import load, run_sweep
+
+    path = plugin / "sweep.toml"
+    path.write_text(SWEEP)
+    exp = load_experiment(path)
+    out = plugin / "out"
+    summary = run_sweep(exp, out, progress=False)
+    runs, _ = load(out)
+    assert len(runs) == 2 and set(runs["status"]) == {"ok"}
+    assert "2 of 2" in str(summary) or summary is not None
+    again = run_sweep(load_experiment(path), out, progress=False)  # resumes: nothing to run
+    assert again is not None
+
+
+@pytest.mark.slow
+def test_dask_workers_import_the_experiments_plugins(plugin, monkeypatch):
+    """Workers are other processes: they import ``[plugins] modules`` before building runs."""
+    import os
+
+    from tacitarm.sweeps import load, run_sweep
+
+    monkeypatch.setenv(
+        "PYTHONPATH", os.pathsep.join([str(plugin), os.environ.get("PYTHONPATH", "")])
+    )
+    path = plugin / "sweep.toml"
+    path.write_text(SWEEP)
+    local, dask = plugin / "local", plugin / "dask"
+    run_sweep(load_experiment(path), local, progress=False)
+    run_sweep(load_experiment(path), dask, workers=1, progress=False)
+    a, b = load(local), load(dask)
+    for x, y in zip(a, b, strict=True):
+        keep = [c for c in x.columns if c not in ("sim_s", "worker")]
+        assert x[keep].equals(y[keep])

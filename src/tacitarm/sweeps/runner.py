@@ -42,6 +42,7 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm import spec as ex
+from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError
 from tacitarm._version import __version__
 from tacitarm.simulation import batch
@@ -165,6 +166,8 @@ def compute_chunk(
         if build_run is ex.build_run:
             # the package's own builder takes the tables as they are (no memo lookup)
             build_run = functools.partial(ex.build_run, resolved=True)
+        elif isinstance(build_run, PluginBuilder):
+            build_run = dataclasses.replace(build_run, resolved=True)
         else:  # another builder may resolve them: it finds them checked
             ex.trust_resolved(specs)
     built: list[Any] = []
@@ -561,15 +564,44 @@ def _experiment_document(experiment: Any) -> dict[str, Any]:
         value = getattr(experiment, attr, None)
         if value is not None:
             doc[attr] = value
+    plugins = tuple(getattr(experiment, "plugins", ()))
+    if plugins:
+        doc["plugins"] = {"modules": list(plugins)}
     return doc
 
 
+@dataclasses.dataclass(frozen=True)
+class PluginBuilder:
+    """``spec -> Run`` for an experiment with plugins: imports them first, where it runs.
+
+    A Dask worker unpickles this builder and, before its first run, imports the
+    experiment's ``[plugins] modules``, so that the parts they register are
+    there; the modules must be importable on every worker.
+
+    Parameters
+    ----------
+    plugins : tuple of str
+        The modules to import.
+    resolved : bool
+        The specs were resolved by this package version (see :func:`compute_chunk`).
+    """
+
+    plugins: tuple[str, ...]
+    resolved: bool = False
+
+    def __call__(self, spec: Mapping[str, Any]) -> Any:
+        load_plugins(self.plugins, "plugins.modules")
+        return build_run(spec, resolved=self.resolved)
+
+
 def _builder(experiment: Any) -> Callable[[Mapping[str, Any]], Any]:
-    """``spec -> Run``: the experiment's own ``build_run`` if it has one, else the loader's."""
+    """``spec -> Run``: the experiment's own ``build_run`` if it has one, else the loader's
+    (with its plugins, imported wherever the runs are built)."""
     fn = getattr(experiment, "build_run", None)
     if callable(fn):
         return fn
-    return build_run
+    plugins = tuple(getattr(experiment, "plugins", ()))
+    return PluginBuilder(plugins) if plugins else build_run
 
 
 def _rebuild(document: Mapping[str, Any]) -> Any:
@@ -579,6 +611,8 @@ def _rebuild(document: Mapping[str, Any]) -> Any:
     if sweep.get("sample") is not None:
         table["sample"] = dict(sweep["sample"])
     data: dict[str, Any] = {"name": document.get("name") or "experiment", "run": document["run"]}
+    if document.get("plugins"):
+        data["plugins"] = dict(document["plugins"])
     if document.get("description"):
         data["description"] = document["description"]
     if table:
