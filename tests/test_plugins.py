@@ -268,3 +268,47 @@ def test_dask_workers_import_the_experiments_plugins(plugin, monkeypatch):
     for x, y in zip(a, b, strict=True):
         keep = [c for c in x.columns if c not in ("sim_s", "worker")]
         assert x[keep].equals(y[keep])
+
+
+def test_a_worker_without_the_plugin_stops_the_sweep_instead_of_storing_invalid_runs(plugin):
+    """A part the client resolved but a worker lacks is the worker's fault, not the run's."""
+    from tacitarm import MachineError
+    from tacitarm.sweeps import runner
+
+    path = plugin / "sweep.toml"
+    path.write_text(SWEEP)
+    specs = load_experiment(path).specs()
+    CONTROLLERS.unregister("joint_hold")  # as on a worker that never imported the module
+    with pytest.raises(MachineError, match="install its plugin module on every worker"):
+        runner.compute_chunk(0, [0, 1], specs, build_run, resolved=True)
+    # the builder a sweep sends imports the module where it runs
+    builder = runner.PluginBuilder(("my_tacitarm_parts",), resolved=True)
+    sys.modules.pop("my_tacitarm_parts", None)
+    for reg, name in ((TASKS, "vertical_line"), (ENGINES, "native2")):
+        reg.unregister(name)
+    out = runner.compute_chunk(0, [0, 1], specs, builder, resolved=True)
+    assert set(out.runs.to_pandas()["status"]) == {"ok"}
+    with pytest.raises(MachineError, match="'no_such_parts' failed to load"):
+        runner.PluginBuilder(("no_such_parts",))(specs[0])
+
+
+def test_entry_points_load_once_and_a_failure_names_it(monkeypatch):
+    from tacitarm import _registry
+
+    calls = []
+
+    class EP:
+        name, value = "mine", "mine.parts"
+
+        def load(self):
+            calls.append(1)
+            raise RuntimeError("broken")
+
+    monkeypatch.setattr(_registry.importlib.metadata, "entry_points", lambda group: [EP()])
+    monkeypatch.setattr(
+        _registry, "_ENTRY_POINTS_STATE", {"done": False, "error": None, "loading": False}
+    )
+    for _ in range(2):  # raised again: the registries are incomplete
+        with pytest.raises(ParameterError, match=r"entry point 'mine'.*failed to load: Runtime"):
+            _registry.load_entry_points()
+    assert calls == [1]

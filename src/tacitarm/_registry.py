@@ -36,6 +36,7 @@ __all__ = [
     "Param",
     "Part",
     "Registry",
+    "UnknownPartError",
     "load_entry_points",
     "load_plugins",
 ]
@@ -45,6 +46,10 @@ ENTRY_POINT_GROUP = "tacitarm.parts"
 
 _NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
 _TYPES = ("real", "int", "choice", "str", "bool", "point", "vector", "list", "gain", "matrix2")
+
+
+class UnknownPartError(v.ParameterError):
+    """A name that no registered part has (a typo, or a plugin that was not imported)."""
 
 
 class _Missing:
@@ -414,7 +419,7 @@ class Registry(Generic[T]):
         allowed = self.names()
         hint = v.did_you_mean(name, allowed) if isinstance(name, str) else ""
         at = where or self.kind
-        raise v.ParameterError(
+        raise UnknownPartError(
             f"{at}: must be one of {list(allowed)} (or a {self.kind} registered by a plugin: "
             f"[plugins] modules in the experiment file, or --plugin), got {v._fmt(name)}{hint}"
         )
@@ -423,8 +428,8 @@ class Registry(Generic[T]):
         return self.get(name)
 
 
-_ENTRY_POINTS_LOADED = threading.Event()
-_ENTRY_POINTS_LOCK = threading.Lock()
+_ENTRY_POINTS_LOCK = threading.RLock()  # re-entrant: a plugin may ask a registry
+_ENTRY_POINTS_STATE: dict[str, Any] = {"done": False, "error": None, "loading": False}
 
 
 def load_plugins(modules: Sequence[str], where: str = "plugins.modules") -> tuple[str, ...]:
@@ -467,21 +472,34 @@ def load_plugins(modules: Sequence[str], where: str = "plugins.modules") -> tupl
 def load_entry_points() -> None:
     """Import, once per process, the modules of the ``tacitarm.parts`` entry points.
 
-    An entry point that fails to load is an error that names it.
+    Other threads wait until every entry point is loaded; a plugin that asks a
+    registry while it loads sees the parts registered so far. An entry point
+    that fails to load is an error that names it, raised again on every later
+    call (the registries are incomplete).
     """
-    if _ENTRY_POINTS_LOADED.is_set():
+    state = _ENTRY_POINTS_STATE
+    if state["done"]:
+        if state["error"] is not None:
+            raise state["error"]
         return
     with _ENTRY_POINTS_LOCK:
-        if _ENTRY_POINTS_LOADED.is_set():
+        if state["done"] or state["loading"]:
+            if state["error"] is not None:
+                raise state["error"]
             return
-        _ENTRY_POINTS_LOADED.set()  # first: a plugin that asks a registry must not recurse
-        for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
-            try:
-                obj = ep.load()
-            except Exception as exc:
-                raise v.ParameterError(
-                    f"entry point {ep.name!r} of group {ENTRY_POINT_GROUP!r} ({ep.value}) "
-                    f"failed to load: {type(exc).__name__}: {exc}"
-                ) from exc
-            if callable(obj) and not isinstance(obj, type):
-                obj()
+        state["loading"] = True
+        try:
+            for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+                try:
+                    obj = ep.load()
+                    if callable(obj) and not isinstance(obj, type):
+                        obj()
+                except Exception as exc:
+                    state["error"] = v.ParameterError(
+                        f"entry point {ep.name!r} of group {ENTRY_POINT_GROUP!r} ({ep.value}) "
+                        f"failed to load: {type(exc).__name__}: {exc}"
+                    )
+                    raise state["error"] from exc
+        finally:
+            state["loading"] = False
+            state["done"] = True

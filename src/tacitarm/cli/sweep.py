@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -103,16 +105,24 @@ def _values_text(values: list[Any]) -> str:
     return f"{ends[0]} ... {ends[1]}"
 
 
+#: Runs up to which a dry run resolves every run table (exact digest, every run checked); a
+#: larger sweep is counted and costed from its grid (about 1 ms a run table here: a dry run
+#: of the 10^6 runs allowed resolved them all in 5 min 20 s and 9 GB).
+DRY_RUN_EXPAND = 1000
+
+
 def _dry_run(exp: Experiment, args: argparse.Namespace) -> int:
-    specs = exp.specs()
-    check_sweep(specs)  # what the sweep would refuse, the dry run refuses too
-    durations = sorted({s["duration_s"] for s in specs})
+    if exp.n_runs <= DRY_RUN_EXPAND:
+        exp.specs()  # every run resolved and checked, as the sweep would
+    check_sweep([exp.run])  # what the sweep would refuse (record is never swept)
+    durations = exp.durations()
     steps = exp.total_steps()
     threads = args.threads
     if threads is None:
         threads = os.cpu_count() or 1
     where = f" ({exp.source})" if exp.source else ""
-    print(f"experiment {exp.name!r}{where}: {exp.n_runs} runs, digest {exp.digest()[:12]}")
+    digest = f"digest {exp.digest()[:12]}" if exp.expanded else "digest when it runs"
+    print(f"experiment {exp.name!r}{where}: {exp.n_runs} runs, {digest}")
     cols = exp.swept_columns()
     if cols:
         parts = []
@@ -140,6 +150,19 @@ def _dry_run(exp: Experiment, args: argparse.Namespace) -> int:
         f"per run and {FIXED_OVERHEAD_S:g} s per sweep, as measured on a 2-core machine; the "
         "process start and a first compile are not included)"
     )
+    if not exp.expanded:
+        values = sum(len(v) for v in exp.sweep["grid"].values())
+        unchecked = exp.unchecked_values
+        what = (
+            f"{values - unchecked} of the {values} swept values"
+            if unchecked
+            else "each swept value"
+        )
+        print(
+            f"checked: the file, its base run and {what} on their own; the sweep checks "
+            f"{'the rest and ' * bool(unchecked)}the {exp.n_runs} runs, and computes the "
+            "digest, before it runs one"
+        )
     if args.out is not None and Path(args.out).is_dir():
         try:
             info = store.status(args.out)
@@ -147,6 +170,18 @@ def _dry_run(exp: Experiment, args: argparse.Namespace) -> int:
             info = None
         if info is None:
             print(f"{args.out} holds no sweep yet")
+        elif not exp.expanded:
+            same = info.get("name") == exp.name and info.get("runs_total") == exp.n_runs
+            print(
+                f"{args.out} holds {info['runs_done']} of {info['runs_total']} runs of a sweep "
+                f"named {info.get('name')!r}; "
+                + (
+                    "running this file there resumes it if its runs are the same (the "
+                    "digest is compared when the sweep starts)"
+                    if same
+                    else "running this one there would be refused"
+                )
+            )
         elif info.get("digest") == exp.digest():
             print(
                 f"{args.out} holds {info['runs_done']} of {info['runs_total']} runs of this "
@@ -158,6 +193,10 @@ def _dry_run(exp: Experiment, args: argparse.Namespace) -> int:
                 "there would be refused"
             )
     return 0
+
+
+#: Exit status of ``--status`` on a store with problems (as for any error).
+EXIT_PROBLEMS = 2
 
 
 def _status(args: argparse.Namespace) -> int:
@@ -173,7 +212,18 @@ def _status(args: argparse.Namespace) -> int:
     folder = Path(args.status)
     if not folder.is_dir():
         raise ParameterError(f"--status {args.status!r}: no such folder")
-    print(store.format_status(store.status(folder)))
+    info = store.status(folder)
+    print(store.format_status(info))
+    if info["problems"]:  # printed above, one line each; a damaged store is not a success
+        n = len(info["problems"])
+        print(
+            f"tacitarm: error: --status {args.status!r}: the store has {n} problem"
+            f"{'s' * (n != 1)} (listed above); rerun the sweep with --out {args.status} to "
+            "compute the damaged or missing runs again",
+            file=sys.stderr,
+            flush=True,
+        )
+        return EXIT_PROBLEMS
     return 0
 
 
@@ -215,9 +265,12 @@ def command(args: argparse.Namespace) -> int:
             text = str(exc)
             raise ParameterError(f"--{text}" if text.startswith("scheduler ") else text) from None
     load_plugins(args.plugin or [], "--plugin")
-    exp = load_experiment_file(args.file)
+    exp = load_experiment_file(args.file, expand=not args.dry_run)
     if args.dry_run:
         return _dry_run(exp, args)
+    if args.plugin:
+        # the workers import them too: they go with the experiment into the store
+        exp = dataclasses.replace(exp, plugins=tuple(dict.fromkeys((*exp.plugins, *args.plugin))))
     if args.out is None:
         raise ParameterError(
             "sweep needs --out DIR, the folder of its store (the same --out resumes it)"

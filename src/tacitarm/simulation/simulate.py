@@ -173,7 +173,30 @@ def simulate(
         the exception holds the partial result.
     """
     if hasattr(arm, "to_run") and not isinstance(arm, ArmParams):
-        return _simulate_spec(arm, controller, task, q0, qd0, duration, compiled, reset, record)
+        given = {
+            "controller": controller is not None,
+            "task": task is not None,
+            "q0": q0 is not None,
+            "qd0": qd0 is not None,
+            "duration": duration is not None,
+            "dt": dt != 1e-3,
+            "integrator": integrator != "semi_implicit_euler",
+            "engine": engine != "native",
+            "max_speed": max_speed != 1000.0,
+            "field": field is not None,
+            "delay": delay is not None,
+            "motor_noise": motor_noise is not None,
+            "seed": seed != 0,
+            "meta": meta is not None,
+        }
+        extra = [name for name, yes in given.items() if yes]
+        if extra:
+            raise v.ParameterError(
+                f"simulate(spec) takes its settings from the spec; got {', '.join(extra)} too "
+                "(use spec.replace(...) for a changed copy; only compiled, reset and record "
+                "go with a spec)"
+            )
+        return _simulate_spec(arm, compiled, reset, record)
     if controller is None or task is None or q0 is None or duration is None:
         given = (("controller", controller), ("task", task), ("q0", q0), ("duration", duration))
         missing = [n for n, x in given if x is None]
@@ -238,15 +261,8 @@ def simulate(
     return result
 
 
-def _simulate_spec(spec, controller, task, q0, qd0, duration, compiled, reset, record):
+def _simulate_spec(spec, compiled, reset, record):
     """:func:`simulate` of a run spec (anything with ``to_run()`` and ``record``)."""
-    extra = [n for n, x in (("controller", controller), ("task", task), ("q0", q0),
-                            ("qd0", qd0), ("duration", duration)) if x is not None]  # fmt: skip
-    if extra:
-        raise v.ParameterError(
-            f"simulate(spec) takes its settings from the spec; got {', '.join(extra)} too "
-            "(use spec.replace(...) for a changed copy)"
-        )
     run = spec.to_run()
     if record == "full" and spec.record.startswith("every:"):
         record = spec.record

@@ -42,7 +42,7 @@ import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm import spec as ex
-from tacitarm._registry import load_plugins
+from tacitarm._registry import UnknownPartError, load_plugins
 from tacitarm._validation import ParameterError
 from tacitarm._version import __version__
 from tacitarm.simulation import batch
@@ -175,6 +175,14 @@ def compute_chunk(
     for k, spec in enumerate(specs):
         try:
             built.append(build_run(spec))
+        except UnknownPartError as exc:
+            if resolved:  # the client knew the part: this machine lacks its plugin
+                raise v.MachineError(
+                    f"chunk {index}: {exc}; the part was registered where the sweep started "
+                    "but not here: install its plugin module on every worker"
+                ) from exc
+            built.append(None)
+            errors[k] = str(exc)
         except ParameterError as exc:
             built.append(None)
             errors[k] = str(exc)
@@ -590,7 +598,10 @@ class PluginBuilder:
     resolved: bool = False
 
     def __call__(self, spec: Mapping[str, Any]) -> Any:
-        load_plugins(self.plugins, "plugins.modules")
+        try:
+            load_plugins(self.plugins, "plugins.modules")
+        except ParameterError as exc:  # the machine's: the module is not importable here
+            raise v.MachineError(f"{exc} (on {os.uname().nodename})") from exc
         return build_run(spec, resolved=self.resolved)
 
 
