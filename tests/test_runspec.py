@@ -197,3 +197,18 @@ def test_the_atlas_runs_are_run_specs_with_the_old_bits():
     for x, y in zip(a.results, b.results, strict=True):
         np.testing.assert_array_equal(x.q, y.q)
         np.testing.assert_array_equal(x.tau_ff, y.tau_ff)
+
+
+def test_replace_restarts_what_depends_on_a_changed_choice():
+    spec = RunSpec(gains={"k": 30.0})
+    de_leva = spec.replace(arm="de_leva", n_links=4)
+    assert de_leva.mass_scale == 1.0 and de_leva == RunSpec(
+        arm="de_leva", n_links=4, gains={"k": 30.0}
+    )
+    seg = {"length_m": 0.3, "mass_kg": 1.0, "com_m": 0.15, "inertia_kg_m2": 0.01}
+    two = spec.replace(arm="custom", segments=[seg, seg])
+    assert two.q0_deg == [0.0, 90.0] and two.gains["k"] == 30.0 and two.gains["A"] == [0.0, 0.05]
+    centre = spec.replace(task={"kind": "centre_out"})
+    assert centre.duration_s == RunSpec(task={"kind": "centre_out"}).duration_s == 96.0
+    kept = spec.replace(task={"kind": "centre_out"}, duration_s=10.0)
+    assert kept.duration_s == 10.0

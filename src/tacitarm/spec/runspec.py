@@ -116,10 +116,24 @@ class RunSpec:
     def replace(self, **changes: Any) -> RunSpec:
         """A checked copy with ``changes``; a table (``gains={"k": 30.0}``) is merged key by key.
 
-        A changed ``controller``, ``task`` kind or ``field`` kind starts from that part's
-        own defaults.
+        What depends on a changed choice starts from its own defaults, unless
+        given too: a changed ``controller`` its gains, a changed ``task`` or
+        ``field`` kind its table, a changed task kind the run's length (a
+        centre-out task lasts its trials), a changed ``arm`` its recipe (centres
+        of mass, mass scale, segments).
         """
         table = self.to_dict()
+        if "arm" in changes and changes["arm"] != self._table["arm"]:
+            for key in ("segments", "body_mass_kg", "n_links", "com", "mass_scale"):
+                if key not in changes:
+                    table.pop(key, None)
+        new_task = changes.get("task")
+        if (
+            isinstance(new_task, Mapping)
+            and new_task.get("kind", self._table["task"]["kind"]) != self._table["task"]["kind"]
+            and "duration_s" not in changes
+        ):
+            table.pop("duration_s", None)
         for key, value in changes.items():
             if key not in RUN_KEYS:
                 raise ParameterError(
@@ -136,6 +150,20 @@ class RunSpec:
                 table[key] = value
         if "controller" in changes and changes["controller"] != self._table["controller"]:
             table["gains"] = dict(changes.get("gains", {}))
+        if {"arm", "segments", "n_links"} & set(changes):
+            # another number of joints: the per-joint settings start from their defaults
+            n_old = len(self._table["q0_deg"])
+            bare = {k: x for k, x in table.items() if k not in ("q0_deg", "qd0_deg_s", "gains")}
+            bare["controller"] = table["controller"]
+            n_new = len(resolve_run(bare)["q0_deg"])
+            if n_new != n_old:
+                for key in ("q0_deg", "qd0_deg_s"):
+                    if key not in changes:
+                        table.pop(key, None)
+                if "gains" not in changes:  # keep the gains that are one number for all joints
+                    table["gains"] = {
+                        k: x for k, x in table["gains"].items() if not isinstance(x, list)
+                    }
         return RunSpec(table)
 
     def describe(self) -> str:
