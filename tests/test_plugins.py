@@ -312,3 +312,20 @@ def test_entry_points_load_once_and_a_failure_names_it(monkeypatch):
         with pytest.raises(ParameterError, match=r"entry point 'mine'.*failed to load: Runtime"):
             _registry.load_entry_points()
     assert calls == [1]
+
+
+def test_param_bounds_hold_for_every_element_and_defaults_are_checked():
+    p = Param("x", "vector", "deg", [1.0, 1.0, 1.0], minimum=1.0, maximum=2.0)
+    assert p.check("w.x", [1, 1.5, 2], 3) == [1.0, 1.5, 2.0]
+    with pytest.raises(ParameterError, match=r"w\.x: every value must be >= 1 \[deg\].*element 0"):
+        p.check("w.x", [0.5, 1.0, 1.0], 3)
+    with pytest.raises(ParameterError, match=r"every value must be <= 2"):
+        p.check("w.x", [1.0, 1.0, 9.0], 3)
+    reg: Registry = Registry("thing")
+    with pytest.raises(ParameterError, match=r"thing 'a' default of f: must be > 0 \[Hz\]"):
+        reg.register("a", dict, params=(Param("f", "real", "Hz", -1.0, positive=True),))
+
+
+def test_labels_must_be_finite():
+    with pytest.raises(ParameterError, match=r"run\.labels\.x: must be a string or a number"):
+        tacitarm.RunSpec(labels={"x": float("nan")})

@@ -119,7 +119,35 @@ class Param:
         return self.default(n_joints) if callable(self.default) else self.default
 
     def check(self, where: str, value: Any, n_joints: int) -> Any:
-        """Return ``value`` in its canonical form or raise naming ``where``."""
+        """Return ``value`` in its canonical form or raise naming ``where``.
+
+        ``minimum``, ``maximum`` and ``positive`` hold for a number and for every
+        element of a vector, list, gain or 2x2 matrix.
+        """
+        out = self._check(where, value, n_joints)
+        if self.type in ("vector", "list", "gain", "matrix2") and (
+            self.minimum is not None or self.maximum is not None or self.positive
+        ):
+            flat = out if isinstance(out, list) else [out]
+            if flat and isinstance(flat[0], list):
+                flat = [x for row in flat for x in row]
+            unit = f" [{self.unit}]" if self.unit else ""
+            for i, x in enumerate(flat):
+                if self.positive and x <= 0.0:
+                    raise v.ParameterError(f"{where}: every value must be > 0{unit}, got {x!r}")
+                if self.minimum is not None and x < self.minimum:
+                    raise v.ParameterError(
+                        f"{where}: every value must be >= {self.minimum:g}{unit}, got {x!r} "
+                        f"(element {i})"
+                    )
+                if self.maximum is not None and x > self.maximum:
+                    raise v.ParameterError(
+                        f"{where}: every value must be <= {self.maximum:g}{unit}, got {x!r} "
+                        f"(element {i})"
+                    )
+        return out
+
+    def _check(self, where: str, value: Any, n_joints: int) -> Any:
         t, u = self.type, self.unit
         nonneg = self.minimum is not None and self.minimum >= 0
         if t == "real":
@@ -356,6 +384,9 @@ class Registry(Generic[T]):
             names = [p.name for p in ps]
             if len(set(names)) != len(names):
                 raise v.ParameterError(f"params of {self.kind} {name!r} repeat a name: {names}")
+            for p in ps:  # a default must pass its own checks (for an arm of 3 joints)
+                if not p.required:
+                    p.check(f"{self.kind} {name!r} default of {p.name}", p.default_for(3), 3)
             part = Part(
                 self.kind,
                 name,

@@ -57,7 +57,7 @@ from tacitarm.controllers.feedback import (
     TacitLearningController,
     TaskSpaceGains,
 )
-from tacitarm.paper import START_POSTURE
+from tacitarm.paper import PAPER_DURATION, START_POSTURE
 from tacitarm.simulation import batch
 from tacitarm.simulation.stability import check_step_stability
 from tacitarm.tasks.base import Task
@@ -543,7 +543,7 @@ def arm_floquet(
     q0=None,
     *,
     learning: bool = True,
-    warmup: float = 70.0,
+    warmup: float = PAPER_DURATION,
     dt: float = 1e-3,
     integrator: str = "semi_implicit_euler",
     h: float = DEFAULT_H,

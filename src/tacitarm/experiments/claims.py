@@ -31,6 +31,7 @@ from __future__ import annotations
 import json
 from collections.abc import Iterable
 
+from tacitarm._report import clean
 from tacitarm.experiments._claim_rules import (
     _OPTIMUM_TEXT,
     _TEXTS,
@@ -216,4 +217,5 @@ def summary(claims: Iterable[Claim], *, name_failing: bool = True) -> str:
 
 def claims_to_json(claims: Iterable[Claim]) -> str:
     """``claims.json``: a list of objects with id, claim, paper, ours, verdict and rule."""
-    return json.dumps([c.to_dict() for c in claims], indent=1, ensure_ascii=False) + "\n"
+    doc = clean([c.to_dict() for c in claims])  # strict JSON: a NaN figure becomes null
+    return json.dumps(doc, indent=1, ensure_ascii=False, allow_nan=False) + "\n"

@@ -40,6 +40,7 @@ from tacitarm.optimal.periodic import OptimalControlError, OptimalControlSetting
 from tacitarm.paper import (
     PAPER_DURATION,
     PAPER_LOADS,
+    PAPER_MASS_SCALE,
     START_POSTURE,
     make_controller,
     paper_arm,
@@ -364,7 +365,7 @@ class Contrasts(Report):
             f"{'FB':>6} {'learn':>6} {'10%':>5}"
         )
         for load in self.loads:
-            lines += [f"{load:g} kg (as stated; simulated {0.3 * load:g} kg)", head]
+            lines += [f"{load:g} kg (as stated; simulated {PAPER_MASS_SCALE * load:g} kg)", head]
             for c in self.controllers:
                 r = self.row(c, load)
                 lines.append(

@@ -35,7 +35,7 @@ from tacitarm.experiments.claims import (
     summary,
 )
 from tacitarm.experiments.contrasts import CONTROLLER_LABELS, LEARN_FRACTION
-from tacitarm.paper import PAPER_DURATION, START_POSTURE
+from tacitarm.paper import PAPER_DURATION, PAPER_MASS_SCALE, START_POSTURE
 from tacitarm.paper import published as paper
 
 __all__ = ["figure_notes", "git_commit", "provenance", "write_report"]
@@ -154,7 +154,7 @@ def _table1_html(tab1: Any) -> list[str]:
     for load in sorted({r["load_kg"] for r in tab1.rows}):
         heads = "".join(f"<th>{_e(c[3])}</th>" for c in cols)
         out.append(
-            f"<h3>{load:g} kg (as stated; simulated {load * 0.3:g} kg)</h3>"
+            f"<h3>{load:g} kg (as stated; simulated {load * PAPER_MASS_SCALE:g} kg)</h3>"
             f"<table><tr><th>t [s]</th>{heads}</tr>"
         )
         for t in sorted({r["time_s"] for r in tab1.rows}):

@@ -10,7 +10,13 @@ from typing import Any
 from tacitarm._report import Report
 from tacitarm._validation import ParameterError
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
-from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, PAPER_LOADS, scenario
+from tacitarm.paper import (
+    CONTROLLER_NAMES,
+    PAPER_DURATION,
+    PAPER_LOADS,
+    PAPER_MASS_SCALE,
+    scenario,
+)
 from tacitarm.paper import published as paper
 
 __all__ = ["Table1", "table1", "tabulate"]
@@ -54,7 +60,7 @@ class Table1(Report):
         )
         by = {(r["load_kg"], r["time_s"], r["controller"]): r for r in self.rows}
         for load in PAPER_LOADS:
-            lines += [f"{load:g} kg (as stated; simulated {load * 0.3:g} kg)", header]
+            lines += [f"{load:g} kg (as stated; simulated {load * PAPER_MASS_SCALE:g} kg)", header]
             for t in paper.TABLE1_TIMES:
                 for kind in ("ours", "paper", "ratio"):
                     cells = []

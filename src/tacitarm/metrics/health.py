@@ -1,9 +1,13 @@
-"""A run's health: what looks wrong with it, and the one definition of *settled*.
+"""A run's health: what looks wrong with it, and the one tolerance of *settled*.
 
 :func:`assess` fills :attr:`tacitarm.result.SimulationResult.health`; the
-simulation calls it on every result. :data:`SETTLE_TOLERANCE` is the one
-tolerance of "settled" that the health codes, the sweeps' run classes and
-the sensitivity study share (:data:`CONVERGED_TOLERANCE`).
+simulation calls it on every result. :data:`CONVERGED_TOLERANCE` is the one
+tolerance of "settled" that the health codes (at twice it,
+:data:`SETTLE_TOLERANCE`), the sweeps' run classes and the sensitivity study
+share. Their windows differ: the sweeps' ``converged`` class looks at the last
+:data:`tacitarm.sweeps.classify.WINDOW` cycles, the sensitivity study at the
+last cycle, and ``unsettled`` here at the last three, warning only where the
+changes do not shrink.
 """
 
 from __future__ import annotations

@@ -259,7 +259,8 @@ def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
     if "labels" in raw:
         labels = _table(f"{where}.labels", raw["labels"])
         for key, value in labels.items():
-            if not isinstance(value, (str, int, float)) or isinstance(value, bool):
+            bad = not isinstance(value, (str, int, float)) or isinstance(value, bool)
+            if bad or (isinstance(value, float) and not math.isfinite(value)):
                 raise ParameterError(
                     f"{where}.labels.{_quote(key)}: must be a string or a number, "
                     f"got {_fmt(value)}"
