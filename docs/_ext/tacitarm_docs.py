@@ -395,7 +395,8 @@ class BenchmarksDirective(SphinxDirective):
             term += nodes.literal(text=f"python benchmarks/{path.name}")
             item += term
             body = nodes.definition()
-            body += nodes.paragraph(text=" ".join(doc.split("\n\n")[0].split()))
+            first = " ".join(doc.split("\n\n")[0].split())  # reStructuredText, roles included
+            self.state.nested_parse(StringList([first], source=str(path)), 0, body)
             item += body
             items += item
         return [items]
