@@ -53,8 +53,9 @@ def test_a_machine_error_is_a_parameter_error_for_callers_that_catch_those():
 def test_a_record_larger_than_the_machine_is_refused_before_work(monkeypatch):
     import tacitarm
     from tacitarm.simulation import batch
+    from tacitarm.simulation import run as run_module
 
-    monkeypatch.setattr(batch, "physical_memory", lambda: 2**30)  # a 1 GiB machine
+    monkeypatch.setattr(run_module, "physical_memory", lambda: 2**30)  # a 1 GiB machine
     spec = tacitarm.RunSpec(duration_s=4000.0, record="full")  # 4e6 rows: about 1.2 GiB
     with pytest.raises(
         MachineError, match=r"duration \[s\] = 4000.0 .* record 'full' needs about"
