@@ -223,3 +223,14 @@ def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
     step_kernel(
         n, H, G, inertia, gravity, Ja, bd, RK4, dt, q, qd, tau, s, c, scratch[:9], scratch[9:]
     )
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def python_path_step(n, H, G, inertia, gravity, Ja, bd, code, dt, q, qd, tau, s, c, scratch, work):
+    """One step for the plain-Python loop (:meth:`NativeEngine.step`): sines, cosines, step.
+
+    Compiled once and cached on disk (``cache=True``), so that a controller
+    without a kernel does not wait for a compile in every new process.
+    """  # pragma: no cover - compiled
+    trig_kernel(n, q, s, c)
+    step_kernel(n, H, G, inertia, gravity, Ja, bd, code, dt, q, qd, tau, s, c, scratch, work)

@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.arm.kinematics import trig_kernel
 from tacitarm.arm.model import ArmParams
 from tacitarm.engines.base import ENGINES, Engine
 from tacitarm.engines.native import _kernels
@@ -66,8 +65,7 @@ class NativeEngine(Engine):
         self._tau[:] = v.array("tau [N m]", tau, (self.arm.n_joints,))
         H, G, inertia, g, Ja, bd = self.model_arrays
         n = self.arm.n_joints
-        trig_kernel(n, self._q, self._s, self._c)
-        _kernels.step_kernel(
+        _kernels.python_path_step(
             n,
             H,
             G,
