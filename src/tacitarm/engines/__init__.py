@@ -11,6 +11,7 @@ from __future__ import annotations
 from tacitarm.engines.base import ENGINES, Engine
 from tacitarm.engines.mujoco import MujocoEngine
 from tacitarm.engines.native import NativeEngine
+from tacitarm.engines.ode import OdeEngine  # noqa: F401  (registers "ode"; loads ODE lazily)
 
 __all__ = ["ENGINES", "Engine", "MujocoEngine", "NativeEngine", "engine_class", "engine_names"]
 

@@ -1,0 +1,283 @@
+"""The Open Dynamics Engine (ODE) as a tacitarm engine.
+
+ODE simulates rigid bodies in maximal coordinates: each segment is a free
+body (position of its centre of mass, rotation, linear and angular
+velocity), and hinge joints constrain the chain. All hinge axes are ``+z``
+and the first body is hinged to the static world at the shoulder (the
+origin), so the hinges alone keep the motion in the ``x-y`` plane (each
+removes the other five relative degrees of freedom). Gravity is along ``-y``.
+
+The bodies are built at the reference posture (every segment hanging down,
+``q = 0``), where the hinges are anchored, so that a hinge angle is zero
+there: the first hinge angle is tacitarm's ``theta1`` from the downward
+vertical and every other one is relative to the previous segment,
+counterclockwise positive (:mod:`tacitarm.arm.model`). ODE wraps hinge
+angles into ``(-pi, pi]``; the engine unwraps them step by step, so ``q`` is
+continuous like the native engine's.
+
+The hand load is merged into the last body (combined mass, centre of mass
+and inertia by the parallel-axis theorem, plus ``load_inertia``), which is
+exact for a rigid load and equals :func:`tacitarm.model.lumped`'s treatment.
+Damping is the joint torque ``-damping_i qd_i`` from the velocity at the
+start of the step (as in the native engine). Armature (rotor inertia) has no
+counterpart among ODE's bodies and joints and is refused.
+
+Integrators
+-----------
+tacitarm's run has one of ``batch.INTEGRATORS``; this engine offers
+``"semi_implicit_euler"``, which is ODE's own stepper: ``dWorldStep`` (or
+``dWorldQuickStep``, see ``stepper``) updates the velocities with the
+constraint forces solved implicitly, then the positions with the new
+velocities: a first-order semi-implicit Euler step in maximal coordinates.
+It is not the native engine's step in joint coordinates, so the two agree to
+``O(dt)``, not to rounding. ODE has no fourth-order stepper (no ``"rk4"``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import math
+import weakref
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm.arm.model import ArmParams
+from tacitarm.engines.base import ENGINES, Engine
+from tacitarm.engines.ode import _lib
+
+__all__ = ["STEPPERS", "OdeEngine", "ode_bodies"]
+
+#: ODE's steppers: ``"world"`` is ``dWorldStep`` (a direct, exact solve of the
+#: constraint forces, O(m^3) in the constraint rows: fine for a chain of a few
+#: links); ``"quick"`` is ``dWorldQuickStep`` (iterative SOR/PGS with a fixed
+#: number of iterations, approximate, for large systems).
+STEPPERS = ("world", "quick")
+
+_TWO_PI = 2.0 * math.pi
+
+
+def ode_bodies(arm: ArmParams) -> list[tuple[float, float, float]]:
+    """The arm's bodies as ODE gets them: ``(mass [kg], com [m], inertia [kg m^2])``.
+
+    ``com`` is the distance of the centre of mass from the body's proximal
+    joint along the segment and ``inertia`` its moment about the centre of
+    mass, for rotation in the plane. The hand load (mass at the endpoint and
+    ``load_inertia``) is merged into the last body.
+
+    Raises
+    ------
+    ParameterError
+        For a body without mass or without inertia: ODE needs a positive
+        definite mass matrix for every body.
+    """
+    out = []
+    n = arm.n_joints
+    for i, seg in enumerate(arm.segments):
+        mass, com, inertia = seg.mass, seg.com, seg.inertia
+        if i == n - 1:
+            inertia += arm.load_inertia
+            if arm.load_mass > 0.0:
+                m = mass + arm.load_mass
+                c = (mass * com + arm.load_mass * seg.length) / m
+                inertia += mass * (com - c) ** 2 + arm.load_mass * (seg.length - c) ** 2
+                mass, com = m, c
+        if mass <= 0.0 or inertia <= 0.0:
+            raise v.ParameterError(
+                f"segment {i} ({seg.name or arm.joint_names[i]}) needs mass [kg] > 0 and inertia "
+                f"[kg m^2] > 0 for ODE, which requires a positive definite mass of every body; "
+                f"got mass {mass!r}, inertia {inertia!r}"
+            )
+        out.append((mass, com, inertia))
+    return out
+
+
+def _destroy(lib: ctypes.CDLL, world: int) -> None:
+    lib.dWorldDestroy(world)
+
+
+class OdeEngine(Engine):
+    """The arm simulated by the Open Dynamics Engine (needs the ODE shared library).
+
+    Parameters
+    ----------
+    arm : ArmParams
+        The plant; every segment needs mass > 0 and inertia > 0, and the
+        armature must be 0.
+    dt : float
+        Step [s].
+    integrator : {"semi_implicit_euler"}
+        ODE's first-order stepper (see the module notes).
+    stepper : {"world", "quick"}
+        ``dWorldStep`` (default: direct solve) or ``dWorldQuickStep``
+        (iterative; ``quick_iterations`` sweeps per step).
+    quick_iterations : int
+        Iterations of ``dWorldQuickStep`` per step, >= 1 (ODE's default is 20).
+    erp : float
+        Error reduction parameter in ``[0, 1]``: the fraction of the joints'
+        position error corrected per step (ODE's default 0.2).
+    cfm : float
+        Constraint force mixing, >= 0 [m/N-like units of ODE]: 0 makes the
+        hinges rigid. Default 0 (ODE's own default, 1e-5, lets them give).
+
+    Raises
+    ------
+    ParameterError
+        Where ODE is not installed (the message says how to install it), for
+        a non-zero armature, or for a body without mass or inertia.
+
+    Notes
+    -----
+    Each step makes about ``3 n + 1`` calls into ODE through ctypes; runs on
+    this engine take the plain-Python loop (:meth:`kernel` is ``None``).
+    """
+
+    name = "ode"
+    integrators = ("semi_implicit_euler",)
+
+    def __init__(
+        self,
+        arm: ArmParams,
+        dt: float = 1e-3,
+        integrator: str = "semi_implicit_euler",
+        *,
+        stepper: str = "world",
+        quick_iterations: int = 20,
+        erp: float = 0.2,
+        cfm: float = 0.0,
+    ) -> None:
+        super().__init__(arm, dt, integrator)
+        self.stepper = v.choice("stepper", stepper, STEPPERS)
+        self.quick_iterations = v.integer("quick_iterations", quick_iterations, minimum=1)
+        self.erp = v.real("erp", erp, nonnegative=True)
+        if self.erp > 1.0:
+            raise v.ParameterError(f"erp must lie in [0, 1], got {self.erp!r}")
+        self.cfm = v.real("cfm", cfm, nonnegative=True)
+        armature = np.asarray(arm.armature, dtype=float)
+        if np.any(armature != 0.0):
+            raise v.ParameterError(
+                f"engine 'ode' cannot model armature (rotor inertia), which ODE's bodies and "
+                f"joints have no counterpart for; got armature [kg m^2] = {armature.tolist()!r}: "
+                f"set it to 0 or use engine 'native' or 'mujoco'"
+            )
+        self.bodies_params = ode_bodies(arm)
+        lib = _lib.load()
+        lib.dAllocateODEDataForThread(0xFFFFFFFF)
+        self._lib = lib
+        n = arm.n_joints
+        self._world = lib.dWorldCreate()
+        self._finalizer = weakref.finalize(self, _destroy, lib, self._world)
+        lib.dWorldSetGravity(self._world, 0.0, -arm.gravity, 0.0)
+        lib.dWorldSetERP(self._world, self.erp)
+        lib.dWorldSetCFM(self._world, self.cfm)
+        lib.dWorldSetQuickStepNumIterations(self._world, self.quick_iterations)
+        self._step_fn = lib.dWorldStep if self.stepper == "world" else lib.dWorldQuickStep
+        self._angle = lib.dJointGetHingeAngle
+        self._rate = lib.dJointGetHingeAngleRate
+        self._add = lib.dJointAddHingeTorque
+        self._lengths = arm.lengths
+        self._coms = np.array([b[1] for b in self.bodies_params])
+        self._damping = np.array(arm.damping, dtype=float)
+        self._bodies: list[int] = []
+        self._joints: list[int] = []
+        mass = _lib.DMass()
+        y = 0.0  # proximal joint of segment i at the reference posture, hanging down
+        for i, (m, com, inertia) in enumerate(self.bodies_params):
+            body = lib.dBodyCreate(self._world)
+            lib.dMassSetZero(ctypes.byref(mass))
+            # the off-plane moments never act (the hinges hold the plane); any positive
+            # value makes the body's mass positive definite, as ODE requires
+            lib.dMassSetParameters(
+                ctypes.byref(mass), m, 0.0, 0.0, 0.0, inertia, inertia, inertia, 0.0, 0.0, 0.0
+            )
+            lib.dBodySetMass(body, ctypes.byref(mass))
+            lib.dBodySetPosition(body, 0.0, y - com, 0.0)
+            joint = lib.dJointCreateHinge(self._world, None)
+            # body1 = this segment, body2 = the previous one (None: the static world):
+            # the hinge angle is this segment's turn relative to the previous one
+            lib.dJointAttach(joint, body, self._bodies[-1] if i else None)
+            lib.dJointSetHingeAnchor(joint, 0.0, y, 0.0)
+            lib.dJointSetHingeAxis(joint, 0.0, 0.0, 1.0)
+            self._bodies.append(body)
+            self._joints.append(joint)
+            y -= self._lengths[i]
+        self._rot = (ctypes.c_double * 12)()
+        self._q = np.zeros(n)
+        self._qd = np.zeros(n)
+        self.reset(np.zeros(n), np.zeros(n))
+
+    def reset(self, q, qd) -> None:
+        q = self._check_state("q [rad]", q)
+        qd = self._check_state("qd [rad/s]", qd)
+        lib, rot = self._lib, self._rot
+        px = py = 0.0  # proximal joint position [m]
+        vx = vy = 0.0  # its velocity [m/s]
+        phi = w = 0.0
+        for i, body in enumerate(self._bodies):
+            phi += q[i]
+            w += qd[i]
+            s, c = math.sin(phi), math.cos(phi)
+            ux, uy = s, -c  # the segment's direction
+            rc, L = self._coms[i], self._lengths[i]
+            rot[0], rot[1], rot[2], rot[3] = c, -s, 0.0, 0.0
+            rot[4], rot[5], rot[6], rot[7] = s, c, 0.0, 0.0
+            rot[8], rot[9], rot[10], rot[11] = 0.0, 0.0, 1.0, 0.0
+            lib.dBodySetRotation(body, rot)
+            lib.dBodySetPosition(body, px + rc * ux, py + rc * uy, 0.0)
+            # v = v_joint + w x r, with w along z: w x (rx, ry) = (-w ry, w rx)
+            lib.dBodySetLinearVel(body, vx - w * rc * uy, vy + w * rc * ux, 0.0)
+            lib.dBodySetAngularVel(body, 0.0, 0.0, w)
+            lib.dBodySetForce(body, 0.0, 0.0, 0.0)
+            lib.dBodySetTorque(body, 0.0, 0.0, 0.0)
+            px, py = px + L * ux, py + L * uy
+            vx, vy = vx - w * L * uy, vy + w * L * ux
+        self._q[:] = q
+        self._qd[:] = qd
+        self._read()
+
+    def _read(self) -> None:
+        """Read the hinges; unwrap each angle to the turn nearest the previous ``q``."""
+        angle, rate = self._angle, self._rate
+        q = self._q.tolist()
+        for i, joint in enumerate(self._joints):
+            a = angle(joint)
+            q[i] = a + _TWO_PI * round((q[i] - a) / _TWO_PI)
+        self._q[:] = q
+        self._qd[:] = [rate(joint) for joint in self._joints]
+
+    def step(self, tau) -> None:
+        tau = v.array("tau [N m]", tau, (self.arm.n_joints,))
+        add = self._add
+        torque = (tau - self._damping * self._qd).tolist()
+        for joint, t in zip(self._joints, torque, strict=True):
+            add(joint, t)
+        self._step_fn(self._world, self.dt)
+        self._read()
+
+    @property
+    def q(self) -> np.ndarray:
+        return self._q.copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self._qd.copy()
+
+    def endpoint(self) -> np.ndarray:
+        """Endpoint position [m] (x, y): ODE's last body's centre of mass plus the rest
+        of the segment along the hand's absolute angle ``sum(q)``."""
+        p = self._lib.dBodyGetPosition(self._bodies[-1])
+        phi = float(np.sum(self._q))
+        rest = self._lengths[-1] - self._coms[-1]
+        return np.array([p[0] + rest * math.sin(phi), p[1] - rest * math.cos(phi)])
+
+
+# Step cost relative to the native semi-implicit Euler step, measured on 3 runs each of the
+# paper's PD task on one loaded 2-core machine: native (compiled loop) 0.38-0.44 us a step,
+# ODE (plain-Python loop, dWorldStep) 320-360 us a step, so about 800; dWorldStep alone is
+# 9-16 us, the rest is the Python loop and the ctypes calls.
+ENGINES.register(
+    "ode",
+    OdeEngine,
+    description="the Open Dynamics Engine (needs the ODE library: apt install libode8)",
+    costs={"semi_implicit_euler": 800.0},
+)
