@@ -411,7 +411,7 @@ load_kg = [0.0, 1.0]
 def test_command_line_status_names_and_resume_recomputes(templates, tmp_path, capsys):
     out = _copy(templates, "complete", tmp_path)
     (out / "runs.parquet").unlink()
-    assert main(["sweep", "--status", str(out)]) == 0
+    assert main(["sweep", "--status", str(out)]) == 2  # a damaged store is not a success
     text = capsys.readouterr().out
     assert "damaged" in text and f"{str(out / 'runs.parquet')!r} is missing" in text
     assert "runs    0 of 6" in text
