@@ -142,11 +142,35 @@ def test_paper_pd_run_agrees_with_native():
     arm, task = paper_arm(), paper_task()
     a = simulate(arm, make_controller("pd"), task, START_POSTURE, duration=4.0)
     b = simulate(arm, make_controller("pd"), task, START_POSTURE, duration=4.0, engine="ode")
-    assert b.settings["engine"] == "ode" and b.settings["path"] == "python"
+    assert b.settings["engine"] == "ode" and b.settings["path"] == "compiled"
     ma, mb = cycle_metrics(a), cycle_metrics(b)
     np.testing.assert_allclose(mb.error_rms, ma.error_rms, rtol=2e-3)
     np.testing.assert_allclose(mb.energy, ma.energy, rtol=1e-2)
     np.testing.assert_allclose(b.q, a.q, rtol=0, atol=1e-2)
+
+
+def test_compiled_and_python_paths_agree(monkeypatch):
+    """The compiled kernel calls the same ODE functions as :meth:`OdeEngine.step`."""
+    arm, task = paper_arm(0.5), paper_task()
+    a = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=2.0, engine="ode")
+    monkeypatch.setattr(OdeEngine, "kernel", lambda self: None)
+    b = simulate(arm, make_controller("tacit"), task, START_POSTURE, duration=2.0, engine="ode")
+    assert (a.settings["path"], b.settings["path"]) == ("compiled", "python")
+    # measured 3.6e-14 rad (the controllers' compiled and Python arithmetic round apart)
+    np.testing.assert_allclose(a.q, b.q, rtol=0, atol=1e-10)
+
+
+@pytest.mark.slow  # compiles the batch loop once (about 50 s on 2 shared cores)
+def test_batch_of_ode_runs_steps_each_world():
+    specs = [
+        tacitarm.RunSpec(engine="ode", controller="pd", duration_s=2.0, load_kg=m)
+        for m in (0.0, 0.5)
+    ]
+    res = tacitarm.simulate_batch(specs, record="full").results
+    alone = [simulate(s) for s in specs]
+    for r, one in zip(res, alone, strict=True):
+        np.testing.assert_array_equal(r.q, one.q)
+    assert not np.allclose(res[0].q, res[1].q)
 
 
 def test_runspec_runs_through_simulate():

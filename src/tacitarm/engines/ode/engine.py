@@ -44,7 +44,8 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
 from tacitarm.engines.base import ENGINES, Engine
-from tacitarm.engines.ode import _lib
+from tacitarm.engines.ode import _kernels, _lib
+from tacitarm.kernel import Kernel
 
 __all__ = ["STEPPERS", "OdeEngine", "ode_bodies"]
 
@@ -128,8 +129,9 @@ class OdeEngine(Engine):
 
     Notes
     -----
-    Each step makes about ``3 n + 1`` calls into ODE through ctypes; runs on
-    this engine take the plain-Python loop (:meth:`kernel` is ``None``).
+    Runs take the compiled loop, which calls ODE's functions by symbol
+    (:meth:`kernel`); :meth:`step` (the plain-Python loop, for controllers
+    without a kernel) makes about ``3 n + 1`` calls through ctypes a step.
     """
 
     name = "ode"
@@ -201,6 +203,7 @@ class OdeEngine(Engine):
             self._bodies.append(body)
             self._joints.append(joint)
             y -= self._lengths[i]
+        self._joint_ids = (ctypes.c_int64 * n)(*self._joints)
         self._rot = (ctypes.c_double * 12)()
         self._q = np.zeros(n)
         self._qd = np.zeros(n)
@@ -241,7 +244,7 @@ class OdeEngine(Engine):
         q = self._q.tolist()
         for i, joint in enumerate(self._joints):
             a = angle(joint)
-            q[i] = a + _TWO_PI * round((q[i] - a) / _TWO_PI)
+            q[i] = a + _TWO_PI * math.floor((q[i] - a) / _TWO_PI + 0.5)
         self._q[:] = q
         self._qd[:] = [rate(joint) for joint in self._joints]
 
@@ -253,6 +256,28 @@ class OdeEngine(Engine):
             add(joint, t)
         self._step_fn(self._world, self.dt)
         self._read()
+
+    def kernel(self) -> Kernel | None:
+        """ODE's step in the compiled loop (see :mod:`tacitarm.engines.ode._kernels`).
+
+        ``params`` are this engine's world and the address of its hinge joints,
+        the damping [N m s/rad] and whether the quick stepper runs; the engine
+        must stay alive during the run (the simulation holds it).
+        """
+        if not _kernels.available():  # pragma: no cover - platform dependent
+            return None
+        params = (
+            int(self._world),
+            int(ctypes.addressof(self._joint_ids)),
+            self._damping,
+            self.stepper == "quick",
+        )
+        return Kernel(_kernels.ode_step, params, scratch_rows=1)
+
+    def sync(self, q, qd) -> None:
+        """The compiled loop stepped this engine's own world: take its ``q``, ``qd``."""
+        self._q[:] = self._check_state("q [rad]", q)
+        self._qd[:] = self._check_state("qd [rad/s]", qd)
 
     @property
     def q(self) -> np.ndarray:
@@ -271,13 +296,13 @@ class OdeEngine(Engine):
         return np.array([p[0] + rest * math.sin(phi), p[1] - rest * math.cos(phi)])
 
 
-# Step cost relative to the native semi-implicit Euler step, measured on 3 runs each of the
-# paper's PD task on one loaded 2-core machine: native (compiled loop) 0.38-0.44 us a step,
-# ODE (plain-Python loop, dWorldStep) 320-360 us a step, so about 800; dWorldStep alone is
-# 9-16 us, the rest is the Python loop and the ctypes calls.
+# Step cost relative to the native semi-implicit Euler step, measured on 3 runs each of 20 s
+# of the paper's PD task on one loaded 2-core machine, both in the compiled loop: native
+# 0.21-0.44 us a step, ODE (dWorldStep) 11-13 us, so about 40. The plain-Python loop on ODE
+# (a controller without a kernel) took 320-360 us a step.
 ENGINES.register(
     "ode",
     OdeEngine,
     description="the Open Dynamics Engine (needs the ODE library: apt install libode8)",
-    costs={"semi_implicit_euler": 800.0},
+    costs={"semi_implicit_euler": 40.0},
 )
