@@ -3,6 +3,8 @@
 import io
 import json
 import math
+import os
+from pathlib import Path
 
 import pytest
 
@@ -296,6 +298,93 @@ def test_animate_caps_frames_before_simulating(monkeypatch, capsys):
     assert main(["animate", "--scenario", "pd-0kg", "--stop", "60", "--fps", "60"]) == 2
     line = _err_line(capsys)
     assert "3600 frames" in line and "cap of 2000" in line
+
+
+# --- output targets, checked before any work ---------------------------------------------------
+def _no_simulation(monkeypatch):
+    from tacitarm.cli import animate as cli_animate
+    from tacitarm.cli import run as cli_run
+    from tacitarm.experiments import figures, table1
+
+    def boom(*a, **k):
+        raise AssertionError("work started")
+
+    monkeypatch.setattr(cli_run, "simulate", boom)
+    monkeypatch.setattr(cli_animate, "scenario", boom)
+    monkeypatch.setattr(table1, "table1", boom)
+    monkeypatch.setattr(figures, "run_paper", boom)
+
+
+_UNWRITABLE = "/proc/tacitarm-cannot-be-made"  # even root cannot make a folder in /proc
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["run", "pd-0kg", "--duration", "2", "--save", ""],
+         "--save '': give a file name"),
+        (["run", "pd-0kg", "--duration", "2", "--save", f"{_UNWRITABLE}/r.npz"],
+         f"--save '{_UNWRITABLE}/r.npz': cannot write in '/proc'"),
+        (["run", "pd-0kg", "--duration", "2", "--save", "{tmp}/file/r.npz"],
+         "'{tmp}/file' is a file, not a folder"),
+        (["run", "pd-0kg", "--duration", "2", "--save", "{tmp}/" + "n" * 300 + ".npz"],
+         "bytes a name may have here"),
+        (["reproduce", "table1", "--out", ""], "--out '': give a folder"),
+        (["reproduce", "table1", "--out", _UNWRITABLE],
+         f"--out '{_UNWRITABLE}': cannot write in '/proc'"),
+        (["reproduce", "figures", "--out", "{tmp}/file/sub/deeper"],
+         "--out '{tmp}/file/sub/deeper': '{tmp}/file' is not a folder"),
+        (["animate", "--scenario", "pd-0kg", "--out", ""], "--out '': give a file name"),
+        (["animate", "--scenario", "pd-0kg", "--out", f"{_UNWRITABLE}/a.gif"],
+         "cannot write in '/proc'"),
+    ],
+)  # fmt: skip
+def test_output_targets_are_checked_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
+    if not Path("/proc").is_dir() and _UNWRITABLE in " ".join(argv):
+        pytest.skip("no /proc here")
+    _no_simulation(monkeypatch)
+    (tmp_path / "file").write_text("x")
+    argv = [a.format(tmp=tmp_path) for a in argv]
+    assert main(argv) == 2
+    line = _err_line(capsys)
+    assert line.startswith("tacitarm: error: ")
+    assert message.format(tmp=tmp_path) in line
+
+
+@pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root writes anywhere")
+def test_a_read_only_folder_is_refused_before_any_work(tmp_path, monkeypatch, capsys):
+    _no_simulation(monkeypatch)
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o555)
+    try:
+        assert main(["run", "pd-0kg", "--duration", "2", "--save", str(ro / "r.npz")]) == 2
+        assert f"cannot write in {str(ro)!r}" in _err_line(capsys)
+        assert main(["reproduce", "table1", "--out", str(ro / "out")]) == 2
+        assert f"cannot write in {str(ro)!r}" in _err_line(capsys)
+    finally:
+        ro.chmod(0o755)
+
+
+def test_animate_mp4_without_ffmpeg_is_refused_before_simulating(tmp_path, monkeypatch, capsys):
+    import shutil
+
+    _no_simulation(monkeypatch)
+    monkeypatch.setattr(shutil, "which", lambda name, *a, **k: None)
+    out = tmp_path / "arm.mp4"
+    assert main(["animate", "--scenario", "pd-0kg", "--out", str(out)]) == 2
+    line = _err_line(capsys)
+    assert line.startswith(f"tacitarm: error: --out {str(out)!r}: an .mp4 needs ffmpeg")
+    assert "write a .gif" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_write_check_leaves_nothing_behind(tmp_path, monkeypatch, capsys):
+    from tacitarm.cli._parser import check_out_file, check_out_folder
+
+    assert check_out_folder(str(tmp_path / "a" / "b")) == tmp_path / "a" / "b"
+    assert check_out_file(str(tmp_path / "c" / "r.npz"), "--save") == tmp_path / "c" / "r.npz"
+    assert list(tmp_path.iterdir()) == []  # no folder made, no probe left
 
 
 def test_progress_plain_lines_off_a_terminal():

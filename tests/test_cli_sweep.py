@@ -222,6 +222,28 @@ def test_sweep_passes_its_options_to_run_sweep(tmp_path, capsys, monkeypatch):
     assert seen["workers"] == 2 and seen["scheduler"] is None
 
 
+@needs_store
+@pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
+def test_status_of_a_damaged_store_prints_its_problems_and_exits_2(tmp_path, capsys):
+    exp = _file(tmp_path, "[run]\nduration_s = 2.0\n[sweep]\nload_kg = [0.0, 0.5]\n")
+    out = tmp_path / "store"
+    assert main(["sweep", str(exp), "--out", str(out), "--threads", "1"]) == 0
+    capsys.readouterr()
+    assert main(["sweep", "--status", str(out)]) == 0  # a sound store: 0
+    assert "complete" in capsys.readouterr().out
+    runs = out / "runs.parquet"
+    runs.write_bytes(runs.read_bytes()[:100])  # truncated
+    assert main(["sweep", "--status", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert "damaged: 1 file missing, damaged or not this sweep's" in captured.out
+    assert "  problem " in captured.out and "runs.parquet" in captured.out
+    err = [ln for ln in captured.err.splitlines() if ln.startswith("tacitarm:")]
+    assert err == [
+        f"tacitarm: error: --status {str(out)!r}: the store has 1 problem (listed above); "
+        f"rerun the sweep with --out {out} to compute the damaged or missing runs again"
+    ]
+
+
 @pytest.mark.parametrize(
     ("argv", "message"),
     [

@@ -677,3 +677,71 @@ def test_mutated_valid_documents_raise_only_parameter_errors(changes):
             node = node[k]
         node[path[-1]] = value
     _loads_cleanly(doc)
+
+
+# --- what is given as a file: a BOM, a folder, a fifo, deep nesting ----------------------------
+def test_a_file_with_a_byte_order_mark_is_read(tmp_path):
+    f = tmp_path / "bom.toml"
+    f.write_bytes(b"\xef\xbb\xbf" + b'name = "bom"\n[run]\nload_kg = 0.5\n')  # as Notepad writes
+    e = load_experiment(f)
+    assert e.name == "bom" and e.run["load_kg"] == 0.5
+    assert load_experiment("\ufeff[run]\nload_kg = 0.5\n").digest() == e.digest()
+
+
+def test_a_folder_or_a_fifo_is_named_and_never_waited_on(tmp_path, capsys):
+    import os
+    import threading
+
+    from tacitarm.cli import main
+
+    folder = tmp_path / "sweep.toml"
+    folder.mkdir()
+    with pytest.raises(ParameterError, match=r"sweep\.toml' is a folder, not a file"):
+        load_experiment(folder)
+    assert main(["sweep", str(folder), "--dry-run"]) == 2
+    assert "is a folder" in capsys.readouterr().err
+    if not hasattr(os, "mkfifo"):
+        return
+    fifo = tmp_path / "pipe.toml"
+    os.mkfifo(fifo)
+    got: list[BaseException] = []
+
+    def read() -> None:
+        try:
+            load_experiment(fifo)
+        except BaseException as exc:
+            got.append(exc)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+    reader.join(timeout=20)
+    if reader.is_alive():  # it hangs: let it go before failing
+        fd = os.open(fifo, os.O_WRONLY | os.O_NONBLOCK)
+        os.close(fd)
+        pytest.fail("reading a fifo waited for a writer")
+    assert len(got) == 1 and isinstance(got[0], ParameterError)
+    assert "pipe.toml' is a fifo (named pipe), not a file" in str(got[0])
+    assert main(["run", str(fifo)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("tacitarm: error: experiment file") and "is a fifo" in err
+
+
+def test_deep_nesting_is_a_clear_error(tmp_path):
+    deep = "[run]\nlabels = { a = " + "[" * 5000 + "]" * 5000 + " }\n"
+    with pytest.raises(ParameterError, match="nests tables or lists too deeply to be read"):
+        load_experiment(deep)
+    f = tmp_path / "deep.toml"
+    f.write_text(deep)
+    with pytest.raises(ParameterError, match=r"deep\.toml nests tables or lists too deeply"):
+        load_experiment(f)
+    # deep enough to read, too deep to be an experiment: named where, no RecursionError later
+    nested = "x = " + "{ y = " * 40 + "1" + " }" * 40 + "\n"
+    with pytest.raises(ParameterError, match=r"experiment: x\.y\.y.* more than 16 levels deep"):
+        load_experiment(nested)
+    data: dict = {}
+    node = data
+    for _ in range(3000):  # a mapping, as from_dict takes one
+        node["run"] = {}
+        node = node["run"]
+    with pytest.raises(ParameterError, match="more than 16 levels deep"):
+        load_experiment(data)

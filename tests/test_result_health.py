@@ -185,3 +185,51 @@ def test_batch_step_check_names_the_unstable_run():
     ]
     with pytest.raises(ParameterError, match=r"runs\[1\]: dt \[s\] = 0.1 is unstable"):
         simulate_batch(runs)
+
+
+def _with_array(path, out, key, value):
+    with np.load(path) as data:
+        arrays = {k: data[k] for k in data.files}
+    arrays[key] = value
+    np.savez(out, **arrays)
+    return out
+
+
+@pytest.mark.parametrize(
+    ("key", "change", "message"),
+    [
+        ("q", lambda q: q[:-5], r"the field 'q' has shape \(1995, 3\); a result of 2000 rows"),
+        ("q", lambda q: q[:, :2], r"the field 'q' has shape \(2000, 2\).* 3 joints"),
+        ("q", lambda q: q.astype(complex), r"the field 'q' must hold real numbers, got complex"),
+        ("q", lambda q: q.astype(str), r"the field 'q' must hold real numbers, got text"),
+        ("q", lambda q: np.where(np.arange(len(q))[:, None] == 7, np.nan, q),
+         r"the field 'q' must hold finite numbers, got nan at row 7"),
+        ("t", lambda t: t.reshape(-1, 1), r"the field 't' must be one time \[s\] per row"),
+        ("t", lambda t: t[:-1], r"the field 'q' has shape \(2000, 3\); a result of 1999 rows"),
+        ("target", lambda p: p[:, :1], r"the field 'target' has shape \(2000, 1\)"),
+        ("final_q", lambda q: q[:2], r"the field 'final_q' has shape \(2,\)"),
+        ("tau_ff", lambda x: x.astype(bool), r"the field 'tau_ff' must hold real numbers, got bo"),
+        ("state__integral_", lambda x: x.astype(complex),
+         r"the field 'state__integral_' must hold real"),
+    ],
+)  # fmt: skip
+def test_load_checks_every_array(saved, tmp_path, key, change, message):
+    # an audit loaded a short, complex or string q: it must be named here, not fail later
+    _, path = saved
+    with np.load(path) as data:
+        value = change(data[key])
+    bad = _with_array(path, tmp_path / "bad.npz", key, value)
+    with pytest.raises(ParameterError, match=r"bad\.npz': " + message):
+        SimulationResult.load(bad)
+
+
+def test_load_keeps_what_a_diverged_run_may_hold(saved, tmp_path):
+    # the torques and the state after the last step of a diverged run may be inf or NaN
+    res, path = saved
+    tau = np.array(res.tau_fb)
+    tau[-1, 0] = np.inf
+    fine = _with_array(path, tmp_path / "diverged.npz", "tau_fb", tau)
+    back = SimulationResult.load(fine)
+    assert np.isinf(back.tau_fb[-1, 0]) and back.q.dtype == np.float64
+    ints = _with_array(path, tmp_path / "ints.npz", "final_qd", np.zeros(3, dtype=np.int64))
+    assert SimulationResult.load(ints).final_qd.dtype == np.float64

@@ -11,6 +11,10 @@ library. It is advanced in one of three ways:
   or a line every ``interval`` seconds with the rate and the time left;
 * :meth:`Progress.frames` with frames written of an animation.
 
+:meth:`Progress.note` says how the current step is going (an optimiser's
+iteration) without counting a step: the bar's postfix, or a line at most
+every :attr:`Progress.NOTE_INTERVAL_S` seconds.
+
 Off a terminal it never writes a carriage return. It imports only the
 standard library (tqdm, a core dependency, lazily, when a bar is drawn).
 """
@@ -106,6 +110,9 @@ class Progress:
         For a ``mode`` that is none of the above.
     """
 
+    #: Least time between two notes written as lines [s] (a bar shows each one).
+    NOTE_INTERVAL_S = 5.0
+
     def __init__(
         self,
         total: int | None = None,
@@ -138,6 +145,7 @@ class Progress:
         self._tenth = -1
         self.t0 = time.perf_counter()
         self._last = self.t0
+        self._noted: float | None = None  # when the last note was written as a line
 
     @property
     def tty(self) -> bool:
@@ -201,6 +209,7 @@ class Progress:
             One line, such as ``"run 3/9: tacit at 0.5 kg"``.
         """
         self.count += 1
+        self._noted = None  # the first note of a step is written at once
         if self.mode == "callback":
             assert self.callback is not None
             self.callback(message)
@@ -211,6 +220,7 @@ class Progress:
                     self.bar = self._make_bar(self.total, self.unit, message)
                 if self.bar is not None:
                     self.bar.set_description_str(message, refresh=False)
+                    self.bar.set_postfix_str("", refresh=False)
                     self.bar.update(self.count - 1 - self.bar.n)
                     self.bar.refresh()
                     return
@@ -220,6 +230,39 @@ class Progress:
         if self.mode == "lines":
             where = f"[{self.count}/{self.total}] " if self.total else ""
             self._write(f"{self._elapsed()} {where}{message}")
+
+    def note(self, message: str) -> None:
+        """How the current step is going (an optimiser's iteration); no step is counted.
+
+        A bar shows it after the step's description; as lines, one line
+        ``[  12.3 s]   message`` is written at once in each step and then at
+        most every :attr:`NOTE_INTERVAL_S` seconds; a callback is called with
+        it (as with a step's message); off, nothing.
+
+        Parameters
+        ----------
+        message : str
+            One short line, such as ``"IPOPT iteration 12 (at most 1000), 40 s"``.
+        """
+        if self.mode == "callback":
+            assert self.callback is not None
+            self.callback(message)
+            return
+        if self.mode == "bar":
+            try:
+                if self.bar is None:
+                    self.bar = self._make_bar(self.total, self.unit, self.label)
+                if self.bar is not None:
+                    self.bar.set_postfix_str(message, refresh=True)
+                    return
+            except (OSError, ValueError) as exc:
+                self._failed(exc)
+                return
+        if self.mode == "lines":
+            now = time.perf_counter()
+            if self._noted is None or now - self._noted >= self.NOTE_INTERVAL_S:
+                self._noted = now
+                self._write(f"{self._elapsed()}   {message}")
 
     # --- counts -----------------------------------------------------------------------------
     def update(self, n: int = 1) -> None:

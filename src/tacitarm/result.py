@@ -177,8 +177,10 @@ class SimulationResult:
             When there is no file.
         ParameterError
             When the file is not a complete tacitarm result (truncated, not an
-            npz, from an unknown format version, or missing a field), naming the
-            file and what is wrong.
+            npz, from an unknown format version, or missing a field) or holds
+            arrays no run could have made (not real numbers, shapes other than
+            its rows and its arm's joints, or times, motion or target that are
+            not finite), naming the file, the field and what is wrong.
         """
         path = Path(path)
         if not path.exists():
@@ -213,21 +215,93 @@ class SimulationResult:
         except KeyError as exc:
             raise v.ParameterError(f"{name!r} is missing the field {exc}") from None
         try:
-            return cls(
-                **arrays,
-                arm=ArmParams.from_dict(meta["arm"]),
-                task=task_from_dict(meta["task"]),
-                controller=meta["controller"],
-                settings=meta["settings"],
-                meta=meta.get("meta", {}),
-                learned_state=state,
-                field=meta.get("field"),
-                health=dict(meta.get("health", {})),
-            )
+            arm = ArmParams.from_dict(meta["arm"])
+            task = task_from_dict(meta["task"])
+            described = {
+                "controller": meta["controller"],
+                "settings": meta["settings"],
+                "meta": meta.get("meta", {}),
+                "field": meta.get("field"),
+                "health": dict(meta.get("health", {})),
+            }
         except KeyError as exc:
             raise v.ParameterError(f"{name!r} is missing the metadata field {exc}") from None
+        except (TypeError, ValueError, v.ParameterError) as exc:
+            raise v.ParameterError(f"{name!r} holds an invalid description: {exc}") from None
+        arrays = _checked_series(name, arrays, arm.n_joints)
+        state = {k: _real_array(name, f"state__{k}", a) for k, a in state.items()}
+        try:
+            return cls(**arrays, arm=arm, task=task, learned_state=state, **described)
         except (TypeError, v.ParameterError) as exc:
             raise v.ParameterError(f"{name!r} holds an invalid description: {exc}") from None
+
+
+#: Fields of a saved result that must hold finite numbers: the times, the motion and the
+#: target (a diverged run's torques and final state may hold an inf or a NaN).
+_FINITE = ("t", "q", "qd", "endpoint", "target", "q0")
+
+
+def _real_array(name: str, key: str, arr: np.ndarray) -> np.ndarray:
+    """``arr`` as float64, if it holds real numbers (integers or floats) of a field ``key``."""
+    if arr.dtype.kind not in "fiu":
+        kinds = {"c": "complex numbers", "U": "text", "S": "bytes", "b": "booleans"}
+        what = kinds.get(arr.dtype.kind, f"dtype {arr.dtype}")
+        raise v.ParameterError(
+            f"{name!r}: the field {key!r} must hold real numbers, got {what} ({arr.dtype})"
+        )
+    return arr.astype(np.float64, copy=False)
+
+
+def _checked_series(name: str, arrays: dict[str, np.ndarray], n: int) -> dict[str, np.ndarray]:
+    """The arrays of a saved result, checked: real, of one run's shapes, finite where needed.
+
+    Parameters
+    ----------
+    name : str
+        The file, for the messages.
+    arrays : dict of str to ndarray
+        The series (``t`` [s], ``q`` [rad], ``qd`` [rad/s], ``endpoint`` and
+        ``target`` [m], ``tau_fb`` and ``tau_ff`` [N m]), ``final_q``,
+        ``final_qd`` and, from format 2, ``q0``.
+    n : int
+        Joints of the saved arm.
+
+    Returns
+    -------
+    dict of str to ndarray
+        The same arrays as float64.
+
+    Raises
+    ------
+    ParameterError
+        Naming the file, the field, what it holds and what it must hold.
+    """
+    out = {k: _real_array(name, k, a) for k, a in arrays.items()}
+    t = out["t"]
+    if t.ndim != 1:
+        raise v.ParameterError(
+            f"{name!r}: the field 't' must be one time [s] per row, shape (rows,), got shape "
+            f"{t.shape}"
+        )
+    rows = t.shape[0]
+    shapes = {"t": (rows,), "final_q": (n,), "final_qd": (n,), "q0": (n,)}
+    shapes |= {k: (rows, n) for k in ("q", "qd", "tau_fb", "tau_ff")}
+    shapes |= {k: (rows, 2) for k in ("endpoint", "target")}
+    for key, arr in out.items():
+        if arr.shape != shapes[key]:
+            raise v.ParameterError(
+                f"{name!r}: the field {key!r} has shape {arr.shape}; a result of {rows} rows "
+                f"(the length of 't') and {n} joints (its arm) has {shapes[key]}"
+            )
+    for key in _FINITE:
+        if key in out and not np.isfinite(out[key]).all():
+            bad = np.argwhere(~np.isfinite(out[key]))[0]
+            where = f"{'row' if out[key].ndim == 2 else 'index'} {bad[0]}"
+            raise v.ParameterError(
+                f"{name!r}: the field {key!r} must hold finite numbers, got "
+                f"{float(out[key][tuple(bad)])!r} at {where}"
+            )
+    return out
 
 
 class SimulationDiverged(RuntimeError):

@@ -1,8 +1,10 @@
 """The ``tacitarm`` command line: it parses, calls the library, and prints.
 
 Every subcommand accepts only the options it uses; every error is one line
-``tacitarm: error: ...`` on stderr with exit status 2, and Ctrl-C ends with
-``tacitarm: interrupted`` and status 130. Every file is written under a
+``tacitarm: error: ...`` on stderr with exit status 2, Ctrl-C ends with
+``tacitarm: interrupted`` and status 130, and SIGTERM (``kill``, a batch
+system's time limit) is handled as Ctrl-C is, ending with ``tacitarm:
+terminated`` and status 143 (128 + SIGTERM). Every file is written under a
 temporary name beside its final one and renamed when complete
 (:mod:`tacitarm._io`), so an interrupted command leaves no truncated file.
 
@@ -20,21 +22,70 @@ import argparse
 import contextlib
 import logging
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
+from typing import Any
 
 from tacitarm._validation import ParameterError
 from tacitarm._version import __version__
 from tacitarm.cli import animate, atlas, reproduce, run, scenarios, sweep
 from tacitarm.cli._parser import Parser, UsageError, join_negative_values, value_options
 
-__all__ = ["EXIT_BROKEN_PIPE", "EXIT_ERROR", "EXIT_INTERRUPTED", "build_parser", "main"]
+__all__ = [
+    "EXIT_BROKEN_PIPE",
+    "EXIT_ERROR",
+    "EXIT_INTERRUPTED",
+    "EXIT_TERMINATED",
+    "Terminated",
+    "build_parser",
+    "main",
+]
 
 log = logging.getLogger("tacitarm")
 
 EXIT_ERROR = 2
 EXIT_INTERRUPTED = 130
 EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE, as a shell reports a tool killed by a closed pipe
+EXIT_TERMINATED = 143  # 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM arrived: raised in the main thread, so that it unwinds as Ctrl-C does.
+
+    A subclass of :class:`KeyboardInterrupt`, so that whatever cleans up
+    after an interrupt (temporary files removed, a sweep's store kept and
+    unlocked, a partial ``reproduce all`` naming what it did not write)
+    does the same after a SIGTERM.
+    """
+
+
+@contextlib.contextmanager
+def _sigterm_raises() -> Iterator[list[bool]]:
+    """While the command runs, SIGTERM raises :class:`Terminated` (once; later ones wait).
+
+    Yields a one-item list, set to ``True`` once SIGTERM arrived: an
+    interrupt that reaches :func:`main` as a plain KeyboardInterrupt (IPOPT
+    turns the signal into a stop of its own) is then still reported as a
+    termination. The previous handler is put back afterwards.
+    """
+    seen = [False]
+    if threading.current_thread() is not threading.main_thread():
+        yield seen
+        return
+
+    def handler(signum: int, frame: Any) -> None:
+        if seen[0]:  # a second SIGTERM during the clean-up: let the clean-up finish
+            return
+        seen[0] = True
+        raise Terminated
+
+    previous = signal.signal(signal.SIGTERM, handler)
+    try:
+        yield seen
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -88,8 +139,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tacitarm`` command; returns the exit status.
 
     0 on success, 2 for any error (one line ``tacitarm: error: ...`` on
-    stderr), 130 when interrupted (Ctrl-C), 141 quietly when the reader of
-    its output went away (``| head``; a sweep still finishes its store).
+    stderr), 130 when interrupted (Ctrl-C), 143 when terminated (SIGTERM,
+    handled as Ctrl-C is: temporary files removed, one line), 141 quietly
+    when the reader of its output went away (``| head``; a sweep still
+    finishes its store).
 
     Parameters
     ----------
@@ -102,6 +155,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         The exit status.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
+    with _sigterm_raises() as terminated:
+        return _main(argv, terminated)
+
+
+def _main(argv: list[str], terminated: list[bool]) -> int:
     verbose = "-v" in argv or "--verbose" in argv
     try:
         parser = build_parser()
@@ -119,7 +177,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return _dispatch(args)
     except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else 0
-    except KeyboardInterrupt as exc:
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated, or an interrupt after it)
+        if isinstance(exc, Terminated) or terminated[0]:
+            print(f"tacitarm: terminated{_notes(exc)}", file=sys.stderr, flush=True)
+            return EXIT_TERMINATED
         print(f"tacitarm: interrupted{_notes(exc)}", file=sys.stderr, flush=True)
         return EXIT_INTERRUPTED
     except BrokenPipeError:

@@ -9,7 +9,10 @@ a duration to are the library's own (:mod:`tacitarm.paper`,
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
+import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -47,6 +50,36 @@ class Parser(argparse.ArgumentParser):
 
 
 # --- options -------------------------------------------------------------------------------
+def whole_number(text: str) -> int:
+    """An argparse type: a whole number, written ``50`` or ``1e3``.
+
+    Parameters
+    ----------
+    text : str
+        The value given.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    argparse.ArgumentTypeError
+        For anything but a whole number (argparse names the option).
+    """
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        x = float(text)
+    except ValueError:
+        x = math.nan
+    if not math.isfinite(x) or x != math.floor(x):
+        raise argparse.ArgumentTypeError(f"must be a whole number, got {text!r}")
+    return int(x)
+
+
 def add_out(p: argparse.ArgumentParser, what: str) -> None:
     """``--out DIR``, default ``./tacitarm-results``."""
     p.add_argument(
@@ -118,10 +151,11 @@ def add_table2_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("Table 2 (model-based optimal control)")
     g.add_argument(
         "--intervals",
-        type=int,
+        type=whole_number,
         default=50,
         metavar="N",
-        help="collocation intervals per cycle (default: 50)",
+        help=f"collocation intervals per cycle, {reproduce.MIN_INTERVALS} to "
+        f"{reproduce.MAX_INTERVALS} (default: 50, the paper's)",
     )
     g.add_argument(
         "--cost",
@@ -241,21 +275,127 @@ def check_dt(dt: float) -> float:
     return dt
 
 
-def check_out_folder(out: str) -> Path:
-    """``--out``: a folder, or nothing yet."""
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or its nearest ancestor that exists (a link counts, broken or not)."""
+    p = Path(os.path.abspath(path))
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_can_write(option: str, given: str, target: Path, *, folder: bool) -> None:
+    """Refuse, before any work, a target that could not be written.
+
+    The folders missing up to ``target`` must be possible to make and a
+    file possible to write in the deepest that exists: a temporary file is
+    made there and removed at once, which asks the operating system itself
+    (a read-only file system, a folder without write permission, ``/proc``).
+
+    Parameters
+    ----------
+    option : str
+        The option, for the message (``--out``, ``--save``).
+    given : str
+        Its value as given.
+    target : Path
+        The folder (``folder=True``) or the file to be written.
+    folder : bool
+        Whether ``target`` is a folder that is written into.
+    """
+    start = target if folder else target.parent
+    anchor = _nearest_existing(start)
+    if not os.path.isdir(anchor):
+        raise ParameterError(
+            f"{option} {given!r}: {str(anchor)!r} is not a folder, so nothing can be written "
+            "below it"
+        )
+    try:
+        name_max = os.pathconf(anchor, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        name_max = 255
+    missing = Path(os.path.abspath(start)).relative_to(anchor).parts
+    names = [*missing] + ([] if folder else [target.name])
+    # a file is first written as .NAME.tmp-XXXXXXXX.SUFFIX beside its final name
+    long = [n for n in names if len(os.fsencode(n)) + (16 if n == names[-1] else 0) > name_max]
+    if long:
+        raise ParameterError(
+            f"{option} {given!r}: the name {long[0][:40]!r}... is longer than the "
+            f"{name_max} bytes a name may have here"
+        )
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".tacitarm-probe-", dir=anchor)
+    except OSError as exc:
+        why = exc.strerror or type(exc).__name__
+        raise ParameterError(
+            f"{option} {given!r}: cannot write in {str(anchor)!r} ({why}); give a folder "
+            "you can write to"
+        ) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+
+
+def check_out_folder(out: str, option: str = "--out") -> Path:
+    """``--out``: a folder, or nothing yet, that can be made and written into.
+
+    Parameters
+    ----------
+    out : str
+        The value given.
+    option : str
+        The option, for the messages.
+
+    Returns
+    -------
+    Path
+        The folder (not made yet).
+
+    Raises
+    ------
+    ParameterError
+        For an empty value, an existing file, a folder below a file, or one
+        that cannot be made or written into (a read-only file system, no
+        permission, a name too long).
+    """
+    if not out:
+        raise ParameterError(f"{option} '': give a folder ('.' for this one)")
     path = Path(out)
-    if path.exists() and not path.is_dir():
-        raise ParameterError(f"--out {out!r} is an existing file; --out must be a folder")
+    # os.path's tests, which answer False for a name too long instead of raising
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise ParameterError(f"{option} {out!r} is an existing file; {option} must be a folder")
+    _check_can_write(option, out, path, folder=True)
     return path
 
 
 def check_out_file(out: str, option: str) -> Path:
-    """An option naming a file to write: not a folder, in a folder."""
+    """An option naming a file to write: a file name, not a folder, that can be written.
+
+    Parameters
+    ----------
+    out : str
+        The value given.
+    option : str
+        The option, for the messages (``--save``, ``--out``).
+
+    Returns
+    -------
+    Path
+        The file (its folders not made yet).
+
+    Raises
+    ------
+    ParameterError
+        For an empty value, a folder, a name ending in a separator, or a
+        file that cannot be written (see :func:`check_out_folder`).
+    """
+    if not out:
+        raise ParameterError(f"{option} '': give a file name")
     path = Path(out)
-    if path.is_dir():
+    if os.path.isdir(path) or out.endswith(("/", os.sep)):
         raise ParameterError(f"{option} {out!r} is a folder; {option} must name a file")
-    if path.parent.exists() and not path.parent.is_dir():
+    if os.path.exists(path.parent) and not os.path.isdir(path.parent):
         raise ParameterError(f"{option} {out!r}: {str(path.parent)!r} is a file, not a folder")
+    _check_can_write(option, out, path, folder=False)
     return path
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import shutil
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +68,11 @@ def command(args: argparse.Namespace) -> int:
     if suffix not in (".gif", ".mp4"):
         raise ParameterError(
             f"--out {args.out!r}: the suffix must be .gif or .mp4, got {suffix!r}"
+        )
+    if suffix == ".mp4" and shutil.which("ffmpeg") is None:
+        raise ParameterError(
+            f"--out {args.out!r}: an .mp4 needs ffmpeg, which is not installed here (not on "
+            "PATH); install it or write a .gif"
         )
     if args.fps < 1:
         raise ParameterError(f"--fps must be >= 1, got {args.fps}")

@@ -92,13 +92,18 @@ def table1(args: argparse.Namespace) -> int:
 
 def _optimal(args: argparse.Namespace, *, need_casadi: bool) -> OptimalControlSettings:
     """Check --intervals (and casadi, where needed); the optimiser's settings."""
+    lo, hi = reproduce.MIN_INTERVALS, reproduce.MAX_INTERVALS
+    if not lo <= args.intervals <= hi:
+        raise ParameterError(
+            f"--intervals {args.intervals}: must be from {lo} to {hi} collocation intervals "
+            f"per cycle (default 50, the paper's; beyond {hi} a solve takes many minutes and "
+            "gains no accuracy)"
+        )
     missing = reproduce.casadi_missing()
     if missing is not None and need_casadi:
         raise ParameterError(
             f"table2 needs casadi ({missing}); install it with pip install 'tacitarm[optimal]'"
         )
-    if args.intervals < 2:
-        raise ParameterError(f"--intervals must be >= 2, got {args.intervals}")
     return OptimalControlSettings(
         n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
     )
@@ -111,7 +116,13 @@ def table2(args: argparse.Namespace) -> int:
     optimal = _optimal(args, need_casadi=True)
     with Progress(reproduce.TABLE2_STEPS) as progress:
         done = reproduce.reproduce_table2(
-            out, optimal, com=args.com, energy=args.energy, progress=progress, **sim_kwargs(args)
+            out,
+            optimal,
+            com=args.com,
+            energy=args.energy,
+            progress=progress,
+            solver_progress=progress.note,
+            **sim_kwargs(args),
         )
     files = done.files
     _print_table(
@@ -157,6 +168,7 @@ def everything(args: argparse.Namespace) -> int:
             energy=args.energy,
             optimal=optimal,
             progress=progress,
+            solver_progress=progress.note,
             **sim_kwargs(args),
         )
     print(done.table1.to_text())

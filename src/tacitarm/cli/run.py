@@ -155,12 +155,22 @@ def _is_experiment_file(name: str) -> bool:
     return name not in scenario_names() and Path(name).is_file()
 
 
-def load_experiment_file(name: str) -> Experiment:
-    """The experiment file ``name``, or a one-line error if there is none."""
+def load_experiment_file(name: str, *, expand: bool = True) -> Experiment:
+    """The experiment file ``name``, or a one-line error if there is none.
+
+    Parameters
+    ----------
+    name : str
+        The file's path. A folder, a fifo or a device is named as such.
+    expand : bool
+        Resolve every run now (see :func:`tacitarm.load_experiment`).
+    """
     path = Path(name)
-    if not path.is_file():
+    if not name:
+        raise ParameterError("experiment file '': give the path of a .toml file")
+    if not path.exists() and not path.is_symlink():
         raise ParameterError(f"experiment file {name!r} does not exist")
-    return load_experiment(path)
+    return load_experiment(path, expand=expand)
 
 
 # --- printing ----------------------------------------------------------------------------------
@@ -250,7 +260,7 @@ def _run_file(args: argparse.Namespace) -> int:
                 f"(set {key} in {args.scenario!r})"
             )
     save = None
-    if args.save:
+    if args.save is not None:
         save = check_out_file(args.save, "--save")
     exp = load_experiment_file(args.scenario)
     if exp.swept_columns():
@@ -269,7 +279,7 @@ def command(args: argparse.Namespace) -> int:
         return _run_file(args)
     check_dt(args.dt)
     save = None
-    if args.save:
+    if args.save is not None:
         save = check_out_file(args.save, "--save")
     sc = _scenario_from_args(args)
     _check_duration(sc.duration, args.dt, sc.task.period)

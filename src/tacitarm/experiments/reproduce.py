@@ -42,6 +42,7 @@ from tacitarm.experiments import sensorimotor as sensorimotor_experiment
 from tacitarm.experiments import table1 as table1_experiment
 from tacitarm.experiments import table2 as table2_experiment
 from tacitarm.optimal.periodic import OptimalControlSettings
+from tacitarm.optimal.periodic import solver_progress as _solver_progress
 from tacitarm.paper import CONTROLLER_NAMES, PAPER_LOADS, scenario_names
 
 try:  # the plots extra: matplotlib
@@ -63,6 +64,8 @@ __all__ = [
     "ALL_PARTS",
     "CEREBELLAR_LEVELS",
     "FIGURE_FORMATS",
+    "MAX_INTERVALS",
+    "MIN_INTERVALS",
     "PLOTS_MISSING",
     "TABLE1_STEPS",
     "TABLE2_STEPS",
@@ -70,6 +73,7 @@ __all__ = [
     "Written",
     "all_steps",
     "casadi_missing",
+    "check_intervals",
     "figures_steps",
     "paper_run_steps",
     "reproduce_all",
@@ -107,6 +111,17 @@ FIGURE_FORMATS: tuple[str, ...] = () if figures is None else tuple(figures.FIGUR
 TABLE1_STEPS = len(CONTROLLER_NAMES) * len(PAPER_LOADS)
 #: Progress steps of Table 2: a solve and a replay per load.
 TABLE2_STEPS = 2 * len(PAPER_LOADS)
+#: Fewest collocation intervals of Table 2's optimiser (OptimalControlSettings' own minimum).
+MIN_INTERVALS = 10
+#: Most collocation intervals of Table 2's optimiser. Measured here (one load from a cold
+#: start, abs_work, hard tracking, 2 cores shared with other work): 50 intervals (the
+#: paper's) solved in 3.6 s, 200 in 47 s, 300 in 70 s, 500 in 51 s at 0 kg and 285 s at
+#: 0.5 kg (215 iterations), all under 200 MB; 1000 had not finished after 15 minutes.
+#: Each IPOPT iteration factorises a system of some 9 N variables and the iterations vary
+#: (30 to 215 above), while the energy moves by under 0.1 % beyond 50 (12.146 J at 50,
+#: 12.154 J at 200, 300 and 500): more intervals buy minutes, not accuracy. Without a
+#: bound, 10^5 ran over 5 minutes before its first iteration and 10^9 took 1 GB every 5 s.
+MAX_INTERVALS = 500
 #: Files of an earlier :func:`reproduce_all` removed before it starts.
 _STALE = ("report.html", "claims.json")
 
@@ -196,6 +211,37 @@ def casadi_missing() -> str | None:
     return None
 
 
+def check_intervals(optimal: OptimalControlSettings) -> OptimalControlSettings:
+    """Refuse Table 2's optimiser settings whose intervals are beyond :data:`MAX_INTERVALS`.
+
+    Parameters
+    ----------
+    optimal : OptimalControlSettings
+        The settings to check.
+
+    Returns
+    -------
+    OptimalControlSettings
+        ``optimal``.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``n_intervals``, its value and the allowed range.
+    """
+    if not isinstance(optimal, OptimalControlSettings):
+        raise ParameterError(
+            f"optimal must be an OptimalControlSettings, got {type(optimal).__name__}"
+        )
+    if optimal.n_intervals > MAX_INTERVALS:
+        raise ParameterError(
+            f"n_intervals {optimal.n_intervals}: Table 2's optimiser takes {MIN_INTERVALS} to "
+            f"{MAX_INTERVALS} collocation intervals per cycle (the paper: 50; beyond "
+            f"{MAX_INTERVALS} a solve takes many minutes and no more accuracy)"
+        )
+    return optimal
+
+
 def _require_figures() -> Any:
     if figures is None:
         raise ParameterError(
@@ -265,7 +311,7 @@ def sensitivity_steps(samples: int | None, method: str = "sobol", per_joint: boo
     d = len(sens.parameter_space(per_joint))
     settings = n * (d + 2 if method == "sobol" else d + 1)
     # the chunk size is private to sensitivity.py (it should export it)
-    return math.ceil(settings / sens._CHUNK_SAMPLES)
+    return math.ceil(settings / sens.CHUNK_SAMPLES)
 
 
 # --- helpers -------------------------------------------------------------------------------------
@@ -361,6 +407,7 @@ def reproduce_table2(
     com: str = "de_leva",
     energy: str = "abs_work",
     progress: Progress = None,
+    solver_progress: Progress = None,
 ) -> Written:
     """Table 2 (model-based optimal control; needs casadi) into ``table2.json`` and ``.csv``.
 
@@ -374,16 +421,28 @@ def reproduce_table2(
         As for :func:`reproduce_table1`; dt in [s].
     progress : callable, optional
         Called with a message before each step (:data:`TABLE2_STEPS` in all).
+    solver_progress : callable, optional
+        Called with a line on the optimiser's state during each solve (the
+        problem built, IPOPT started, each IPOPT iteration; see
+        :func:`tacitarm.optimal.periodic.solver_progress`), as
+        :meth:`tacitarm._progress.Progress.note` shows it.
 
     Returns
     -------
     Written
         ``result`` the ``Table2``; ``files["table2.json"]`` and ``files["table2.csv"]``.
+
+    Raises
+    ------
+    ParameterError
+        For more than :data:`MAX_INTERVALS` intervals, before any work.
     """
     path = _folder(out)
-    tab = table2_experiment.table2(
-        optimal, com=com, energy=energy, progress=progress, **_sim(engine, integrator, dt)
-    )
+    optimal = check_intervals(OptimalControlSettings() if optimal is None else optimal)
+    with _solver_progress(solver_progress):
+        tab = table2_experiment.table2(
+            optimal, com=com, energy=energy, progress=progress, **_sim(engine, integrator, dt)
+        )
     path.mkdir(parents=True, exist_ok=True)
     files = {
         "table2.json": write_text(path / "table2.json", tab.to_json()),
@@ -570,6 +629,7 @@ def reproduce_all(
     optimal: OptimalControlSettings | None = None,
     table2: bool | None = None,
     progress: Progress = None,
+    solver_progress: Progress = None,
 ) -> Reproduction:
     """Tables 1 and 2, Figs. 3-9, the contrasts, the cerebellar patient, claims and report.
 
@@ -602,6 +662,9 @@ def reproduce_all(
         it the claims that need it are listed as unchecked).
     progress : callable, optional
         Called with a message before each step (:func:`all_steps` in all).
+    solver_progress : callable, optional
+        Called with a line on the optimiser's state during Table 2's solves
+        (see :func:`reproduce_table2`).
 
     Returns
     -------
@@ -620,7 +683,7 @@ def reproduce_all(
     path = _folder(out)
     fig = _require_figures()
     formats = _formats(formats, need_png=True)
-    optimal = OptimalControlSettings() if optimal is None else optimal
+    optimal = check_intervals(OptimalControlSettings() if optimal is None else optimal)
     missing_casadi = casadi_missing()
     if table2 is None:
         table2 = missing_casadi is None
@@ -655,9 +718,10 @@ def reproduce_all(
         files["table1.csv"] = write_text(path / "table1.csv", tab1.to_csv())
         tab2 = None
         if table2:
-            tab2 = table2_experiment.table2(
-                optimal, com=com, energy=energy, progress=progress, **sim
-            )
+            with _solver_progress(solver_progress):
+                tab2 = table2_experiment.table2(
+                    optimal, com=com, energy=energy, progress=progress, **sim
+                )
             files["table2.json"] = write_text(path / "table2.json", tab2.to_json())
             files["table2.csv"] = write_text(path / "table2.csv", tab2.to_csv())
         elif missing_casadi is not None:

@@ -28,8 +28,12 @@ minimised. Offered by name:
 
 from __future__ import annotations
 
+import contextlib
+import contextvars
+import logging
 import math
 import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -52,7 +56,10 @@ __all__ = [
     "OptimalSolution",
     "failure_message",
     "solve_periodic",
+    "solver_progress",
 ]
+
+log = logging.getLogger("tacitarm")
 
 COSTS = ("abs_work", "torque_squared")
 TRACKING = ("hard", "weighted")
@@ -80,6 +87,31 @@ class OptimalControlError(RuntimeError):
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: How an interrupt (Ctrl-C) inside IPOPT comes back: re-raised as KeyboardInterrupt.
 INTERRUPTED = "User_Requested_Stop"
+
+_PROGRESS: contextvars.ContextVar[Callable[[str], Any] | None] = contextvars.ContextVar(
+    "tacitarm_solver_progress", default=None
+)
+
+
+@contextlib.contextmanager
+def solver_progress(callback: Callable[[str], Any] | None) -> Iterator[None]:
+    """Report the state of every :func:`solve_periodic` inside the block to ``callback``.
+
+    For callers that solve through another function (Table 2 solves two
+    loads): a :func:`solve_periodic` given no ``progress=`` of its own calls
+    ``callback`` with one line when it builds the problem, when IPOPT starts
+    and at each IPOPT iteration.
+
+    Parameters
+    ----------
+    callback : callable or None
+        Called with a one-line message; ``None`` reports nothing.
+    """
+    token = _PROGRESS.set(callback)
+    try:
+        yield
+    finally:
+        _PROGRESS.reset(token)
 
 
 def failure_message(status: str, iterations: int | None, settings: OptimalControlSettings) -> str:
@@ -305,6 +337,7 @@ def solve_periodic(
     *,
     initial: OptimalSolution | None = None,
     q_start=(0.0, math.pi / 2, 0.0),
+    progress: Callable[[str], Any] | None = None,
 ) -> OptimalSolution:
     """Solve the periodic minimum-energy problem for ``arm`` following ``task``.
 
@@ -320,6 +353,12 @@ def solve_periodic(
     q_start : sequence of float
         Posture [rad] the initial guess's inverse kinematics starts from and is
         pulled towards (only for the guess; the optimum is free).
+    progress : callable, optional
+        Called with one line when the problem is built, when IPOPT starts and
+        at each IPOPT iteration (its number, the limit ``max_iter`` and the
+        time so far [s]); default: the callback of an enclosing
+        :func:`solver_progress`, else nothing. A solve of many intervals
+        takes minutes (see ``MAX_INTERVALS`` in :mod:`tacitarm.experiments.reproduce`).
 
     Raises
     ------
@@ -342,7 +381,11 @@ def solve_periodic(
             f"settings must be an OptimalControlSettings, got {type(settings).__name__}"
         )
     _check_reachable(arm, task)
+    report = progress if progress is not None else _PROGRESS.get()
     n, N = arm.n_joints, settings.n_intervals
+    started = time.perf_counter()
+    if report is not None:
+        report(f"building the problem: {N} intervals of {settings.substeps} RK4 steps")
     T = task.period
     h = T / N
     t = np.arange(N) * h
@@ -417,6 +460,30 @@ def solve_periodic(
         },
         {"max_iter": settings.max_iter, "tol": 1e-8},
     )
+    stopped: list[BaseException] = []  # an interrupt raised in the callback, re-raised as it is
+    if report is not None:
+        limit = settings.max_iter
+
+        def iteration(i: Any) -> None:
+            nonlocal report
+            if report is None:
+                return
+            try:
+                report(
+                    f"IPOPT iteration {int(i)} (at most {limit}), "
+                    f"{time.perf_counter() - started:.0f} s"
+                )
+            except Exception:  # a failing reporter must not stop the solve: IPOPT would
+                log.warning(
+                    "the solver's progress callback failed; no more progress", exc_info=True
+                )
+                report = None
+            except BaseException as exc:  # an interrupt (Ctrl-C, SIGTERM): IPOPT stops
+                stopped.append(exc)
+                raise
+
+        opti.callback(iteration)
+        report(f"starting IPOPT ({N} intervals, at most {limit} iterations)")
     t0 = time.perf_counter()
     try:
         sol = opti.solve()
@@ -429,6 +496,8 @@ def solve_periodic(
             stats = {}
         status = str(stats.get("return_status", "unknown status"))
         if status == INTERRUPTED:  # Ctrl-C inside IPOPT: an interrupt, not a failure
+            if stopped:  # raised in the progress callback (a SIGTERM handler's, say)
+                raise stopped[0] from None
             raise KeyboardInterrupt from None
         iterations = stats.get("iter_count")
         iterations = None if iterations is None else int(iterations)

@@ -3,9 +3,11 @@
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import os
+import stat
 import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -36,6 +38,7 @@ from tacitarm.spec.sweep import (
     _parse_sample,
     _point_text,
     _points,
+    _samples,
 )
 
 
@@ -69,13 +72,36 @@ class Experiment:
     description: str = ""
     source: str | None = field(default=None, compare=False)
     plugins: tuple[str, ...] = ()
-    _specs: tuple[str, ...] = field(default=(), repr=False, compare=False)
-    _points: tuple[tuple[Any, ...], ...] = field(default=(), repr=False, compare=False)
-    _digest: str = field(default="", repr=False, compare=False)
+    _runs: _Expansion | None = field(default=None, repr=False, compare=False)
     _document: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def __len__(self) -> int:
-        return len(self._specs)
+        return self.n_runs
+
+    @property
+    def _x(self) -> _Expansion:
+        if self._runs is None:
+            raise ParameterError("an Experiment is made by load_experiment, not by its fields")
+        return self._runs
+
+    @property
+    def _specs(self) -> tuple[str, ...]:
+        return self._x.expand()[0]
+
+    @property
+    def expanded(self) -> bool:
+        """Whether every run table is resolved and checked (``load_experiment(expand=True)``)."""
+        return self._x.specs is not None
+
+    @property
+    def unchecked_values(self) -> int:
+        """Swept values not yet checked on their own (0 once :attr:`expanded`).
+
+        ``load_experiment(expand=False)`` checks at most :data:`VALUE_CHECKS`
+        values, spread evenly over each swept key's list; the rest are checked,
+        with every run, on first use of the run tables.
+        """
+        return 0 if self.expanded else self._x.unchecked
 
     def to_dict(self) -> dict[str, Any]:
         """The experiment as written (``name``, ``description``, ``run``, ``sweep``), JSON-ready.
@@ -91,8 +117,8 @@ class Experiment:
 
     @property
     def n_runs(self) -> int:
-        """Number of runs."""
-        return len(self._specs)
+        """Number of runs (from the sweep's grid and samples; no run table is resolved)."""
+        return self._x.n_runs
 
     def specs(self) -> list[dict[str, Any]]:
         """One fully resolved run table per run, in a fixed order (fresh copies)."""
@@ -111,23 +137,35 @@ class Experiment:
 
     def swept_values(self, i: int) -> dict[str, Any]:
         """Dotted key -> value of run ``i``, for the swept keys."""
-        return dict(zip(self.swept_columns(), self._points[i], strict=True))
+        return dict(zip(self.swept_columns(), self._x.expand()[1][i], strict=True))
 
     def digest(self) -> str:
         """SHA-256 (hex) of the canonical JSON of the resolved run and the expanded sweep.
 
         Formatting, comments, key order and defaults written out or left out
-        do not change it; any change of a run does.
+        do not change it; any change of a run does. It is computed from every
+        resolved run table (for an experiment loaded with ``expand=False``, on
+        the first call).
         """
-        return self._digest
+        return self._x.expand()[2]
 
     def runs(self) -> list[Any]:
         """A :class:`tacitarm.Run` per run (:func:`build_run` of each spec)."""
         return [build_run(s) for s in self.specs()]
 
+    def durations(self) -> list[float]:
+        """The distinct run lengths [s], sorted (from the sweep's grid where not expanded)."""
+        return sorted({d for d, _, _, _ in self._x.costs()})
+
     def total_steps(self) -> int:
-        """Arm steps over all runs."""
-        return sum(round(s["duration_s"] / s["dt_s"]) for s in self.specs())
+        """Arm steps over all runs.
+
+        Computed from the run tables where they are resolved, else from the
+        sweep's grid: one run table is resolved per distinct value of the keys
+        a run's cost depends on (:data:`COST_KEYS`), each counted for the runs
+        that share it.
+        """
+        return sum(round(d / dt) * k for d, dt, _, k in self._x.costs())
 
     def estimated_seconds(self, threads: int | None = None) -> float:
         """Wall time the runs take on ``threads`` threads [s], from measured costs.
@@ -142,7 +180,7 @@ class Experiment:
         on disk) is included. Runs whose cost depends on their course (an arm
         flung out of reach, a diverging run stopped early) make the true time
         differ: the load-by-direction atlas took a fifth to a third longer than
-        estimated.
+        estimated. Like :meth:`total_steps`, it needs no resolved run table.
 
         Parameters
         ----------
@@ -154,10 +192,9 @@ class Experiment:
         threads = _int("threads", threads, minimum=1)
         total = 0.0
         longest = 0.0
-        for s in self.specs():
-            f = step_cost_factor(s["engine"], s["integrator"])
-            c = f * STEP_COST_S * round(s["duration_s"] / s["dt_s"])
-            total += c
+        for duration, dt, kind, count in self._x.costs():
+            c = step_cost_factor(*kind) * STEP_COST_S * round(duration / dt)
+            total += c * count
             longest = max(longest, c)
         return max(total / threads, longest) + RUN_OVERHEAD_S * self.n_runs + FIXED_OVERHEAD_S
 
@@ -220,8 +257,145 @@ def _flat(d: Mapping[str, Any], prefix: str) -> dict[str, Any]:
     return out
 
 
+# --- the runs, expanded on first use ----------------------------------------------------------
+#: Keys of [run] that a run's cost (:meth:`Experiment.total_steps`) depends on: its resolved
+#: duration, step, engine and integrator come from these alone (a task sets the default
+#: duration: a centre-out task runs all its trials).
+COST_KEYS = ("duration_s", "dt_s", "engine", "integrator", "task")
+#: Swept values ``load_experiment(expand=False)`` checks on their own, at most; the run
+#: tables, resolved on first use, check every one. Each check resolves a run table
+#: (about 1 ms here), so that a dry run of a sweep of 10^6 values stays within seconds.
+VALUE_CHECKS = 1000
+#: Distinct values of the cost keys up to which the cost of an unexpanded sweep is
+#: computed from its grid (one run table resolved each); beyond, every run is resolved.
+COST_POINTS = 1000
+
+
+def _spread(n: int, k: int) -> list[int]:
+    """``min(n, k)`` indices of ``range(n)`` spread evenly, the first and the last included."""
+    if n <= k:
+        return list(range(n))
+    return sorted({round(i * (n - 1) / (k - 1)) for i in range(k)})
+
+
+class _Expansion:
+    """An experiment's runs: counted from its sweep, resolved and digested on first use.
+
+    Holds what :func:`load_experiment` read (the raw ``[run]`` table, the
+    resolved base run, the swept keys' paths, values and samples). The
+    run tables, the sweep's points and the digest are made by :meth:`expand`,
+    once; the run count and the costs need none of them.
+    """
+
+    def __init__(
+        self,
+        raw: dict[str, Any],
+        base: dict[str, Any],
+        grid: dict[str, list[Any]],
+        sample: dict[str, Any] | None,
+        paths: dict[str, list[str | int]],
+        checked: dict[str, list[int]],
+    ) -> None:
+        self.raw = raw
+        self.base = base
+        self.grid = grid
+        self.sample = sample
+        self.paths = paths
+        self.checked = checked  # per grid key: the indices of the values checked on their own
+        self.cols = list(grid) + (list(sample["ranges"]) if sample else [])
+        self.n_runs = math.prod(len(x) for x in grid.values()) * (sample["n"] if sample else 1)
+        self.unchecked = sum(len(grid[k]) - len(checked[k]) for k in grid)
+        self.specs: tuple[str, ...] | None = None
+        self.points: tuple[tuple[Any, ...], ...] = ()
+        self.digest = ""
+        self._costs: list[tuple[float, float, tuple[str, str], int]] | None = None
+
+    def check_values(self, limit: int | None) -> None:
+        """Check the swept values on their own: all, or about ``limit`` spread over the keys."""
+        total = sum(len(v) for v in self.grid.values())
+        for key, values in self.grid.items():
+            share = len(values) if limit is None else max(2, limit * len(values) // total)
+            done = set(self.checked[key])
+            for i in _spread(len(values), share):
+                if i not in done:
+                    _check_value(self.raw, self.paths[key], values[i], _sweep_path(key, i))
+                    self.checked[key].append(i)
+        self.unchecked = sum(len(self.grid[k]) - len(self.checked[k]) for k in self.grid)
+
+    def expand(self) -> tuple[tuple[str, ...], tuple[tuple[Any, ...], ...], str]:
+        """Every run table resolved and checked, the points and the digest (made once)."""
+        if self.specs is None:
+            if self.unchecked:
+                self.check_values(None)
+            points = _points(self.grid, self.sample)
+            specs: list[str] = []
+            for i, point in enumerate(points):
+                changes = [(self.paths[k], x) for k, x in zip(self.cols, point, strict=True)]
+                where = (
+                    "run"
+                    if not self.cols
+                    else f"run {i} of the sweep ({_point_text(self.cols, point)}): run"
+                )
+                specs.append(_dump(_apply(self.raw, changes, where)))
+            sweep = {"grid": self.grid, "sample": self.sample}
+            self.digest = hashlib.sha256(
+                _canonical(
+                    {"run": self.base, "sweep": sweep, "specs": [json.loads(s) for s in specs]}
+                ).encode()
+            ).hexdigest()
+            self.points = tuple(tuple(p) for p in points)
+            self.specs = tuple(specs)
+            self._costs = None
+        return self.specs, self.points, self.digest
+
+    def costs(self) -> list[tuple[float, float, tuple[str, str], int]]:
+        """``(duration [s], dt [s], (engine, integrator), runs)`` over the distinct run costs."""
+        if self._costs is None:
+            self._costs = self._grid_costs() if self.specs is None else None
+            if self._costs is None:
+                specs = [json.loads(s) for s in self.expand()[0]]
+                self._costs = [
+                    (s["duration_s"], s["dt_s"], (s["engine"], s["integrator"]), 1) for s in specs
+                ]
+        return self._costs
+
+    def _grid_costs(self) -> list[tuple[float, float, tuple[str, str], int]] | None:
+        """The costs from the cost keys' values alone; ``None`` where that is not possible."""
+        heads = set(COST_KEYS)
+        if "duration_s" in self.raw or any(self.paths[k][0] == "duration_s" for k in self.cols):
+            heads.discard("task")  # a given duration: the task sets none
+        axes = [k for k in self.grid if self.paths[k][0] in heads]
+        sampled = self.sample is not None and any(
+            self.paths[k][0] in heads for k in self.sample["ranges"]
+        )
+        sizes = [len(self.grid[k]) for k in axes] + ([self.sample["n"]] if sampled else [])
+        points = math.prod(sizes)
+        if points > COST_POINTS:
+            return None
+        samples = []
+        if sampled:
+            assert self.sample is not None
+            keys = list(self.sample["ranges"])
+            samples = [list(zip(keys, row, strict=True)) for row in _samples(self.sample)]
+        per_point = self.n_runs // points
+        out = []
+        for combo in itertools.product(*(self.grid[k] for k in axes)):
+            for extra in samples or [[]]:
+                changes = [(self.paths[k], x) for k, x in zip(axes, combo, strict=True)]
+                changes += [(self.paths[k], x) for k, x in extra]
+                try:
+                    s = _apply(self.raw, changes, "run")
+                except ParameterError:
+                    return None  # the full expansion names the run that fails
+                out.append((s["duration_s"], s["dt_s"], (s["engine"], s["integrator"]), per_point))
+        return out
+
+
 # --- loading ---------------------------------------------------------------------------------
 _TOP_KEYS = ("name", "description", "plugins", "run", "sweep")
+#: How deeply tables and lists may nest in an experiment file (its deepest keys, a custom
+#: arm's segments or a matrix field's rows, are four levels down).
+MAX_DEPTH = 16
 
 
 def _load_file_plugins(data: Mapping[str, Any]) -> tuple[str, ...]:
@@ -233,6 +407,57 @@ def _load_file_plugins(data: Mapping[str, Any]) -> tuple[str, ...]:
     return load_plugins(table.get("modules", []), "plugins.modules")
 
 
+_NOT_FILES = (
+    (stat.S_ISDIR, "a folder"),
+    (stat.S_ISFIFO, "a fifo (named pipe)"),
+    (stat.S_ISSOCK, "a socket"),
+    (stat.S_ISCHR, "a character device"),
+    (stat.S_ISBLK, "a block device"),
+)
+
+
+def _not_a_file(mode: int) -> str | None:
+    """What a file of ``mode`` is, if it is not a regular file."""
+    for test, what in _NOT_FILES:
+        if test(mode):
+            return what
+    return None if stat.S_ISREG(mode) else "not a regular file"
+
+
+def _read_file(path: Path) -> str:
+    """The text of the experiment file ``path``: a regular UTF-8 file (a BOM is dropped).
+
+    It is opened without blocking and checked before it is read, so that a
+    fifo or a device is named, never waited on.
+    """
+    name = str(path)
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise ParameterError(f"experiment file {name!r} does not exist") from None
+    except IsADirectoryError:
+        raise ParameterError(f"experiment file {name!r} is a folder, not a file") from None
+    except OSError as exc:
+        raise ParameterError(
+            f"experiment file {name!r} cannot be opened: {exc.strerror or exc}"
+        ) from None
+    try:
+        what = _not_a_file(os.fstat(fd).st_mode)
+    except OSError:
+        what = "not readable"
+    if what is not None:
+        os.close(fd)
+        raise ParameterError(
+            f"experiment file {name!r} is {what}, not a file; give the path of a .toml file"
+        )
+    with os.fdopen(fd, "rb") as fh:
+        data = fh.read()
+    try:
+        return data.decode("utf-8-sig")  # a UTF-8 byte-order mark (some editors write one) dropped
+    except UnicodeDecodeError as exc:
+        raise ParameterError(f"experiment file {name!r} is not UTF-8 text: {exc}") from None
+
+
 def _read(source: Any) -> tuple[dict[str, Any], str | None]:
     if isinstance(source, Mapping):
         return dict(source), None
@@ -240,17 +465,7 @@ def _read(source: Any) -> tuple[dict[str, Any], str | None]:
         isinstance(source, str) and "\n" not in source and source.strip().endswith(".toml")
     ):
         path = Path(source)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ParameterError(f"experiment file {str(path)!r} does not exist") from None
-        except IsADirectoryError:
-            raise ParameterError(f"experiment file {str(path)!r} is a folder") from None
-        except UnicodeDecodeError as exc:
-            raise ParameterError(
-                f"experiment file {str(path)!r} is not UTF-8 text: {exc}"
-            ) from None
-        return _parse_toml(text, str(path)), str(path)
+        return _parse_toml(_read_file(path), str(path)), str(path)
     if isinstance(source, str):
         return _parse_toml(source, "experiment text"), None
     raise ParameterError(
@@ -259,13 +474,41 @@ def _read(source: Any) -> tuple[dict[str, Any], str | None]:
 
 
 def _parse_toml(text: str, what: str) -> dict[str, Any]:
+    text = text.removeprefix("\ufeff")  # a byte-order mark
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ParameterError(f"{what} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ParameterError(
+            f"{what} nests tables or lists too deeply to be read (an experiment file needs at "
+            f"most {MAX_DEPTH} levels)"
+        ) from None
 
 
-def load_experiment(source: str | os.PathLike[str] | Mapping[str, Any]) -> Experiment:
+def _check_depth(data: Mapping[str, Any], what: str) -> None:
+    """Refuse tables or lists nested more than :data:`MAX_DEPTH` levels (without recursion)."""
+    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
+    while stack:
+        node, where, depth = stack.pop()
+        if depth > MAX_DEPTH:
+            raise ParameterError(
+                f"{what}: {where} nests tables or lists more than {MAX_DEPTH} levels deep; an "
+                "experiment file needs at most four"
+            )
+        if isinstance(node, Mapping):
+            items = [(f"{where}.{_quote(str(k))}" if where else _quote(str(k)), x)
+                     for k, x in node.items()]  # fmt: skip
+        elif isinstance(node, (list, tuple)):
+            items = [(f"{where}[{i}]", x) for i, x in enumerate(node)]
+        else:
+            continue
+        stack.extend((x, w, depth + 1) for w, x in items if isinstance(x, (Mapping, list, tuple)))
+
+
+def load_experiment(
+    source: str | os.PathLike[str] | Mapping[str, Any], *, expand: bool = True
+) -> Experiment:
     """Read and check an experiment file.
 
     Parameters
@@ -273,6 +516,22 @@ def load_experiment(source: str | os.PathLike[str] | Mapping[str, Any]) -> Exper
     source : str, path-like or mapping
         A path (a :class:`~pathlib.Path`, or a one-line string ending in
         ``.toml``), the TOML text itself, or the mapping ``tomllib`` would give.
+        A file must be a regular UTF-8 file (a byte-order mark is dropped); a
+        folder, a fifo or a device is refused, naming what it is.
+    expand : bool
+        Resolve and check every run now (default), and compute the digest.
+        With ``False``, only the file, its base run and the swept values are
+        checked (each value of each swept key, or :data:`VALUE_CHECKS` of
+        them spread evenly where there are more:
+        :attr:`Experiment.unchecked_values`); every run table is resolved and
+        checked, and the digest computed, on the first call of
+        :meth:`~Experiment.specs`, :meth:`~Experiment.spec`,
+        :meth:`~Experiment.runs`, :meth:`~Experiment.swept_values` or
+        :meth:`~Experiment.digest`, which then raises what ``expand=True``
+        raises here. :attr:`~Experiment.n_runs`,
+        :meth:`~Experiment.durations`, :meth:`~Experiment.total_steps` and
+        :meth:`~Experiment.estimated_seconds` need no run table (what a dry
+        run of a large sweep prints).
 
     Returns
     -------
@@ -284,6 +543,7 @@ def load_experiment(source: str | os.PathLike[str] | Mapping[str, Any]) -> Exper
         For any mistake, naming the key path, the value and what is allowed.
     """
     data, path = _read(source)
+    _check_depth(data, path or "experiment")
     _unknown("experiment", data, _TOP_KEYS, " at the top level")
     plugins = _load_file_plugins(data)
     name = data.get("name", Path(path).stem if path else "experiment")
@@ -329,36 +589,24 @@ def load_experiment(source: str | os.PathLike[str] | Mapping[str, Any]) -> Exper
             raise ParameterError(
                 f"sweep: expands to {total} runs, more than the {MAX_RUNS} allowed"
             )
-        # each value on its own, so that a message names its place in the file
-        for key, values in grid.items():
-            for i, value in enumerate(values):
-                _check_value(raw, paths[key], value, _sweep_path(key, i))
-        if sample is not None:
-            for key, (lo, hi) in sample["ranges"].items():
-                w = f"sweep.sample.ranges.{_quote(key)}"
-                _check_real_target(base, paths[key], w)
-                for x in (lo, hi):
-                    _check_value(raw, paths[key], x, w)
-    points = _points(grid, sample)
-    cols = list(grid) + (list(sample["ranges"]) if sample else [])
-    specs: list[str] = []
-    for i, point in enumerate(points):
-        changes = [(paths[k], x) for k, x in zip(cols, point, strict=True)]
-        where = "run" if not cols else f"run {i} of the sweep ({_point_text(cols, point)}): run"
-        specs.append(_dump(_apply(raw, changes, where)))
-    sweep = {"grid": grid, "sample": sample}
-    digest = hashlib.sha256(
-        _canonical({"run": base, "sweep": sweep, "specs": [json.loads(s) for s in specs]}).encode()
-    ).hexdigest()
+    runs = _Expansion(raw, base, grid, sample, paths, {k: [] for k in grid})
+    # each value on its own, so that a message names its place in the file
+    runs.check_values(None if expand else VALUE_CHECKS)
+    if sample is not None:
+        for key, (lo, hi) in sample["ranges"].items():
+            w = f"sweep.sample.ranges.{_quote(key)}"
+            _check_real_target(base, paths[key], w)
+            for x in (lo, hi):
+                _check_value(raw, paths[key], x, w)
+    if expand:
+        runs.expand()
     return Experiment(
         name=name,
         run=base,
-        sweep=sweep,
+        sweep={"grid": grid, "sample": sample},
         description=description,
         source=path,
-        _specs=tuple(specs),
-        _points=tuple(tuple(p) for p in points),
-        _digest=digest,
+        _runs=runs,
         _document=_document(name, description, raw, data.get("sweep"), plugins),
         plugins=plugins,
     )

@@ -98,7 +98,8 @@ def _expand_values(where: str, value: Any) -> list[Any]:
             out = np.logspace(a, b, n)
         if n == 1:
             out = np.array([a if how != "logspace" else 10.0**a])
-        return [_round(float(x)) for x in out]
+        # Python floats (tolist) format faster than numpy's; the values are the same
+        return [float(f"{x:.{_SIG}g}") for x in out.tolist()]
     a, b, step = _triple(w, spec, "must be [start, stop, step] (range, stop left out)")
     step = _real(f"{w}[2]", step)
     if step == 0.0:
