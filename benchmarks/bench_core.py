@@ -129,10 +129,7 @@ def main() -> None:
     rows = []
     steps = 70_000
     first = "from tacitarm.paper import scenario; scenario('tacit-0.5kg').run()"
-    first_mj = (
-        "from tacitarm.paper import scenario; "
-        "scenario('tacit-0.5kg').run(engine='mujoco')"
-    )
+    first_mj = "from tacitarm.paper import scenario; scenario('tacit-0.5kg').run(engine='mujoco')"
     with tempfile.TemporaryDirectory() as cache:
         env = {**os.environ, "TACITARM_CACHE_DIR": cache, "NUMBA_CACHE_DIR": cache}
         cold = fresh_process(first, env)
