@@ -19,8 +19,8 @@ import os
 
 import llvmlite.binding as llvm
 from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
+
+from tacitarm.engines._pointers import f64ptr, voidptr
 
 
 def _library() -> str | None:
@@ -49,28 +49,6 @@ def available() -> bool:
 _mj_step = types.ExternalFunction("mj_step", types.void(types.voidptr, types.voidptr))
 
 
-@intrinsic
-def _voidptr(typingctx, address):
-    """An integer address as ``void *``."""
-    sig = types.voidptr(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return sig, codegen
-
-
-@intrinsic
-def _f64ptr(typingctx, address):
-    """An integer address as ``double *``."""
-    sig = types.CPointer(types.float64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
-
-    return sig, codegen
-
-
 @njit(nogil=True, error_model="numpy", inline="always")
 def mujoco_step(n, dt, q, qd, tau, s, c, params, scratch):
     """One ``mj_step`` under ``tau`` [N m]; ``params = (model, data, qpos, qvel, ctrl)`` addresses.
@@ -79,12 +57,12 @@ def mujoco_step(n, dt, q, qd, tau, s, c, params, scratch):
     integrator and ``dt`` are those of the ``mjModel``.
     """  # pragma: no cover - compiled
     model, data, qpos, qvel, ctrl = params
-    pq = _f64ptr(qpos)
-    pv = _f64ptr(qvel)
-    pc = _f64ptr(ctrl)
+    pq = f64ptr(qpos)
+    pv = f64ptr(qvel)
+    pc = f64ptr(ctrl)
     for i in range(n):
         pc[i] = tau[i]
-    _mj_step(_voidptr(model), _voidptr(data))
+    _mj_step(voidptr(model), voidptr(data))
     for i in range(n):
         q[i] = pq[i]
         qd[i] = pv[i]

@@ -16,9 +16,8 @@ import math
 
 import llvmlite.binding as llvm
 from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
+from tacitarm.engines._pointers import i64ptr, voidptr
 from tacitarm.engines.ode import _lib
 
 _TWO_PI = 2.0 * math.pi
@@ -45,28 +44,6 @@ _angle = types.ExternalFunction("dJointGetHingeAngle", types.float64(_v))
 _rate = types.ExternalFunction("dJointGetHingeAngleRate", types.float64(_v))
 
 
-@intrinsic
-def _voidptr(typingctx, address):
-    """An integer address as ``void *``."""
-    sig = types.voidptr(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-
-    return sig, codegen
-
-
-@intrinsic
-def _i64ptr(typingctx, address):
-    """An integer address as ``int64 *``."""
-    sig = types.CPointer(types.int64)(types.int64)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-
-    return sig, codegen
-
-
 @njit(nogil=True, error_model="numpy", inline="always")
 def ode_step(n, dt, q, qd, tau, s, c, params, scratch):
     """One ODE step under ``tau`` [N m]; ``params = (world, joints, damping, quick)``.
@@ -77,15 +54,15 @@ def ode_step(n, dt, q, qd, tau, s, c, params, scratch):
     previous value, ``qd`` read from the hinges.
     """  # pragma: no cover - compiled
     world, joints, damping, quick = params
-    pj = _i64ptr(joints)
+    pj = i64ptr(joints)
     for i in range(n):
-        _add_torque(_voidptr(pj[i]), tau[i] - damping[i] * qd[i])
+        _add_torque(voidptr(pj[i]), tau[i] - damping[i] * qd[i])
     if quick:
-        _quick_step(_voidptr(world), dt)
+        _quick_step(voidptr(world), dt)
     else:
-        _world_step(_voidptr(world), dt)
+        _world_step(voidptr(world), dt)
     for i in range(n):
-        joint = _voidptr(pj[i])
+        joint = voidptr(pj[i])
         a = _angle(joint)
         q[i] = a + _TWO_PI * math.floor((q[i] - a) / _TWO_PI + 0.5)
         qd[i] = _rate(joint)
