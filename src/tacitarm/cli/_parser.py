@@ -17,7 +17,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from tacitarm._validation import ParameterError
+from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.engines import engine_names
 from tacitarm.experiments import reproduce
 from tacitarm.metrics.cycles import ENERGY_READINGS
@@ -265,8 +265,7 @@ def check_dt(dt: float) -> float:
     if not math.isfinite(dt) or dt <= 0.0:
         raise ParameterError(f"--dt {dt!r}: the step dt [s] must be > 0 and finite")
     period = CYCLE_S
-    steps = round(period / dt)
-    if steps < 2 or abs(steps * dt - period) > 1e-9 * period:
+    if whole_steps(period, dt, minimum=2) is None:
         raise ParameterError(
             f"--dt {dt!r}: the {period:g} s reaching cycle must be a whole number (>= 2) of "
             f"steps of dt [s], got {period:g} / {dt!r} = {period / dt:.6g} steps "
@@ -439,8 +438,7 @@ def check_cycles(value: float) -> float:
     """``--duration`` [s] of the studies: > 0, finite, a whole number of reaching cycles."""
     if not (math.isfinite(value) and value > 0.0):
         raise ParameterError(f"--duration must be > 0 [s] and finite, got {value!r}")
-    cycles = round(value / CYCLE_S)
-    if cycles < 1 or abs(cycles * CYCLE_S - value) > 1e-9:
+    if whole_steps(value, CYCLE_S) is None:
         raise ParameterError(
             f"--duration must be a whole number of {CYCLE_S:g} s cycles [s], got {value!r}"
         )

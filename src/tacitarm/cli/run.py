@@ -10,7 +10,7 @@ from typing import Any
 
 from tacitarm._progress import Progress
 from tacitarm._registry import load_plugins
-from tacitarm._validation import ParameterError
+from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.cli._parser import (
     DEFAULT_ENGINE,
     add_plugin_option,
@@ -136,8 +136,7 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
 def _check_duration(duration: float, dt: float, period: float) -> None:
     if not math.isfinite(duration) or duration <= 0.0:
         raise ParameterError(f"--duration {duration!r}: the duration [s] must be > 0 and finite")
-    steps = round(duration / dt)
-    if steps < 1 or abs(steps * dt - duration) > 1e-9 * duration:
+    if whole_steps(duration, dt) is None:
         raise ParameterError(
             f"--duration {duration!r}: must be a whole number of steps of --dt {dt!r}, "
             f"got {duration / dt:.6g} steps"

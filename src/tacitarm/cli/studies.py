@@ -12,7 +12,7 @@ from collections.abc import Callable
 from typing import Any
 
 from tacitarm._progress import Progress
-from tacitarm._validation import ParameterError
+from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.cli._parser import (
     CYCLE_S,
     add_duration,
@@ -237,8 +237,7 @@ def sensitivity(args: argparse.Namespace) -> int:
     out = check_out_folder(args.out)
     times = _parse_times(args.times)
     duration = args.duration
-    cycles = round(duration / CYCLE_S) if math.isfinite(duration) else 0
-    if cycles < 1 or abs(cycles * CYCLE_S - duration) > 1e-9 * duration:
+    if not math.isfinite(duration) or duration <= 0 or whole_steps(duration, CYCLE_S) is None:
         raise ParameterError(
             f"--duration {duration!r}: the run's length [s] must be a whole number (>= 1) of "
             f"{CYCLE_S:g} s reaching cycles"
