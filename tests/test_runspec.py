@@ -212,3 +212,21 @@ def test_replace_restarts_what_depends_on_a_changed_choice():
     assert centre.duration_s == RunSpec(task={"kind": "centre_out"}).duration_s == 96.0
     kept = spec.replace(task={"kind": "centre_out"}, duration_s=10.0)
     assert kept.duration_s == 10.0
+
+
+def test_different_runs_never_read_alike():
+    base = RunSpec(controller="pd", duration_s=10.0)
+    texts = {
+        base.describe(),
+        base.replace(dt_s=5e-4).describe(),
+        base.replace(integrator="rk4").describe(),
+        base.replace(engine="mujoco").describe(),
+        base.replace(delay_s=0.01).describe(),
+        base.replace(motor_noise=0.05, seed=2).describe(),
+    }
+    assert len(texts) == 6
+    assert (
+        base.replace(dt_s=5e-4, engine="mujoco")
+        .describe()
+        .endswith("; 10 s, dt 0.0005 s, engine mujoco")
+    )

@@ -472,7 +472,10 @@ def describe_spec(spec: Mapping[str, Any]) -> str:
     """One line: controller and gains, arm and load, task, field and duration of a run table.
 
     Each part's phrase comes from its registration (:meth:`tacitarm._registry.Part.summary`),
-    so a plugin's parts are described as well as the built-in ones.
+    so a plugin's parts are described as well as the built-in ones. Settings
+    that differ from the paper's (the step, integrator, engine, a sensory delay,
+    motor noise) follow the duration, so that two different runs never read
+    alike.
     """
     s = resolve_run(spec)
     ctrl = CONTROLLERS.get(s["controller"]).summary(s["gains"])
@@ -480,9 +483,20 @@ def describe_spec(spec: Mapping[str, Any]) -> str:
     fld = FIELDS.get(s["field"]["kind"]).summary(s["field"])
     if fld:
         what += f", {fld}"
+    extras = []
+    if s["dt_s"] != 1e-3:
+        extras.append(f"dt {s['dt_s']:g} s")
+    if s["integrator"] != INTEGRATORS[0]:
+        extras.append(s["integrator"])
+    if s["engine"] != "native":
+        extras.append(f"engine {s['engine']}")
+    if "delay_s" in s:
+        extras.append(f"delay {s['delay_s']:g} s")
+    if "motor_noise" in s:
+        extras.append(f"motor noise {s['motor_noise']:g} (seed {s.get('seed', 0)})")
     return (
         f"{ctrl}; {s['arm']} arm, load {s['load_kg']:g} kg (times {s['mass_scale']:g}); "
-        f"{what}; {s['duration_s']:g} s"
+        f"{what}; {s['duration_s']:g} s" + "".join(f", {x}" for x in extras)
     )
 
 
