@@ -68,7 +68,7 @@ def test_bad_simulation_input_names_field():
     with pytest.raises(ParameterError, match="integrator must be one of"):
         simulate(arm, ctrl, task, START_POSTURE, duration=1.0, integrator="euler")
     with pytest.raises(ParameterError, match="engine must be one of"):
-        simulate(arm, ctrl, task, START_POSTURE, duration=1.0, engine="ode")
+        simulate(arm, ctrl, task, START_POSTURE, duration=1.0, engine="bullet")
     with pytest.raises(ParameterError, match="whole number of steps"):
         simulate(arm, ctrl, task, START_POSTURE, duration=1.0005, dt=1e-3)
     with pytest.raises(ParameterError, match="segments must hold at least 2"):
