@@ -8,9 +8,13 @@ import os
 from collections.abc import Mapping
 from typing import Any
 
+from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError, _fmt
 from tacitarm._validation import did_you_mean as _did_you_mean
 from tacitarm._validation import quote_key as _quote
+from tacitarm.controllers import CONTROLLERS
+from tacitarm.engines import ENGINES
+from tacitarm.engines.fields import FIELDS
 from tacitarm.spec.experiment import load_experiment
 from tacitarm.spec.run import (
     RUN_KEYS,
@@ -20,6 +24,7 @@ from tacitarm.spec.run import (
     describe_spec,
     resolve_run,
 )
+from tacitarm.tasks import TASKS
 
 
 # --- the one description of a run ----------------------------------------------------------
@@ -38,7 +43,8 @@ class RunSpec:
 
     It is frozen and compares by its table. :meth:`to_dict` and
     :meth:`from_dict` round-trip exactly, and so do :meth:`to_toml` and
-    :meth:`from_toml`; :meth:`describe` is the one line the command line
+    :meth:`from_toml` (the TOML text carries the ``[plugins] modules`` that
+    register its parts, :attr:`plugins`); :meth:`describe` is the one line the command line
     and the reports print; :meth:`to_run` builds the :class:`tacitarm.Run`
     (fresh parts) that :func:`tacitarm.simulate` and
     :func:`tacitarm.simulate_batch` run (both take a run spec directly).
@@ -59,13 +65,14 @@ class RunSpec:
     True
     """
 
-    __slots__ = ("_table", "_text")
+    __slots__ = ("_loaded", "_table", "_text")
 
     def __init__(self, table: Mapping[str, Any] | None = None, /, **keys: Any) -> None:
         raw = {**dict(table or {}), **keys}
         resolved = resolve_run(raw)
         object.__setattr__(self, "_text", _dump(resolved))
         object.__setattr__(self, "_table", resolved)
+        object.__setattr__(self, "_loaded", ())
 
     def __setattr__(self, name: str, value: Any) -> None:
         raise AttributeError(f"RunSpec is frozen: use replace({name}=...) for a changed copy")
@@ -87,7 +94,32 @@ class RunSpec:
         return f"RunSpec({self.describe()!r})"
 
     def __reduce__(self):
-        return (RunSpec, (self.to_dict(),))
+        return (_unpickle, (self.to_dict(), self.plugins))
+
+    @property
+    def plugins(self) -> tuple[str, ...]:
+        """The modules that register this run's parts, for an experiment file's ``[plugins]``.
+
+        Those named by the ``[plugins] modules`` of the text :meth:`from_toml`
+        read, then the module outside tacitarm of each part the run uses (its
+        controller, task, field and engine, in that order, as registered);
+        ``()`` for a run of tacitarm's own parts. A part registered in
+        ``__main__`` has no module another process can import and is left
+        out. The modules are not part of the run: two specs of the same table
+        compare equal whatever their plugins.
+        """
+        table = self._table
+        found = list(self._loaded)
+        for registry, name in (
+            (CONTROLLERS, table["controller"]),
+            (TASKS, table["task"]["kind"]),
+            (FIELDS, table["field"]["kind"]),
+            (ENGINES, table["engine"]),
+        ):
+            module = registry.get(name).module
+            if module and module != "__main__" and module.split(".")[0] != "tacitarm":
+                found.append(module)
+        return tuple(dict.fromkeys(found))
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> RunSpec:
@@ -107,11 +139,22 @@ class RunSpec:
                 f"a run spec is one run; this experiment has {exp.n_runs} (a [sweep] table): "
                 "use load_experiment and Experiment.specs for a sweep"
             )
-        return cls(exp.spec(0))
+        spec = cls(exp.spec(0))
+        object.__setattr__(spec, "_loaded", tuple(exp.plugins))
+        return spec
 
     def to_toml(self) -> str:
-        """The run as an experiment file's ``[run]`` table (TOML text)."""
-        return _toml_table("run", self.to_dict())
+        """The run as an experiment file: its ``[run]`` table (TOML text).
+
+        A run whose parts come from plugin modules begins with their
+        ``[plugins] modules`` table (:attr:`plugins`), so that
+        :meth:`from_toml` imports them before it reads the run.
+        """
+        run = _toml_table("run", self.to_dict())
+        plugins = self.plugins
+        if not plugins:
+            return run
+        return _toml_table("plugins", {"modules": list(plugins)}) + "\n" + run
 
     def replace(self, **changes: Any) -> RunSpec:
         """A checked copy with ``changes``; a table (``gains={"k": 30.0}``) is merged key by key.
@@ -164,7 +207,9 @@ class RunSpec:
                     table["gains"] = {
                         k: x for k, x in table["gains"].items() if not isinstance(x, list)
                     }
-        return RunSpec(table)
+        spec = RunSpec(table)
+        object.__setattr__(spec, "_loaded", self._loaded)
+        return spec
 
     def describe(self) -> str:
         """One line: controller and gains, arm and load, task, field and duration."""
@@ -177,6 +222,14 @@ class RunSpec:
     def to_run(self):
         """A :class:`tacitarm.Run` with fresh parts (:func:`build_run`)."""
         return build_run(self._table, resolved=True)
+
+
+def _unpickle(table: Mapping[str, Any], plugins: tuple[str, ...]) -> RunSpec:
+    """A pickled :class:`RunSpec`, its plugin modules imported first (another process)."""
+    load_plugins(list(plugins), "RunSpec plugins")
+    spec = RunSpec(table)
+    object.__setattr__(spec, "_loaded", tuple(plugins))
+    return spec
 
 
 def _toml_value(value: Any) -> str:
