@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 from tacitarm._validation import ParameterError, whole_steps
+from tacitarm.controllers import CONTROLLERS
 from tacitarm.engines import engine_names
 from tacitarm.experiments import reproduce
 from tacitarm.metrics.cycles import ENERGY_READINGS
@@ -110,6 +111,32 @@ def add_engine(g: Any) -> None:
         default=DEFAULT_ENGINE,
         help=f"physics engine (default: {DEFAULT_ENGINE})",
     )
+
+
+def add_controller(g: Any, what: str) -> None:
+    """``--controller NAME``: of the registry :data:`tacitarm.controllers.CONTROLLERS`.
+
+    The name is checked by :func:`check_controller` once the ``--plugin``
+    modules are imported, so that a plugin's controller is a choice too.
+    """
+    names = ", ".join(CONTROLLERS.names())
+    g.add_argument(
+        "--controller",
+        default=None,
+        metavar="NAME",
+        help=f"{what}: {names}, or one that a --plugin module registers",
+    )
+
+
+def check_controller(name: str, option: str = "--controller") -> str:
+    """``name`` if the controller registry holds it (after ``--plugin``), else a clear error.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``option``, the value and the registered controllers.
+    """
+    return CONTROLLERS.get(name, option).name
 
 
 def add_sim_options(p: argparse.ArgumentParser, *, energy: bool = True) -> None:

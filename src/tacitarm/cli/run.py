@@ -13,8 +13,10 @@ from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.cli._parser import (
     DEFAULT_ENGINE,
+    add_controller,
     add_plugin_option,
     add_sim_options,
+    check_controller,
     check_dt,
     check_out_file,
     sim_kwargs,
@@ -52,12 +54,7 @@ def add_parser(sub: Any) -> None:
         "(the changes below are for scenarios only)",
     )
     g = run.add_argument_group("changes to the scenario")
-    g.add_argument(
-        "--controller",
-        choices=CONTROLLER_NAMES,
-        default=None,
-        help="controller, with its paper gains (default: the scenario's)",
-    )
+    add_controller(g, "controller, with its paper gains (default: the scenario's)")
     g.add_argument(
         "--load",
         type=float,
@@ -107,7 +104,13 @@ def add_parser(sub: Any) -> None:
 
 
 # --- checks ------------------------------------------------------------------------------------
+def _is_paper_controller(name: str | None) -> bool:
+    """Whether ``name`` is none or one of the paper's controllers (a scenario's own kind)."""
+    return name is None or name in CONTROLLER_NAMES
+
+
 def _scenario_from_args(args: argparse.Namespace) -> Scenario:
+    """The named scenario with the changes of the options (a plugin's controller aside)."""
     for option, value, allowed, ok in (
         ("--load", args.load, ">= 0 [kg]", lambda x: x >= 0.0),
         ("--k", args.k, "> 0 [N/m]", lambda x: x > 0.0),
@@ -123,10 +126,11 @@ def _scenario_from_args(args: argparse.Namespace) -> Scenario:
             "not use it (use --C with a tacit scenario or --controller tacit)"
         )
     sc = scenario(args.scenario, com=args.com)
+    paper = _is_paper_controller(args.controller)
     return sc.with_changes(
-        controller=args.controller,
+        controller=args.controller if paper else None,
         load_kg=args.load,
-        k=args.k,
+        k=args.k if paper else None,
         C=args.C,
         tilt_deg=args.tilt,
         duration=args.duration,
@@ -276,6 +280,8 @@ def command(args: argparse.Namespace) -> int:
     load_plugins(args.plugin or [], "--plugin")
     if _is_experiment_file(args.scenario):
         return _run_file(args)
+    if args.controller is not None:
+        check_controller(args.controller, "--controller")
     check_dt(args.dt)
     save = None
     if args.save is not None:
@@ -284,4 +290,14 @@ def command(args: argparse.Namespace) -> int:
     _check_duration(sc.duration, args.dt, sc.task.period)
     kw = sim_kwargs(args)
     spec = RunSpec(sc.to_table(), dt_s=kw["dt"], integrator=kw["integrator"], engine=kw["engine"])
-    return _run_spec(args, spec, sc.name, save)
+    name = sc.name
+    if not _is_paper_controller(args.controller):
+        # a controller of another kind than the scenario's (a plugin's, say): its own
+        # default gains, with --k as its gain k if it has one
+        label = f"controller {args.controller}"
+        name = f"{name[:-1]}, {label})" if name.endswith(")") else f"{name} ({label})"
+        changes: dict[str, Any] = {"controller": args.controller, "labels": {"scenario": name}}
+        if args.k is not None:
+            changes["gains"] = {"k": args.k}
+        spec = spec.replace(**changes)
+    return _run_spec(args, spec, name, save)
