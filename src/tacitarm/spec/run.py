@@ -25,7 +25,7 @@ from tacitarm._validation import vector_at as _vector
 from tacitarm.arm.anthropometry import de_leva_arm
 from tacitarm.arm.model import ArmParams, Segment
 from tacitarm.controllers import CONTROLLERS
-from tacitarm.engines import ENGINES, engine_names
+from tacitarm.engines import ENGINES, configured, engine_names, engine_options
 from tacitarm.engines.fields import FIELDS
 from tacitarm.paper import PAPER_DURATION, paper_arm
 from tacitarm.paper.setup import posture_deg
@@ -60,6 +60,7 @@ _COMMON_KEYS = (
     "dt_s",
     "integrator",
     "engine",
+    "engine_options",
     "record",
     "max_speed",
     "delay_s",
@@ -229,6 +230,13 @@ def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
         f"{where}.integrator", raw.get("integrator", "semi_implicit_euler"), INTEGRATORS
     )
     out["engine"] = _choice(f"{where}.engine", raw.get("engine", "native"), engine_names())
+    if "engine_options" in raw:
+        # checked by the engine's schema, every default filled in; in the resolved table
+        # only when it differs from the engine's defaults (the same run as without it, and
+        # the same digest)
+        options = engine_options(out["engine"], raw["engine_options"], f"{where}.engine_options")
+        if options != engine_options(out["engine"]):
+            out["engine_options"] = options
     record = raw.get("record", "cycles")
     try:
         parse_record(record)
@@ -488,7 +496,13 @@ def describe_spec(spec: Mapping[str, Any]) -> str:
         extras.append(f"dt {s['dt_s']:g} s")
     if s["integrator"] != INTEGRATORS[0]:
         extras.append(s["integrator"])
-    if s["engine"] != "native":
+    if "engine_options" in s:
+        part = ENGINES.get(s["engine"])
+        phrase = part.summary(s["engine_options"])
+        if "summary" in part.meta:  # the engine's own phrase: what differs from its defaults
+            phrase = f"{s['engine']} ({phrase})" if phrase else s["engine"]
+        extras.append(f"engine {phrase}")
+    elif s["engine"] != "native":
         extras.append(f"engine {s['engine']}")
     if "delay_s" in s:
         extras.append(f"delay {s['delay_s']:g} s")
@@ -531,7 +545,7 @@ def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
         qd0=tuple(math.radians(x) for x in s["qd0_deg_s"]),
         dt=s["dt_s"],
         integrator=s["integrator"],
-        engine=s["engine"],
+        engine=configured(s["engine"], s.get("engine_options")),
         field=_field_object(s),
         max_speed=s["max_speed"],
         meta={**s.get("labels", {}), "controller_name": s["controller"]},

@@ -60,12 +60,23 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "dWorldStep": (c_int, [c_void_p, dReal]),
     "dWorldQuickStep": (c_int, [c_void_p, dReal]),
     "dWorldSetQuickStepNumIterations": (None, [c_void_p, c_int]),
+    "dWorldGetERP": (dReal, [c_void_p]),
+    "dWorldGetCFM": (dReal, [c_void_p]),
+    "dWorldGetQuickStepNumIterations": (c_int, [c_void_p]),
+    # one threading implementation per world: ODE's default one is shared by every
+    # world of the process, and two threads stepping two worlds through it at once
+    # abort ("ODE INTERNAL ERROR 1: ... ReleaseAJob()", measured with simulate_batch)
+    "dThreadingAllocateSelfThreadedImplementation": (c_void_p, []),
+    "dThreadingImplementationGetFunctions": (c_void_p, [c_void_p]),
+    "dThreadingFreeImplementation": (None, [c_void_p]),
+    "dWorldSetStepThreadingImplementation": (None, [c_void_p, c_void_p, c_void_p]),
     "dMassSetZero": (None, [POINTER(DMass)]),
     "dMassSetParameters": (
         None,
         [POINTER(DMass), dReal, dReal, dReal, dReal, dReal, dReal, dReal, dReal, dReal, dReal],
     ),
     "dMassCheck": (c_int, [POINTER(DMass)]),
+    "dMassSetCapsuleTotal": (None, [POINTER(DMass), dReal, c_int, dReal, dReal]),
     "dBodyCreate": (c_void_p, [c_void_p]),
     "dBodySetMass": (None, [c_void_p, POINTER(DMass)]),
     "dBodySetPosition": (None, [c_void_p, dReal, dReal, dReal]),

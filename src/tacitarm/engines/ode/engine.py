@@ -42,12 +42,24 @@ import weakref
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm._registry import Param
 from tacitarm.arm.model import ArmParams
 from tacitarm.engines.base import ENGINES, Engine
 from tacitarm.engines.ode import _kernels, _lib
 from tacitarm.kernel import Kernel
 
-__all__ = ["STEPPERS", "OdeEngine", "ode_bodies"]
+__all__ = [
+    "DEFAULT_CAPSULE_RADIUS",
+    "DEFAULT_CFM",
+    "DEFAULT_ERP",
+    "DEFAULT_QUICK_ITERATIONS",
+    "INERTIAS",
+    "OPTIONS",
+    "STEPPERS",
+    "OdeEngine",
+    "capsule_inertia",
+    "ode_bodies",
+]
 
 #: ODE's steppers: ``"world"`` is ``dWorldStep`` (a direct, exact solve of the
 #: constraint forces, O(m^3) in the constraint rows: fine for a chain of a few
@@ -55,15 +67,54 @@ __all__ = ["STEPPERS", "OdeEngine", "ode_bodies"]
 #: number of iterations, approximate, for large systems).
 STEPPERS = ("world", "quick")
 
+#: Where the bodies' moments of inertia come from: ``"given"`` (the arm's own
+#: ``Segment.inertia``) or ``"geometry"`` (a capsule along the segment, of the
+#: segment's mass and length and a radius: :func:`capsule_inertia`, ODE's
+#: ``dMassSetCapsuleTotal``), as a model built from ODE's geoms would have them.
+INERTIAS = ("given", "geometry")
+
+#: ODE's own defaults, as ``dWorldCreate`` sets them in a double-precision build
+#: (ODE 0.16 ``ode/src/objects.cpp``; read back with ``dWorldGetERP``/``dWorldGetCFM``
+#: from libode8 0.16.2): error reduction 0.2, constraint force mixing 1e-10 (a
+#: single-precision build has 1e-5), 20 iterations of the quick stepper.
+DEFAULT_ERP = 0.2
+DEFAULT_CFM = 1e-10
+DEFAULT_QUICK_ITERATIONS = 20
+#: Radius [m] of the capsules of ``inertia = "geometry"`` (about that of an upper arm
+#: or forearm of 25-30 cm circumference); the paper gives none.
+DEFAULT_CAPSULE_RADIUS = 0.04
+
 _TWO_PI = 2.0 * math.pi
 
 
-def ode_bodies(arm: ArmParams) -> list[tuple[float, float, float]]:
+def capsule_inertia(mass: float, length: float, radius: float) -> float:
+    """Moment of inertia [kg m^2] of a capsule about a transverse axis through its centre.
+
+    The capsule is a cylinder of ``length`` [m] (the segment's length: the
+    hemispherical caps of ``radius`` [m] reach beyond it) with a hemisphere at
+    each end, of uniform density and total ``mass`` [kg]: ODE's formula
+    (``dMassSetCapsule`` then ``dMassAdjust``, that is ``dMassSetCapsuleTotal``,
+    ODE 0.16 ``ode/src/mass.cpp``).
+    """
+    cyl = math.pi * radius * radius * length
+    caps = 4.0 / 3.0 * math.pi * radius**3
+    per = cyl * (0.25 * radius**2 + length**2 / 12.0) + caps * (
+        0.4 * radius**2 + 0.375 * radius * length + 0.25 * length**2
+    )
+    return mass * per / (cyl + caps)
+
+
+def ode_bodies(
+    arm: ArmParams, inertia: str = "given", capsule_radius: float = DEFAULT_CAPSULE_RADIUS
+) -> list[tuple[float, float, float]]:
     """The arm's bodies as ODE gets them: ``(mass [kg], com [m], inertia [kg m^2])``.
 
     ``com`` is the distance of the centre of mass from the body's proximal
     joint along the segment and ``inertia`` its moment about the centre of
-    mass, for rotation in the plane. The hand load (mass at the endpoint and
+    mass, for rotation in the plane. With ``inertia = "geometry"`` a segment's
+    own moment is :func:`capsule_inertia` of its mass, length and
+    ``capsule_radius`` [m] instead of ``Segment.inertia`` (its centre of mass
+    stays where the arm puts it). The hand load (mass at the endpoint and
     ``load_inertia``) is merged into the last body.
 
     Raises
@@ -72,29 +123,33 @@ def ode_bodies(arm: ArmParams) -> list[tuple[float, float, float]]:
         For a body without mass or without inertia: ODE needs a positive
         definite mass matrix for every body.
     """
+    inertia = v.choice("inertia", inertia, INERTIAS)
+    radius = v.real("capsule_radius [m]", capsule_radius, positive=True)
     out = []
     n = arm.n_joints
     for i, seg in enumerate(arm.segments):
-        mass, com, inertia = seg.mass, seg.com, seg.inertia
+        own = seg.inertia if inertia == "given" else capsule_inertia(seg.mass, seg.length, radius)
+        mass, com, moment = seg.mass, seg.com, own
         if i == n - 1:
-            inertia += arm.load_inertia
+            moment += arm.load_inertia
             if arm.load_mass > 0.0:
                 m = mass + arm.load_mass
                 c = (mass * com + arm.load_mass * seg.length) / m
-                inertia += mass * (com - c) ** 2 + arm.load_mass * (seg.length - c) ** 2
+                moment += mass * (com - c) ** 2 + arm.load_mass * (seg.length - c) ** 2
                 mass, com = m, c
-        if mass <= 0.0 or inertia <= 0.0:
+        if mass <= 0.0 or moment <= 0.0:
             raise v.ParameterError(
                 f"segment {i} ({seg.name or arm.joint_names[i]}) needs mass [kg] > 0 and inertia "
                 f"[kg m^2] > 0 for ODE, which requires a positive definite mass of every body; "
-                f"got mass {mass!r}, inertia {inertia!r}"
+                f"got mass {mass!r}, inertia {moment!r}"
             )
-        out.append((mass, com, inertia))
+        out.append((mass, com, moment))
     return out
 
 
-def _destroy(lib: ctypes.CDLL, world: int) -> None:
-    lib.dWorldDestroy(world)
+def _destroy(lib: ctypes.CDLL, world: int, threading: int) -> None:
+    lib.dWorldDestroy(world)  # first: the world holds its threading implementation
+    lib.dThreadingFreeImplementation(threading)
 
 
 class OdeEngine(Engine):
@@ -118,8 +173,15 @@ class OdeEngine(Engine):
         Error reduction parameter in ``[0, 1]``: the fraction of the joints'
         position error corrected per step (ODE's default 0.2).
     cfm : float
-        Constraint force mixing, >= 0 [m/N-like units of ODE]: 0 makes the
-        hinges rigid. Default 0 (ODE's own default, 1e-5, lets them give).
+        Constraint force mixing, >= 0 (ODE's units: constraint violation per
+        unit of constraint force): 0 makes the hinges rigid, more lets them
+        give. Default 1e-10, ODE's own in a double-precision build.
+    inertia : {"given", "geometry"}
+        The bodies' moments of inertia: the arm's (default) or those of
+        capsules of the segments' masses and lengths (:func:`ode_bodies`).
+    capsule_radius_m : float
+        Radius [m] of those capsules, > 0 (default 0.04; used only with
+        ``inertia = "geometry"``).
 
     Raises
     ------
@@ -144,9 +206,11 @@ class OdeEngine(Engine):
         integrator: str = "semi_implicit_euler",
         *,
         stepper: str = "world",
-        quick_iterations: int = 20,
-        erp: float = 0.2,
-        cfm: float = 0.0,
+        quick_iterations: int = DEFAULT_QUICK_ITERATIONS,
+        erp: float = DEFAULT_ERP,
+        cfm: float = DEFAULT_CFM,
+        inertia: str = "given",
+        capsule_radius_m: float = DEFAULT_CAPSULE_RADIUS,
     ) -> None:
         super().__init__(arm, dt, integrator)
         self.stepper = v.choice("stepper", stepper, STEPPERS)
@@ -155,6 +219,8 @@ class OdeEngine(Engine):
         if self.erp > 1.0:
             raise v.ParameterError(f"erp must lie in [0, 1], got {self.erp!r}")
         self.cfm = v.real("cfm", cfm, nonnegative=True)
+        self.inertia = v.choice("inertia", inertia, INERTIAS)
+        self.capsule_radius_m = v.real("capsule_radius_m [m]", capsule_radius_m, positive=True)
         armature = np.asarray(arm.armature, dtype=float)
         if np.any(armature != 0.0):
             raise v.ParameterError(
@@ -162,13 +228,21 @@ class OdeEngine(Engine):
                 f"joints have no counterpart for; got armature [kg m^2] = {armature.tolist()!r}: "
                 f"set it to 0 or use engine 'native' or 'mujoco'"
             )
-        self.bodies_params = ode_bodies(arm)
+        self.bodies_params = ode_bodies(arm, self.inertia, self.capsule_radius_m)
         lib = _lib.load()
         lib.dAllocateODEDataForThread(0xFFFFFFFF)
         self._lib = lib
         n = arm.n_joints
         self._world = lib.dWorldCreate()
-        self._finalizer = weakref.finalize(self, _destroy, lib, self._world)
+        # a threading implementation of the world's own (self-threaded: it steps in the
+        # calling thread), so that runs on several threads step their worlds at once
+        self._threading = lib.dThreadingAllocateSelfThreadedImplementation()
+        lib.dWorldSetStepThreadingImplementation(
+            self._world,
+            lib.dThreadingImplementationGetFunctions(self._threading),
+            self._threading,
+        )
+        self._finalizer = weakref.finalize(self, _destroy, lib, self._world, self._threading)
         lib.dWorldSetGravity(self._world, 0.0, -arm.gravity, 0.0)
         lib.dWorldSetERP(self._world, self.erp)
         lib.dWorldSetCFM(self._world, self.cfm)
@@ -296,6 +370,74 @@ class OdeEngine(Engine):
         return np.array([p[0] + rest * math.sin(phi), p[1] - rest * math.cos(phi)])
 
 
+#: The engine's options, as a run table's ``engine_options`` names them (the keyword
+#: arguments of :class:`OdeEngine`, checked by this schema wherever they are given).
+OPTIONS = (
+    Param(
+        "stepper",
+        "choice",
+        default="world",
+        choices=STEPPERS,
+        doc="dWorldStep (direct solve) or dWorldQuickStep (iterative)",
+    ),
+    Param(
+        "quick_iterations",
+        "int",
+        default=DEFAULT_QUICK_ITERATIONS,
+        minimum=1,
+        maximum=100_000,
+        doc="iterations of dWorldQuickStep per step (stepper 'quick' only)",
+    ),
+    Param(
+        "erp",
+        "real",
+        default=DEFAULT_ERP,
+        minimum=0.0,
+        maximum=1.0,
+        doc="error reduction parameter: the share of a joint's error corrected per step",
+    ),
+    Param(
+        "cfm",
+        "real",
+        default=DEFAULT_CFM,
+        minimum=0.0,
+        maximum=1.0,
+        doc="constraint force mixing (0: rigid hinges; ODE's double-precision default 1e-10)",
+    ),
+    Param(
+        "inertia",
+        "choice",
+        default="given",
+        choices=INERTIAS,
+        doc="segment inertia as given, or from capsule geometry with the given mass",
+    ),
+    Param(
+        "capsule_radius_m",
+        "real",
+        "m",
+        DEFAULT_CAPSULE_RADIUS,
+        positive=True,
+        maximum=1.0,
+        doc="radius of the capsules of inertia 'geometry'",
+    ),
+)
+
+
+def _summary(options) -> str:
+    """A short phrase for what differs from ODE's defaults (``describe()`` of a run)."""
+    defaults = {p.name: p.default for p in OPTIONS}
+    parts = []
+    for key, value in options.items():
+        if value == defaults.get(key):
+            continue
+        if key == "capsule_radius_m" and options.get("inertia", "given") == "given":
+            continue
+        if key == "quick_iterations" and options.get("stepper", "world") == "world":
+            continue
+        parts.append(f"{key} {value:g}" if isinstance(value, float) else f"{key} {value}")
+    return ", ".join(parts)
+
+
 # Step cost relative to the native semi-implicit Euler step, measured on 3 runs each of 20 s
 # of the paper's PD task on one loaded 2-core machine, both in the compiled loop: native
 # 0.21-0.44 us a step, ODE (dWorldStep) 11-13 us, so about 40. The plain-Python loop on ODE
@@ -303,6 +445,8 @@ class OdeEngine(Engine):
 ENGINES.register(
     "ode",
     OdeEngine,
+    params=OPTIONS,
     description="the Open Dynamics Engine (needs the ODE library: apt install libode8)",
     costs={"semi_implicit_euler": 40.0},
+    summary=_summary,
 )
