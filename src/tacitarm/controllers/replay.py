@@ -2,6 +2,14 @@
 
 The table is just numbers indexed by time (for example an optimal-control
 solution's torques); the controller holds no model of the arm.
+
+The simulation runs it on the compiled loop through
+:meth:`FeedforwardReplayController.kernel`
+(:func:`tacitarm.controllers._kernels.replay_step`, whose feedback is the
+compiled eq. 1, :func:`~tacitarm.controllers._kernels.task_space_step`);
+:meth:`FeedforwardReplayController.compute` is the same rule in numpy (eq. 1
+by :func:`~tacitarm.controllers.feedback.eq1_feedback`), used on the
+plain-Python path and tied to the kernel by parity tests.
 """
 
 from __future__ import annotations
@@ -9,8 +17,10 @@ from __future__ import annotations
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.controllers._kernels import replay_step
 from tacitarm.controllers.base import Controller, ControlOutput, Observation
 from tacitarm.controllers.feedback import FeedbackController, TaskSpaceGains, eq1_feedback
+from tacitarm.kernel import Kernel
 
 __all__ = ["FeedforwardReplayController"]
 
@@ -64,6 +74,35 @@ class FeedforwardReplayController(Controller):
             qdr = (1 - f) * qd_ref[k] + f * qd_ref[k1]
             fb = eq1_feedback(self.feedback.gains, obs, qr, qdr)
         return ControlOutput(fb, self.torques[k].copy())
+
+    def kernel(self) -> Kernel:
+        """The compiled replay (:func:`tacitarm.controllers._kernels.replay_step`).
+
+        ``params = (k, A, B, C, neutral, torques, q_ref, qd_ref, period,
+        about_orbit)``; without a reference ``q_ref`` and ``qd_ref`` are zeros
+        of the table's shape (unused). ``state`` holds the kernel's three work
+        arrays and names none: the replay learns nothing (:meth:`get_state`
+        is empty on both paths).
+        """
+        g = self.feedback.gains
+        if self.reference is None:
+            q_ref = qd_ref = np.zeros_like(self.torques)
+        else:
+            q_ref, qd_ref = self.reference
+        params = (
+            float(g.k),
+            np.array(g.A, dtype=float),
+            np.array(g.B, dtype=float),
+            np.array(g.C, dtype=float),
+            np.array(g.neutral, dtype=float),
+            np.array(self.torques, dtype=float),
+            np.array(q_ref, dtype=float),
+            np.array(qd_ref, dtype=float),
+            float(self.period),
+            self.reference is not None,
+        )
+        work = tuple(np.zeros(self.n_joints) for _ in range(3))
+        return Kernel(replay_step, params, work, ())
 
     def describe(self) -> dict:
         """Kind, period and feedback gains, as stored with a result."""

@@ -43,7 +43,10 @@ def evaluate_solution(
         deviation from the optimal orbit (holds the arm on it). ``"neutral"``:
         eq. 1 exactly as for PD, about the neutral posture.
     engine, settings
-        Passed to :func:`tacitarm.simulate`.
+        Passed to :func:`tacitarm.simulate`. The replay runs on the compiled
+        loop (:meth:`FeedforwardReplayController.kernel`); ``compiled=False``
+        forces the plain-Python loop, which gives the same numbers to rounding
+        (``tests/test_replay.py``) in about 500 times the time.
     """
 
     feedback = v.choice("feedback", feedback, REPLAYS)
@@ -122,6 +125,7 @@ def table2(
     dt: float = 1e-3,
     energy: str = "abs_work",
     progress: Callable[[str], None] | None = None,
+    compiled: bool | None = None,
 ) -> Table2:
     """Solve both loads (the second warm-started from the first) and evaluate them.
 
@@ -140,6 +144,10 @@ def table2(
         Energy reading of the replays and tacit runs (see :mod:`tacitarm.metrics.cycles`).
     progress : callable, optional
         Called with a short message before each step (four in all).
+    compiled : bool or None
+        Loop of the replays (see :func:`tacitarm.simulate`): ``None`` (default)
+        the compiled one; ``False`` the plain-Python one (for benchmarks; the
+        same table to rounding). Not stored in the table's settings.
     """
 
     settings = OptimalControlSettings() if settings is None else settings
@@ -156,8 +164,10 @@ def table2(
         sols[load] = sol
         if progress:
             progress(f"Table 2: replaying the optimum at {load:g} kg")
-        replay = _quiet(evaluate_solution, sol, cycles=cycles, **sim)
-        neutral = _quiet(evaluate_solution, sol, cycles=cycles, feedback="neutral", **sim)
+        replay = _quiet(evaluate_solution, sol, cycles=cycles, compiled=compiled, **sim)
+        neutral = _quiet(
+            evaluate_solution, sol, cycles=cycles, feedback="neutral", compiled=compiled, **sim
+        )
         m = cycle_metrics(replay, energy=energy)
         m_neutral = cycle_metrics(neutral, energy=energy)
         tacit_run = _quiet(scenario(f"tacit-{load:g}kg", com=com).run, **sim)
