@@ -9,6 +9,7 @@ from tacitarm.experiments.claims import (
     CEREBELLAR_CLAIM_IDS,
     CLAIM_IDS,
     CONTRAST_CLAIM_IDS,
+    ENGINE_CLAIM_IDS,
     VERDICTS,
     Claim,
     check_claims,
@@ -103,9 +104,9 @@ def test_every_verdict(claims):
 
 
 def test_claims_are_complete_and_ordered(claims):
-    # without Table 2, the contrasts and the cerebellar scale, every other claim is checked,
-    # in the order of CLAIM_IDS
-    left_out = {"optimum-energy", *CONTRAST_CLAIM_IDS, *CEREBELLAR_CLAIM_IDS}
+    # without Table 2, the contrasts, the cerebellar scale and the engines, every other claim
+    # is checked, in the order of CLAIM_IDS
+    left_out = {"optimum-energy", *CONTRAST_CLAIM_IDS, *CEREBELLAR_CLAIM_IDS, *ENGINE_CLAIM_IDS}
     assert [c.id for c in claims] == [i for i in CLAIM_IDS if i not in left_out]
     for c in claims:
         assert c.verdict in VERDICTS
@@ -153,9 +154,10 @@ def test_without_table2_the_optimum_claim_is_listed_as_not_checked():
 
 def test_without_the_experiments_their_claims_are_listed_as_not_checked():
     ids = [u.id for u in unchecked_claims(None)]
-    assert ids == [i for i in CLAIM_IDS if i in {"optimum-energy"}
-                   | set(CONTRAST_CLAIM_IDS) | set(CEREBELLAR_CLAIM_IDS)]  # fmt: skip
+    assert ids == [i for i in CLAIM_IDS if i in {"optimum-energy"} | set(CONTRAST_CLAIM_IDS)
+                   | set(CEREBELLAR_CLAIM_IDS) | set(ENGINE_CLAIM_IDS)]  # fmt: skip
     by = {u.id: u for u in unchecked_claims(None)}
+    assert "tacitarm reproduce engines" in by["paper-engine-energies"].reason
     for cid in CONTRAST_CLAIM_IDS:
         assert "contrasts" in by[cid].reason and by[cid].text
     for cid in CEREBELLAR_CLAIM_IDS:
@@ -172,10 +174,10 @@ def test_discussion_verdicts(discussion):
     assert {k: got[k] for k in EXPECTED_DISCUSSION} == EXPECTED_DISCUSSION
     # the claims of the paper's runs keep their verdicts
     assert {k: v for k, v in got.items() if k not in EXPECTED_DISCUSSION} == EXPECTED
-    # FEL (b) did not run: its claim is left out, in CLAIM_IDS order otherwise
-    assert [c.id for c in discussion] == [
-        i for i in CLAIM_IDS if i not in ("optimum-energy", "tacit-energy-near-fel-optimal")
-    ]
+    # FEL (b) did not run: its claim is left out (and the engines' and Table 2's), in
+    # CLAIM_IDS order otherwise
+    left_out = ("optimum-energy", "tacit-energy-near-fel-optimal", *ENGINE_CLAIM_IDS)
+    assert [c.id for c in discussion] == [i for i in CLAIM_IDS if i not in left_out]
     for c in discussion:
         assert c.text and c.paper and c.ours and c.rule and c.margin > 0
         assert c.verdict == ("not reproduced" if c.slack < 0 else
@@ -210,10 +212,10 @@ def test_discussion_summary_and_json(discussion):
 
 
 def test_discussion_not_checked(contrast, scale):
-    (opt, fel_b) = unchecked_claims(None, contrasts=contrast, cerebellar=scale)
-    assert opt.id == "optimum-energy"
+    (opt, eng, fel_b) = unchecked_claims(None, contrasts=contrast, cerebellar=scale)
+    assert opt.id == "optimum-energy" and eng.id == "paper-engine-energies"
     assert fel_b.id == "tacit-energy-near-fel-optimal" and "fel_optimal" in fel_b.reason
-    assert unchecked_claims(object(), contrasts=contrast, cerebellar=scale) == [fel_b]
+    assert unchecked_claims(object(), contrasts=contrast, cerebellar=scale) == [eng, fel_b]
 
 
 def test_discussion_inputs_are_checked(runs, contrast, scale):
@@ -278,7 +280,7 @@ def test_optimum_claim_with_table2(runs):
     tab2 = table2()
     claims = check_claims(runs, tab2)
     by = {c.id: c for c in claims}
-    left_out = {*CONTRAST_CLAIM_IDS, *CEREBELLAR_CLAIM_IDS}
+    left_out = {*CONTRAST_CLAIM_IDS, *CEREBELLAR_CLAIM_IDS, *ENGINE_CLAIM_IDS}
     assert [c.id for c in claims] == [i for i in CLAIM_IDS if i not in left_out]
     # tacit 14.09 J / 25.73 J against the optimum's 12.16 J / 19.84 J: 16 % and 30 % above
     assert by["optimum-energy"].verdict == "not reproduced"
@@ -301,3 +303,70 @@ def test_fel_optimal_claim_with_casadi(runs):
     assert "tacit-energy-near-fel-optimal" not in {
         u.id for u in unchecked_claims(None, contrasts=con)
     }
+
+
+@pytest.fixture(scope="module")
+def paper_engine():
+    """Table 1's six 70 s runs on ODE at the paper's settings (skipped without ODE)."""
+    from tacitarm.experiments import engines as ex
+
+    return ex.engines([s for s in ex.FULL_GRID if s.label == ex.PAPER_SETTING], threads=2)
+
+
+def test_paper_engine_claim(runs, paper_engine):
+    """ODE (dWorldStep, ERP 0.2, CFM 1e-10, given inertias, 1 ms) against Table 1's energies.
+
+    Measured: PD 12.73 / 19.51 J, tacit 14.08 / 25.72 J, high-gain PD 16.28 / 25.83 J (0 /
+    0.5 kg) against the paper's 15.06 / 26.32, 15.05 / 23.20, 17.92 / 31.20 J: PD at 0.5 kg
+    is 25.9 % below, far outside the 10 % band.
+    """
+    rows = paper_engine.rows
+    if rows[0]["status"] == "skipped":
+        (u,) = [
+            x for x in unchecked_claims(None, engines=paper_engine) if x.id in ENGINE_CLAIM_IDS
+        ]
+        assert u.reason.startswith("ODE was not run: engine 'ode' needs")
+        pytest.skip(rows[0]["reason"])
+    claims = check_claims(runs, engines=paper_engine)
+    by = {c.id: c for c in claims}
+    c = by["paper-engine-energies"]
+    assert c.verdict == "not reproduced"
+    assert c.slack == pytest.approx(0.10 - 0.259, abs=0.003)
+    assert "pd 0.5 kg 19.51 J (-25.9 %)" in c.ours and "pd 0.5 kg 26.32 J" in c.paper
+    assert "ERP 0.2, CFM 1e-10" in c.ours and "10 %" in c.rule
+    # the other verdicts are those of the paper's runs
+    assert {k: x.verdict for k, x in by.items() if k != c.id} == EXPECTED
+    assert "paper-engine-energies" not in {
+        u.id for u in unchecked_claims(None, engines=paper_engine)
+    }
+    assert summary(claims, name_failing=False) == (
+        "13 of 22 claims reproduced, 4 marginal, 5 not reproduced"
+    )
+
+
+def test_paper_engine_verdict_flips_with_the_numbers(runs, paper_engine):
+    """Computed: the paper's energies would pass, 9 % off is marginal, a diverged run fails."""
+    import dataclasses
+
+    if paper_engine.rows[0]["status"] == "skipped":
+        pytest.skip(paper_engine.rows[0]["reason"])
+
+    def verdict(scale=None, status=None):
+        rows = []
+        for r in paper_engine.rows:
+            r = dict(r)
+            if scale is not None:
+                r["energy_j"] = r["paper_energy_j"] * scale
+            if status is not None and r["controller"] == "tacit":
+                r["status"], r["reason"], r["energy_j"] = status, "test", None
+            rows.append(r)
+        eng = dataclasses.replace(paper_engine, rows=rows)
+        return {c.id: c for c in check_claims(runs, engines=eng)}["paper-engine-energies"].verdict
+
+    assert verdict(1.0) == "reproduced"
+    assert verdict(1.09) == "marginal" and verdict(0.91) == "marginal"
+    assert verdict(1.11) == "not reproduced"
+    assert verdict(1.0, "diverged") == "not reproduced"
+    # a setting that ran at other ODE parameters is not the paper's: the claim is not checked
+    other = dataclasses.replace(paper_engine, rows=[{**r, "erp": 0.5} for r in paper_engine.rows])
+    assert "paper-engine-energies" not in {c.id for c in check_claims(runs, engines=other)}

@@ -2,8 +2,10 @@
 
 Each subcommand checks its options, calls one function of
 :mod:`tacitarm.experiments.reproduce` (which computes and writes the files)
-and prints what it returned. ``sensitivity``, ``forcefield``, ``contrasts``,
-``cerebellar`` and ``sensorimotor`` are in :mod:`tacitarm.cli.studies`.
+and prints what it returned; ``engines`` calls
+:func:`tacitarm.experiments.engines.engines` and prints its table.
+``sensitivity``, ``forcefield``, ``contrasts``, ``cerebellar`` and
+``sensorimotor`` are in :mod:`tacitarm.cli.studies`.
 """
 
 from __future__ import annotations
@@ -20,12 +22,15 @@ from tacitarm.cli._parser import (
     add_out,
     add_sim_options,
     add_table2_options,
+    add_threads,
     check_dt,
     check_out_folder,
     parse_formats,
+    positive_option,
     require_figures,
     sim_kwargs,
 )
+from tacitarm.experiments import engines as engines_experiment
 from tacitarm.experiments import reproduce
 from tacitarm.experiments.claims import summary
 from tacitarm.optimal.periodic import OptimalControlSettings
@@ -49,11 +54,34 @@ def add_parser(sub: Any) -> None:
     add_formats(fig, "png,pdf")
     add_sim_options(fig)
     studies.add_parsers(what)
+    _add_engines(what)
     allp = what.add_parser("all", help="tables, figures, claims.json and the HTML report")
     add_out(allp, "everything")
     add_formats(allp, "png,pdf", "; png is always written, for the report")
     add_table2_options(allp)
     add_sim_options(allp)
+
+
+def _add_engines(what: Any) -> None:
+    full, quick = len(engines_experiment.FULL_GRID), len(engines_experiment.QUICK_GRID)
+    p = what.add_parser(
+        "engines",
+        help="Table 1's energies on native, MuJoCo and ODE (the paper's engine), beside the "
+        "paper's",
+        description="Run Table 1's six 70 s runs on the native engine, MuJoCo and the Open "
+        "Dynamics Engine (both steppers; dt 1, 5 and 10 ms; ERP and CFM at ODE's defaults and "
+        "a loose and a stiff setting; inertia as given and from capsule geometry), and set "
+        "each last-cycle energy beside the paper's. An engine whose library is missing is "
+        "skipped with the reason; a run that diverged is marked as such.",
+    )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help=f"the reduced grid ({quick} settings instead of {full}): native and the paper's "
+        "ODE setting at 1 ms, ODE's quick stepper at 10 ms",
+    )
+    add_threads(p)
+    add_format(p, ("text", "json"))
 
 
 def command(args: argparse.Namespace) -> int:
@@ -62,6 +90,7 @@ def command(args: argparse.Namespace) -> int:
         "table1": table1,
         "table2": table2,
         "figures": figures,
+        "engines": engines,
         "all": everything,
         **studies.commands(),
     }
@@ -87,6 +116,19 @@ def table1(args: argparse.Namespace) -> int:
             out, com=args.com, energy=args.energy, progress=progress, **sim_kwargs(args)
         )
     _print_table(done.result, args.format, f"CSV written to {done.files['table1.csv']}")
+    return 0
+
+
+def engines(args: argparse.Namespace) -> int:
+    """``reproduce engines``."""
+    positive_option("--threads", args.threads)
+    grid = engines_experiment.QUICK_GRID if args.quick else engines_experiment.FULL_GRID
+    steps = len({s.dt for s in grid})
+    with Progress(steps) as progress:
+        result = engines_experiment.engines(
+            quick=args.quick, threads=args.threads, progress=progress
+        )
+    print(result.to_json() if args.format == "json" else result.to_text())
     return 0
 
 

@@ -27,6 +27,12 @@ class PaperRunsLike(Protocol):
     directions: Sequence[tuple[SimulationResult, CycleMetrics]]
 
 
+class EnginesLike(Protocol):
+    """What :func:`check_claims` reads of the engines experiment (see :mod:`.engines`)."""
+
+    rows: list[dict[str, Any]]
+
+
 class Table2Like(Protocol):
     """What :func:`check_claims` reads of Table 2: its rows (see :mod:`.table2`)."""
 
@@ -126,6 +132,7 @@ CLAIM_IDS = (
     "tacit-energy-minimized",
     "energy-similar-fb-tacit",
     "optimum-energy",
+    "paper-engine-energies",
     "direction2-converges",
     "ff-fb-shift-everywhere",
     "phase-form-similar-across-loads",
@@ -146,6 +153,8 @@ CONTRAST_CLAIM_IDS = (
     "fel-no-energy-optimisation",
     "tacit-energy-near-fel-optimal",
 )
+#: The claims checked from the engines experiment (Table 1 on the paper's engine, ODE).
+ENGINE_CLAIM_IDS = ("paper-engine-energies",)
 #: The claims checked from the cerebellar patient scale.
 CEREBELLAR_CLAIM_IDS = (
     "ff-compensates-gravity",
@@ -172,6 +181,11 @@ _TEXTS = {
     "tacit-energy-near-fel-optimal": "without a cost function, tacit learning reaches the "
     "energy of FEL with cost-function based optimisation (FEL (b))",
 }
+
+_ENGINE_TEXT = (
+    "the paper's engine (ODE) with the paper's parameters gives the paper's energies "
+    "(Table 1, 70 s)"
+)
 
 _OPTIMUM_TEXT = "tacit learning's converged energy is similar to the model-based optimum"
 

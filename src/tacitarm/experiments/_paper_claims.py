@@ -7,10 +7,13 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from tacitarm.engines.ode.engine import DEFAULT_CFM, DEFAULT_ERP
 from tacitarm.experiments._claim_rules import (
+    _ENGINE_TEXT,
     _OPTIMUM_TEXT,
     AFTER_TRANSIENT,
     Claim,
+    EnginesLike,
     Table2Like,
     _claim,
     _pct,
@@ -395,6 +398,53 @@ def _optimum(metrics, table2: Table2Like) -> Claim:
         0.02,
         "at both loads, tacit's last-cycle energy within 10 % of the model-based optimum's "
         "(replayed, feedback included, as in Table 2); marginal beyond 8 %",
+    )
+
+
+#: The paper's engine with the paper's parameters: ODE's world stepper (dWorldStep) at
+#: ODE's own ERP and CFM, the segments' inertias as given, the paper's 1 ms step.
+PAPER_ENGINE = {
+    "engine": "ode",
+    "stepper": "world",
+    "erp": DEFAULT_ERP,
+    "cfm": DEFAULT_CFM,
+    "inertia": "given",
+    "dt_s": 1e-3,
+}
+
+
+def paper_engine_rows(engines: EnginesLike) -> list[dict]:
+    """The rows of the engines experiment at :data:`PAPER_ENGINE` (empty if it did not run)."""
+    return [r for r in engines.rows if all(r.get(k) == x for k, x in PAPER_ENGINE.items())]
+
+
+def _paper_engine(engines: EnginesLike) -> Claim | None:
+    """The claim ``"paper-engine-energies"``, or ``None`` where ODE was not run (skipped)."""
+    rows = paper_engine_rows(engines)
+    if not rows or any(r["status"] == "skipped" for r in rows):
+        return None
+    parts, papers, slack = [], [], math.inf
+    for r in rows:
+        cell = f"{r['controller']} {float(r['load_kg']):g} kg"
+        papers.append(f"{cell} {float(r['paper_energy_j']):.2f} J")
+        if r["status"] != "ok":
+            slack = -math.inf
+            parts.append(f"{cell} {r['status']} ({r['reason']})")
+            continue
+        d = _rel(float(r["energy_j"]), float(r["paper_energy_j"]))
+        slack = min(slack, 0.10 - abs(d))
+        parts.append(f"{cell} {float(r['energy_j']):.2f} J ({_pct(d)})")
+    return _claim(
+        "paper-engine-energies",
+        _ENGINE_TEXT,
+        "; ".join(papers) + " (Table 1, 70 s; simulated with ODE through MatODE, sec. 1, 2.4)",
+        "ODE dWorldStep, ERP 0.2, CFM 1e-10 (ODE's defaults), given inertias, dt 1 ms, last "
+        "cycle: " + "; ".join(parts),
+        slack,
+        0.02,
+        "each of Table 1's six last-cycle energies (PD, tacit learning and high-gain PD at 0 "
+        "and 0.5 kg) on ODE at the paper's settings within 10 % of the paper's; marginal "
+        "beyond 8 % (the band of the other energy claims)",
     )
 
 

@@ -33,15 +33,18 @@ from collections.abc import Iterable
 
 from tacitarm._report import clean
 from tacitarm.experiments._claim_rules import (
+    _ENGINE_TEXT,
     _OPTIMUM_TEXT,
     _TEXTS,
     CEREBELLAR_CLAIM_IDS,
     CLAIM_IDS,
     CONTRAST_CLAIM_IDS,
+    ENGINE_CLAIM_IDS,
     VERDICTS,
     CerebellarLike,
     Claim,
     ContrastsLike,
+    EnginesLike,
     PaperRunsLike,
     Table2Like,
     Unchecked,
@@ -65,15 +68,18 @@ from tacitarm.experiments._paper_claims import (
     _joint_energy,
     _neutral,
     _optimum,
+    _paper_engine,
     _phase_form,
     _shares,
     _shift_everywhere,
+    paper_engine_rows,
 )
 
 __all__ = [
     "CEREBELLAR_CLAIM_IDS",
     "CLAIM_IDS",
     "CONTRAST_CLAIM_IDS",
+    "ENGINE_CLAIM_IDS",
     "VERDICTS",
     "Claim",
     "Unchecked",
@@ -91,6 +97,7 @@ def check_claims(
     *,
     contrasts: ContrastsLike | None = None,
     cerebellar: CerebellarLike | None = None,
+    engines: EnginesLike | None = None,
 ) -> list[Claim]:
     """Check every claim our runs can check, in the order of :data:`CLAIM_IDS`.
 
@@ -112,6 +119,10 @@ def check_claims(
         The result of :func:`tacitarm.experiments.cerebellar.cerebellar`, with the
         learning levels 1 and 0 among its levels. Without it the claims of
         :data:`CEREBELLAR_CLAIM_IDS` are left out.
+    engines : EnginesResult, optional
+        The result of :func:`tacitarm.experiments.engines.engines` (Table 1 on
+        ODE at the paper's settings among its settings). Without it, or where
+        ODE was skipped, the claim ``"paper-engine-energies"`` is left out.
 
     Returns
     -------
@@ -134,6 +145,9 @@ def check_claims(
     out += _energy_vs_pd(metrics)[1:]
     if table2 is not None:
         out.append(_optimum(metrics, table2))
+    engine_claim = None if engines is None else _paper_engine(engines)
+    if engine_claim is not None:
+        out.append(engine_claim)
     out += _directions(directions)[1:]
     out.append(_shift_everywhere(metrics, directions))
     out += [_phase_form(results), _neutral(results), _ff_pattern(results)]
@@ -156,16 +170,18 @@ def unchecked_claims(
     cerebellar: CerebellarLike | None = None,
     contrasts_reason: str | None = None,
     cerebellar_reason: str | None = None,
+    engines: EnginesLike | None = None,
+    engines_reason: str | None = None,
 ) -> list[Unchecked]:
     """The claims :func:`check_claims` leaves out with these arguments, and why.
 
     Parameters
     ----------
-    table2, contrasts, cerebellar
+    table2, contrasts, cerebellar, engines
         As given to :func:`check_claims`.
-    reason, contrasts_reason, cerebellar_reason : str, optional
-        Why Table 2, the contrasts or the cerebellar scale were not computed (a
-        default reason otherwise).
+    reason, contrasts_reason, cerebellar_reason, engines_reason : str, optional
+        Why Table 2, the contrasts, the cerebellar scale or the engines
+        experiment were not computed (a default reason otherwise).
 
     Returns
     -------
@@ -176,6 +192,15 @@ def unchecked_claims(
     if table2 is None:
         why = reason or "needs Table 2 (model-based optimal control), which needs casadi"
         out.append(Unchecked("optimum-energy", _OPTIMUM_TEXT, why))
+    if engines is None or _paper_engine(engines) is None:
+        skipped = [] if engines is None else paper_engine_rows(engines)
+        why = engines_reason or (
+            f"ODE was not run: {skipped[0]['reason']}"
+            if skipped
+            else "needs Table 1 on the paper's engine, ODE, at the paper's settings "
+            "(tacitarm.experiments.engines.engines; tacitarm reproduce engines)"
+        )
+        out += [Unchecked(cid, _ENGINE_TEXT, why) for cid in ENGINE_CLAIM_IDS]
     if cerebellar is None:
         why = cerebellar_reason or (
             "needs the cerebellar patient scale (tacitarm.experiments.cerebellar.cerebellar "
