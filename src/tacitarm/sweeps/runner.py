@@ -25,140 +25,40 @@ a step too large for its gains) is stored with status and class
 from __future__ import annotations
 
 import dataclasses
-import json
 import logging
-import math
 import os
-import sys
 import time
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numba
 
 from tacitarm import _validation as v
 from tacitarm._validation import ParameterError
 from tacitarm._version import __version__
-from tacitarm.spec import build_run, check_sweep, load_experiment
+from tacitarm.spec import check_sweep
 from tacitarm.sweeps import distributed
 from tacitarm.sweeps import store as st
+from tacitarm.sweeps._sweep_folder import (
+    _builder,
+    _check_folder,
+    _experiment_document,
+    _open,
+    _refuse_foreign,
+)
+from tacitarm.sweeps._sweep_progress import LINE_INTERVAL_S as LINE_INTERVAL_S
+from tacitarm.sweeps._sweep_progress import _Progress
 from tacitarm.sweeps.chunk import (
     ChunkResult,
     PluginBuilder,
     _SweptColumns,
-    classifier_name,
     compute_chunk,
-    default_chunk_size,
 )
 
 __all__ = ["ChunkResult", "PluginBuilder", "SweepSummary", "compute_chunk", "run_sweep"]
 
 log = logging.getLogger(__name__)
-
-#: Seconds between two plain progress lines when stderr is not a terminal.
-LINE_INTERVAL_S = 5.0
-
-
-# --- progress --------------------------------------------------------------------------------
-class _Progress:
-    """A tqdm bar (terminal), plain periodic lines (not a terminal), a callback, or nothing."""
-
-    def __init__(
-        self,
-        progress: Any,
-        total: int,
-        initial: int,
-        label: str,
-        stream: TextIO | None = None,
-        interval: float = LINE_INTERVAL_S,
-    ) -> None:
-        self.stream = sys.stderr if stream is None else stream
-        self.total, self.done, self.label = total, initial, label
-        self.initial = initial
-        self.callback: Callable[[int, int], Any] | None = None
-        self.bar = None
-        self.interval = interval
-        self.t0 = self.last = time.monotonic()
-        if callable(progress):
-            self.mode = "callback"
-            self.callback = progress
-        elif progress in (None, True, "auto"):
-            tty = getattr(self.stream, "isatty", None)
-            self.mode = "bar" if tty is not None and tty() else "lines"
-        elif progress in (False, "off", "none"):
-            self.mode = "off"
-        elif progress in ("bar", "lines"):
-            self.mode = progress
-        else:
-            raise ParameterError(
-                "progress must be None, True, False, 'auto', 'bar', 'lines', 'off' or a "
-                f"callable(done, total), got {progress!r}"
-            )
-        if self.mode == "bar":
-            from tqdm.auto import tqdm
-
-            self.bar = tqdm(
-                total=total,
-                initial=initial,
-                unit="run",
-                desc=label,
-                file=self.stream,
-                dynamic_ncols=True,
-                smoothing=0.1,
-            )
-        elif self.mode == "lines" and initial:
-            self._line(f"resuming: {initial} of {total} runs already done")
-
-    def _line(self, text: str) -> None:
-        try:
-            self.stream.write(f"{self.label}: {text}\n")
-            self.stream.flush()
-        except (OSError, ValueError):  # a closed pipe or stream must not stop the sweep
-            log.debug("progress stream closed; no more progress lines", exc_info=True)
-            self.mode = "off"
-
-    def update(self, n: int) -> None:
-        self.done += n
-        if self.bar is not None:
-            try:
-                self.bar.update(n)
-            except (OSError, ValueError):  # as in _line: the sweep goes on without a bar
-                self.bar, self.mode = None, "off"
-        elif self.callback is not None:
-            self.callback(self.done, self.total)
-        elif self.mode == "lines":
-            now = time.monotonic()
-            if now - self.last >= self.interval:
-                self.last = now
-                self._line(self._state(now))
-
-    def _state(self, now: float) -> str:
-        ran = self.done - self.initial
-        elapsed = max(now - self.t0, 1e-9)
-        rate = ran / elapsed
-        pct = 100.0 * self.done / self.total if self.total else 100.0
-        left = (self.total - self.done) / rate if rate > 0 else math.inf
-        eta = f"about {_duration(left)} left" if math.isfinite(left) else "time left unknown"
-        return f"{self.done}/{self.total} runs ({pct:.0f} %), {rate:.3g} runs/s, {eta}"
-
-    def close(self) -> None:
-        if self.bar is not None:
-            try:
-                self.bar.close()
-            except (OSError, ValueError):
-                self.bar = None
-        elif self.mode == "lines":
-            now = time.monotonic()
-            self._line(self._state(now).split(", about")[0] + f", {_duration(now - self.t0)}")
-
-
-def _duration(seconds: float) -> str:
-    if seconds < 90:
-        return f"{seconds:.0f} s"
-    if seconds < 5400:
-        return f"{seconds / 60:.0f} min"
-    return f"{seconds / 3600:.1f} h"
 
 
 # --- the sweep -------------------------------------------------------------------------------
@@ -253,164 +153,6 @@ class SweepSummary:
         return " ".join(parts)
 
 
-def _experiment_document(experiment: Any) -> dict[str, Any]:
-    """The resolved experiment as the manifest stores it: name, description, run, sweep."""
-    doc: dict[str, Any] = {"name": getattr(experiment, "name", None), "run": experiment.run}
-    for attr in ("description", "sweep"):
-        value = getattr(experiment, attr, None)
-        if value is not None:
-            doc[attr] = value
-    plugins = tuple(getattr(experiment, "plugins", ()))
-    if plugins:
-        doc["plugins"] = {"modules": list(plugins)}
-    return doc
-
-
-def _builder(experiment: Any) -> Callable[[Mapping[str, Any]], Any]:
-    """``spec -> Run``: the experiment's own ``build_run`` if it has one, else the loader's
-    (with its plugins, imported wherever the runs are built)."""
-    fn = getattr(experiment, "build_run", None)
-    if callable(fn):
-        return fn
-    plugins = tuple(getattr(experiment, "plugins", ()))
-    return PluginBuilder(plugins) if plugins else build_run
-
-
-def _rebuild(document: Mapping[str, Any]) -> Any:
-    """The :class:`~tacitarm.spec.Experiment` a manifest's document describes."""
-    sweep = document.get("sweep") or {}
-    table: dict[str, Any] = {k: {"values": list(v)} for k, v in sweep.get("grid", {}).items()}
-    if sweep.get("sample") is not None:
-        table["sample"] = dict(sweep["sample"])
-    data: dict[str, Any] = {"name": document.get("name") or "experiment", "run": document["run"]}
-    if document.get("plugins"):
-        data["plugins"] = dict(document["plugins"])
-    if document.get("description"):
-        data["description"] = document["description"]
-    if table:
-        data["sweep"] = table
-    return load_experiment(data)
-
-
-def _changes(experiment: Any, manifest: Mapping[str, Any], document: Mapping[str, Any]):
-    """What changed from the folder's experiment to ``experiment``, one line per change."""
-    old_doc = manifest.get("experiment", {})
-    lines: list[str] = []
-    describe = getattr(experiment, "describe_changes", None)
-    if callable(describe):
-        try:
-            lines = [str(x) for x in describe(_rebuild(old_doc))]
-        except Exception:  # an older document, or not a loader Experiment: the plain diff
-            log.debug("describe_changes failed; using the document diff", exc_info=True)
-            lines = []
-    if not lines:
-        lines = st.describe_document_changes(old_doc, _json_round_trip(document))
-    return lines
-
-
-def _json_round_trip(doc: Mapping[str, Any]) -> Any:
-    return json.loads(json.dumps(st._jsonable(doc)))
-
-
-def _refuse_foreign(root: Path) -> None:
-    """Refuse a folder without a manifest that holds anything but the store's own files."""
-    if not st.is_empty_folder(root):
-        raise st.StoreError(
-            f"{str(root)!r} is not empty and is not a tacitarm sweep folder (no "
-            f"{st.MANIFEST}); choose a new or empty output folder"
-        )
-
-
-def _open(
-    root: Path,
-    experiment: Any,
-    total: int,
-    chunk_size: int | None,
-    document: Mapping[str, Any],
-    version: str,
-    local: bool = False,
-) -> tuple[dict[str, Any], bool]:
-    """Create the manifest of a new sweep or check that ``root`` holds this one."""
-    digest = experiment.digest()
-    if os.path.lexists(root / st.MANIFEST):
-        manifest = st.read_manifest(root)
-        if manifest.get("digest") != digest:
-            lines = _changes(experiment, manifest, document)
-            what = "; ".join(lines[:12]) + (" ..." if len(lines) > 12 else "")
-            raise st.StoreError(
-                f"{str(root)!r} holds another experiment ({manifest.get('name')!r}, digest "
-                f"{str(manifest.get('digest'))[:12]}), not this one ({experiment.name!r}, "
-                f"digest {digest[:12]}); what changed: {what or 'the digest only'}. "
-                "Choose a new output folder, or remove this one to start over."
-            )
-        if manifest.get("tacitarm_version") != version:
-            raise st.StoreError(
-                f"{str(root)!r} was written by tacitarm {manifest.get('tacitarm_version')}, "
-                f"this is tacitarm {version}: the results would mix versions. Choose a new "
-                "output folder, or remove this one to start over."
-            )
-        if chunk_size is not None and chunk_size != manifest["chunk_size"]:
-            raise st.StoreError(
-                f"{str(root)!r} was started with chunk_size = {manifest['chunk_size']} "
-                f"(--chunk-size on the command line), got {chunk_size}; leave it out to "
-                "resume"
-            )
-        if manifest["runs"] != total:
-            raise st.StoreError(
-                f"{str(root)!r} expects {manifest['runs']} runs, the experiment has {total}"
-            )
-        return manifest, True
-    _refuse_foreign(root)
-    size = default_chunk_size(total, local=local) if chunk_size is None else chunk_size
-    manifest = st.new_manifest(
-        name=str(experiment.name),
-        digest=digest,
-        experiment=document,
-        version=version,
-        chunk_size=size,
-        runs=total,
-        swept_columns=list(experiment.swept_columns()),
-        classifier=classifier_name(),
-    )
-    st.write_manifest(root, manifest)
-    return manifest, False
-
-
-def _check_folder(
-    root: Path, manifest: dict[str, Any]
-) -> tuple[dict[str, Any], set[int], list[str]]:
-    """Check what ``root`` holds against ``manifest``; forget what must be computed again.
-
-    Returns the manifest (rewritten where something is to be computed again),
-    the chunks that are done, and one line per file found missing, damaged
-    or not this sweep's (each logged as a warning).
-    """
-    repaired: list[str] = []
-    if manifest.get("format_version") != st.FORMAT_VERSION:
-        manifest, notes = st.upgrade_manifest(root, manifest)
-        for note in notes:
-            log.warning("%s: computed again", note)
-        repaired.extend(notes)
-    n_chunks = int(manifest["chunks"])
-    if manifest.get("complete"):
-        problems = st.verify_tables(root, manifest)
-        if not problems:
-            return manifest, set(range(n_chunks)), repaired
-        for p in problems:
-            log.warning("%s: the sweep computes its chunks again", p)
-        repaired.extend(problems)
-        manifest = st.reopen_damaged(root, manifest)
-    chunks = root / st.CHUNKS
-    chunks.mkdir(exist_ok=True)
-    st.check_own_paths(root)
-    done, bad = st.verify_chunks(root, manifest)
-    for p in bad.values():
-        log.warning("%s: computed again", p)
-    repaired.extend(bad.values())
-    st.forget_chunks(root, manifest, bad)
-    return manifest, done, repaired
-
-
 def run_sweep(
     experiment: Any,
     out_dir: str | os.PathLike[str],
@@ -449,7 +191,7 @@ def run_sweep(
         ``LocalCluster``, the cores divided by ``workers``; on a cluster,
         each worker's numba setting).
     chunk_size : int, optional
-        Runs per chunk (default: :func:`default_chunk_size`, ``local`` when
+        Runs per chunk (default: :func:`~tacitarm.sweeps.chunk.default_chunk_size`, ``local`` when
         neither ``workers`` nor ``scheduler`` is given; on resume, the
         folder's, and another value is refused).
     progress : None, bool, str or callable
