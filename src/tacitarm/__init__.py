@@ -20,6 +20,7 @@ from tacitarm.controllers import (
     ControlOutput,
     DesiredTable,
     DesiredTrajectory,
+    ExternalTorque,
     FeedbackController,
     FELController,
     FELGains,
@@ -36,7 +37,7 @@ from tacitarm.kernel import Kernel
 from tacitarm.metrics import cycle_metrics
 from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task, scenario
 from tacitarm.result import SimulationDiverged, SimulationResult
-from tacitarm.simulation import BatchResult, Run, simulate, simulate_batch
+from tacitarm.simulation import BatchResult, Run, Session, SessionStep, simulate, simulate_batch
 from tacitarm.spec import RunSpec, load_experiment
 from tacitarm.tasks import TASKS, CentreOutTask, LineTask, Task, multidirectional
 
@@ -54,6 +55,7 @@ __all__ = [
     "DesiredTable",
     "DesiredTrajectory",
     "Engine",
+    "ExternalTorque",
     "FELController",
     "FELGains",
     "FeedbackController",
@@ -70,6 +72,8 @@ __all__ = [
     "RunSpec",
     "ScheduledField",
     "Segment",
+    "Session",
+    "SessionStep",
     "SimulationDiverged",
     "SimulationResult",
     "StateFELController",

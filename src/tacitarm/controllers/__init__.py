@@ -1,6 +1,7 @@
 """Controllers, blind to the dynamics: they see an :class:`Observation` and return torques."""
 
 from tacitarm.controllers.base import CONTROLLERS, Controller, ControlOutput, Observation
+from tacitarm.controllers.external import ExternalTorque
 from tacitarm.controllers.feedback import (
     FeedbackController,
     TacitLearningController,
@@ -16,6 +17,7 @@ __all__ = [
     "Controller",
     "DesiredTable",
     "DesiredTrajectory",
+    "ExternalTorque",
     "FELController",
     "FELGains",
     "FeedbackController",

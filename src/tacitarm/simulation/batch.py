@@ -52,6 +52,7 @@ __all__ = [
     "BatchResult",
     "Run",
     "check_memory",
+    "collect",
     "execute",
     "parse_record",
     "physical_memory",
@@ -349,6 +350,12 @@ def simulate_batch(
     check_memory(prepared, mode, stride)
     check_batch_stability(prepared)
     execute(prepared, record, threads)
+    return collect(prepared, runs, record)
+
+
+def collect(prepared: Sequence[_Prepared], runs: Sequence[Run], record: str) -> BatchResult:
+    """The :class:`BatchResult` of executed runs (shared by :class:`tacitarm.Session`)."""
+    mode, stride = parse_record(record)
     results = None
     segments: list[Any] = []
     if mode != "cycles":
