@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+from collections.abc import Mapping
+from typing import Any
 
 from tacitarm.engines import ENGINES
 
@@ -26,14 +28,20 @@ RUN_OVERHEAD_S = 0.25e-3
 FIXED_OVERHEAD_S = 0.5
 
 
-def step_cost_factor(engine: str, integrator: str) -> float:
+def step_cost_factor(
+    engine: str, integrator: str, options: Mapping[str, Any] | None = None
+) -> float:
     """Cost of an arm step relative to :data:`STEP_COST_S` on ``engine`` with ``integrator``.
 
     Read from the engine's registration (meta ``costs``, measured where it is
     registered). An engine that states no cost for the integrator counts as
-    the native Euler step (1.0), with one log message saying so.
+    the native Euler step (1.0), with one log message saying so. With
+    ``options`` (a run's ``engine_options``), an engine's meta ``option_cost``,
+    ``callable(options) -> factor``, scales it (ODE's quick stepper costs more
+    than its world stepper).
     """
-    costs = ENGINES.get(engine, "run.engine").meta.get("costs", {})
+    part = ENGINES.get(engine, "run.engine")
+    costs = part.meta.get("costs", {})
     if integrator not in costs:
         log.warning(
             "engine %r states no step cost for integrator %r; the estimate counts it as 1",
@@ -41,4 +49,8 @@ def step_cost_factor(engine: str, integrator: str) -> float:
             integrator,
         )
         return 1.0
-    return float(costs[integrator])
+    factor = float(costs[integrator])
+    scale = part.meta.get("option_cost")
+    if options and scale is not None:
+        factor *= float(scale(options))
+    return factor

@@ -438,15 +438,29 @@ def _summary(options) -> str:
     return ", ".join(parts)
 
 
+def _option_cost(options) -> float:
+    """The step's cost relative to the world stepper's (``option_cost`` of the registration).
+
+    Measured (two 20 s PD runs on one thread, compiled loop, the loaded 2-core
+    development machine): dWorldStep 13.1 us a step, dWorldQuickStep at its 20
+    iterations 34.4-34.8 us, so 2.6; other iteration counts are scaled linearly in
+    the iterations (1 + 1.6 * iterations / 20: not measured).
+    """
+    if options.get("stepper", "world") != "quick":
+        return 1.0
+    return 1.0 + 1.6 * options.get("quick_iterations", DEFAULT_QUICK_ITERATIONS) / 20.0
+
+
 # Step cost relative to the native semi-implicit Euler step, measured on 3 runs each of 20 s
 # of the paper's PD task on one loaded 2-core machine, both in the compiled loop: native
 # 0.21-0.44 us a step, ODE (dWorldStep) 11-13 us, so about 40. The plain-Python loop on ODE
-# (a controller without a kernel) took 320-360 us a step.
+# (a controller without a kernel) took 320-360 us a step. The quick stepper: _option_cost.
 ENGINES.register(
     "ode",
     OdeEngine,
     params=OPTIONS,
     description="the Open Dynamics Engine (needs the ODE library: apt install libode8)",
     costs={"semi_implicit_euler": 40.0},
+    option_cost=_option_cost,
     summary=_summary,
 )
