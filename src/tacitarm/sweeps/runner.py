@@ -49,12 +49,7 @@ from tacitarm.sweeps._sweep_folder import (
 )
 from tacitarm.sweeps._sweep_progress import LINE_INTERVAL_S as LINE_INTERVAL_S
 from tacitarm.sweeps._sweep_progress import _Progress
-from tacitarm.sweeps.chunk import (
-    ChunkResult,
-    PluginBuilder,
-    _SweptColumns,
-    compute_chunk,
-)
+from tacitarm.sweeps.chunk import ChunkResult, PluginBuilder, _SweptColumns, compute_chunk
 
 __all__ = ["ChunkResult", "PluginBuilder", "SweepSummary", "compute_chunk", "run_sweep"]
 
