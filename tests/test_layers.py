@@ -35,6 +35,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("paper",),
     ("spec",),
     ("analysis", "optimal"),
+    ("envs",),
     ("sweeps",),
     ("plots",),
     ("experiments",),

@@ -53,6 +53,9 @@ OBSERVATION_FIELDS = (
     ("target_velocity", 2, "m/s"),
 )
 
+#: The status code of a lane that sits out one call of :meth:`Session.advance`.
+_HELD = 99
+
 #: Names of the parts of the key that lanes of one session must share.
 _KEY_FIELDS = (
     "delay (given or not)",
@@ -386,8 +389,8 @@ class Session:
         self._call(0)
         return self._obs.copy()
 
-    def advance(self, n_steps: int, torque: Any = None) -> SessionStep:
-        """Advance every running lane by ``n_steps`` steps.
+    def advance(self, n_steps: int, torque: Any = None, *, lanes: Any = None) -> SessionStep:
+        """Advance the running lanes by ``n_steps`` steps.
 
         Parameters
         ----------
@@ -397,6 +400,9 @@ class Session:
             External joint torque [N m], held over the steps, added to each
             lane's controller command (the same for every lane, or one row
             each); finite. Default: none.
+        lanes : int or sequence of int, optional
+            Advance only these lanes (default: all); the others keep their
+            step and state (their interval sums are zero).
 
         Returns
         -------
@@ -424,7 +430,18 @@ class Session:
                     f"{self._horizon} steps ({self._horizon * self.dt:g} s), which a "
                     f"record {self._record!r} holds; record 'none' or 'cycles' runs on"
                 )
-        self._call(n_steps)
+        if lanes is None:
+            self._call(n_steps)
+        else:
+            idx = _lanes_of(lanes, self.n_lanes)
+            held = np.ones(self.n_lanes, dtype=bool)
+            held[idx] = False
+            held &= self._status[:, 0] == _loopparts.OK
+            self._status[held, 0] = _HELD  # the loop skips a lane whose code is not OK
+            try:
+                self._call(n_steps)
+            finally:
+                self._status[held, 0] = _loopparts.OK
         return SessionStep(
             self._status[:, 1] * self.dt,
             self._obs.copy(),

@@ -1,0 +1,259 @@
+"""The options of the reaching environments, checked in one place, and what they build.
+
+:class:`ReachConfig` is what ``gymnasium.make("tacitarm/LineReach-v0", **options)``
+and ``gymnasium.make_vec(...)`` take; :class:`ReachCore` turns one into the
+run description, the compiled :class:`tacitarm.Session`, the spaces and the
+reward that the single and the vector environment share (so their lanes give
+the same bits).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm.simulation.session import Session, SessionStep
+from tacitarm.spec.runspec import RunSpec
+
+__all__ = ["ACTION_MODES", "CENTRE_OUT_TASK", "ReachConfig", "ReachCore"]
+
+ACTION_MODES = ("torque", "residual")
+
+#: The centre-out task of ``tacitarm/CentreOut-v0`` (8 targets 10 cm from the
+#: middle of the paper's workspace, trials of 3 s).
+CENTRE_OUT_TASK: Mapping[str, Any] = {
+    "kind": "centre_out",
+    "centre": [0.3, -0.3],
+    "radius_m": 0.1,
+    "n_targets": 8,
+    "n_trials": 1000,
+    "hold_s": 0.5,
+    "reach_s": 1.0,
+    "dwell_s": 0.5,
+    "back_s": 1.0,
+    "seed": 1,
+}
+
+
+@dataclass(frozen=True)
+class ReachConfig:
+    """Options of a reaching environment (all SI).
+
+    Parameters
+    ----------
+    task : str or mapping
+        ``"line"`` (the paper's cyclic line), ``"centre_out"``
+        (:data:`CENTRE_OUT_TASK`), or a run description's task table.
+    load_kg : float
+        Mass in the hand [kg].
+    arm : mapping, optional
+        Arm keys of a run description (``arm``, ``mass_scale``, ``com``, ...);
+        default: the paper's arm.
+    control_interval_s : float
+        Time one action is held [s], a whole number of physics steps (default
+        10 ms: 10 steps of 1 ms).
+    episode_s : float
+        Episode length [s], a whole number of control intervals; an episode
+        is truncated there.
+    dt_s : float
+        Physics step [s].
+    delay_s : float, optional
+        Sensory delay [s] of what the agent and the controller sense.
+    motor_noise : float, optional
+        Signal-dependent motor noise [-] on the applied torque; its seed comes
+        from the environment's seeded generator at each reset.
+    action : {"torque", "residual"}
+        ``"torque"``: the action is the whole joint torque (the ``"external"``
+        controller commands nothing); ``"residual"``: it is added to what
+        ``base_controller`` commands.
+    base_controller : str
+        The registered controller of ``"residual"`` (default ``"tacit"``).
+    gains : mapping, optional
+        Its gains (a run description's ``gains`` table).
+    max_torque : float or sequence of float
+        Bound of the action per joint [N m]; an action beyond it is clipped
+        and ``info["action_clipped"]`` says so.
+    error_weight : float
+        Weight [1/(m^2 s)] of the integral of the squared endpoint error.
+    energy_weight : float
+        Weight [1/J] of the energy ``sum |tau qd| dt`` of the applied torque.
+    max_error_m : float
+        An interval whose RMS endpoint error exceeds this [m] ends the
+        episode (terminated), as does a diverged simulation.
+    """
+
+    task: Any = "line"
+    load_kg: float = 0.0
+    arm: Mapping[str, Any] | None = None
+    control_interval_s: float = 0.01
+    episode_s: float = 10.0
+    dt_s: float = 1e-3
+    delay_s: float | None = None
+    motor_noise: float | None = None
+    action: str = "torque"
+    base_controller: str = "tacit"
+    gains: Mapping[str, Any] | None = None
+    max_torque: Any = 10.0
+    error_weight: float = 1000.0
+    energy_weight: float = 1.0
+    max_error_m: float = 0.5
+
+    @classmethod
+    def from_options(cls, options: Mapping[str, Any]) -> ReachConfig:
+        """A config from keyword options; an unknown key raises, naming the allowed ones."""
+        known = [f.name for f in dataclasses.fields(cls)]
+        for key in options:
+            if key not in known:
+                raise v.ParameterError(
+                    f"unknown environment option {key!r}; allowed: {', '.join(known)}"
+                )
+        return cls(**dict(options))
+
+    def __post_init__(self) -> None:
+        v.real("load_kg [kg]", self.load_kg, nonnegative=True)
+        v.real("control_interval_s [s]", self.control_interval_s, positive=True)
+        v.real("episode_s [s]", self.episode_s, positive=True)
+        v.real("dt_s [s]", self.dt_s, positive=True)
+        v.choice("action", self.action, ACTION_MODES)
+        if not isinstance(self.base_controller, str):
+            raise v.ParameterError(
+                f"base_controller must be a controller name, got {self.base_controller!r}"
+            )
+        v.real("error_weight [1/(m^2 s)]", self.error_weight, nonnegative=True)
+        v.real("energy_weight [1/J]", self.energy_weight, nonnegative=True)
+        v.real("max_error_m [m]", self.max_error_m, positive=True)
+        if not isinstance(self.task, (str, Mapping)):
+            raise v.ParameterError(
+                f"task must be 'line', 'centre_out' or a task table, got {self.task!r}"
+            )
+        if isinstance(self.task, str):
+            v.choice("task", self.task, ("line", "centre_out"))
+        steps = v.whole_steps(self.control_interval_s, self.dt_s)
+        if steps is None:
+            raise v.ParameterError(
+                f"control_interval_s [s] = {self.control_interval_s!r} must be a whole number "
+                f"of steps of dt_s [s] = {self.dt_s!r}"
+            )
+        if v.whole_steps(self.episode_s, self.control_interval_s) is None:
+            raise v.ParameterError(
+                f"episode_s [s] = {self.episode_s!r} must be a whole number of control "
+                f"intervals of {self.control_interval_s!r} s"
+            )
+
+    def run_table(self) -> dict[str, Any]:
+        """The run description of one episode (a ``[run]`` table)."""
+        table: dict[str, Any] = dict(self.arm or {})
+        table["load_kg"] = float(self.load_kg)
+        table["controller"] = "external" if self.action == "torque" else self.base_controller
+        if self.gains is not None:
+            table["gains"] = dict(self.gains)
+        if isinstance(self.task, Mapping):
+            table["task"] = dict(self.task)
+        elif self.task == "centre_out":
+            table["task"] = dict(CENTRE_OUT_TASK)
+        table["duration_s"] = float(self.episode_s)
+        table["dt_s"] = float(self.dt_s)
+        if self.delay_s is not None:
+            table["delay_s"] = float(self.delay_s)
+        if self.motor_noise is not None:
+            table["motor_noise"] = float(self.motor_noise)
+        return table
+
+
+class ReachCore:
+    """What a single and a vector environment share: the run, the session, the reward.
+
+    Parameters
+    ----------
+    config : ReachConfig
+        The options.
+    lanes : int
+        Lanes of the session (1 for a single environment).
+    threads : int, optional
+        numba threads of the session.
+    """
+
+    def __init__(self, config: ReachConfig, lanes: int, threads: int | None = None) -> None:
+        self.config = config
+        try:
+            spec = RunSpec.from_dict(config.run_table())
+        except v.ParameterError as exc:
+            raise v.ParameterError(f"environment options: {exc}") from None
+        self.spec = spec
+        self.session = Session([spec.to_run() for _ in range(lanes)], threads=threads)
+        self.n = self.session.n_joints
+        self.dt = self.session.dt
+        self.steps_per_action = int(v.whole_steps(config.control_interval_s, config.dt_s))
+        self.max_actions = int(v.whole_steps(config.episode_s, config.control_interval_s))
+        bound = np.broadcast_to(np.asarray(config.max_torque, dtype=np.float64), (self.n,))
+        if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
+            raise v.ParameterError(
+                f"max_torque [N m] must be positive and finite (one value or one a joint), "
+                f"got {config.max_torque!r}"
+            )
+        self.max_torque = bound.copy()
+        self.obs_size = 2 * self.n + 6
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds of one observation: angles wrapped to no range, speeds to ``max_speed``."""
+        high = np.full(self.obs_size, np.inf)
+        return -high, high
+
+    def check_actions(self, action: Any, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
+        """The action as float64 of ``shape``, clipped to the bounds, and where it was clipped."""
+        try:
+            arr = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise v.ParameterError(
+                f"action must be joint torques [N m] of shape {shape}, got {action!r:.80}"
+            ) from None
+        if arr.shape != shape:
+            raise v.ParameterError(
+                f"action must be joint torques [N m] of shape {shape}, got shape {arr.shape}"
+            )
+        if not np.all(np.isfinite(arr)):
+            raise v.ParameterError(
+                f"action must be finite torques [N m], got {arr.tolist()!r:.120}"
+            )
+        clipped = np.clip(arr, -self.max_torque, self.max_torque)
+        where = np.any(clipped != arr, axis=-1)
+        return clipped, where
+
+    def reward(self, step: SessionStep) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """Rewards and the info of one interval (arrays over the lanes)."""
+        w = step.window
+        dt = self.dt
+        steps = np.maximum(w[:, 0], 1.0)
+        error_sq = w[:, 1] * dt
+        energy = w[:, 2] * dt
+        reward = -(self.config.error_weight * error_sq + self.config.energy_weight * energy)
+        info = {
+            "t_s": step.t,
+            "error_rms_m": np.sqrt(w[:, 1] / steps),
+            "error_sq_integral_m2s": error_sq,
+            "energy_j": energy,
+            "energy_fb_j": w[:, 3] * dt,
+            "energy_ff_j": w[:, 4] * dt,
+            "energy_agent_j": w[:, 5] * dt,
+            "ok": step.ok,
+        }
+        return reward, info
+
+    def ended(
+        self, step: SessionStep, info: Mapping[str, np.ndarray]
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(terminated, truncated) per lane after an interval."""
+        rms = info["error_rms_m"]
+        terminated = ~step.ok | ~np.isfinite(rms) | (rms > self.config.max_error_m)
+        truncated = ~terminated & (self.session.steps >= self.max_actions * self.steps_per_action)
+        return terminated, truncated
+
+    @staticmethod
+    def noise_seed(rng: np.random.Generator) -> int:
+        """A lane's motor-noise seed, drawn from its environment's generator."""
+        return int(rng.integers(0, 2**62))

@@ -1,0 +1,111 @@
+"""A native vector environment: N lanes stepped in one compiled call over numba threads.
+
+``gymnasium.make_vec("tacitarm/LineReach-v0", num_envs=N,
+vectorization_mode="vector_entry_point")`` builds :class:`ReachVectorEnv`:
+one :class:`tacitarm.Session` of N lanes, not N Python environments. Lane
+``i`` gives the bits of a single :class:`~tacitarm.envs.ReachEnv` seeded
+with ``seed + i`` (a test). Autoreset is Gymnasium's next-step mode: the
+step after a lane's episode ended resets that lane (its action is ignored,
+its reward is 0, and it is neither terminated nor truncated).
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ClosedEnvironmentError, ResetNeeded
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from tacitarm import _validation as v
+from tacitarm.envs.config import ReachConfig, ReachCore
+
+__all__ = ["ReachVectorEnv"]
+
+
+class ReachVectorEnv(VectorEnv):
+    """N reaching environments in one compiled session.
+
+    Parameters
+    ----------
+    num_envs : int
+        Lanes (>= 1).
+    threads : int, optional
+        numba threads (default: all cores).
+    **options
+        The fields of :class:`tacitarm.envs.ReachConfig`.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": [],
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(self, num_envs: int = 1, threads: int | None = None, **options: Any) -> None:
+        self.num_envs = v.integer("num_envs", num_envs, minimum=1)
+        self.config = ReachConfig.from_options(options)
+        self._core = ReachCore(self.config, lanes=self.num_envs, threads=threads)
+        low, high = self._core.observation_bounds()
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float64)
+        bound = self._core.max_torque
+        self.single_action_space = spaces.Box(-bound, bound, dtype=np.float64)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(num_envs)]
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+        self._closed = False
+
+    def reset(
+        self, *, seed: int | list[int] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every lane; ``seed`` seeds lane ``i`` with ``seed + i`` (or one seed each)."""
+        if self._closed:
+            raise ClosedEnvironmentError("reset on a closed environment")
+        if options:
+            raise v.ParameterError(f"the vector environment takes no reset options, got {options}")
+        if seed is not None:
+            seeds = [seed + i for i in range(self.num_envs)] if np.ndim(seed) == 0 else list(seed)
+            if len(seeds) != self.num_envs:
+                raise v.ParameterError(
+                    f"seed must be an int or {self.num_envs} ints, got {len(seeds)}"
+                )
+            self._rngs = [seeding.np_random(int(s))[0] for s in seeds]
+        noise = [self._core.noise_seed(r) for r in self._rngs]
+        obs = self._core.session.reset(seed=noise)
+        self._autoreset[:] = False
+        self._started = True
+        return obs, {"t_s": np.zeros(self.num_envs)}
+
+    def step(self, actions: Any):
+        """One control interval of every lane (next-step autoreset)."""
+        if self._closed:
+            raise ClosedEnvironmentError("step on a closed environment")
+        if not self._started:
+            raise ResetNeeded("call reset() before step()")
+        core = self._core
+        torque, clipped = core.check_actions(actions, (self.num_envs, core.n))
+        again = np.flatnonzero(self._autoreset)
+        if again.size:
+            core.session.reset(again, seed=[core.noise_seed(self._rngs[i]) for i in again])
+            going = np.flatnonzero(~self._autoreset)
+            step = core.session.advance(core.steps_per_action, torque, lanes=going)
+        else:
+            step = core.session.advance(core.steps_per_action, torque)
+        reward, info = core.reward(step)
+        terminated, truncated = core.ended(step, info)
+        if again.size:
+            reward[again] = 0.0
+            terminated[again] = False
+            truncated[again] = False
+        self._autoreset = terminated | truncated
+        info["action_clipped"] = clipped
+        info["autoreset"] = np.isin(np.arange(self.num_envs), again)
+        return step.observation, reward, terminated, truncated, info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Release the session; a later reset or step raises."""
+        self._closed = True

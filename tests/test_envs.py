@@ -1,0 +1,153 @@
+"""Gymnasium environments on the compiled session (issue 23)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import warnings
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+from tacitarm import ParameterError, RunSpec, Session  # noqa: E402
+from tacitarm.envs import ENV_IDS, ReachEnv, ReachVectorEnv  # noqa: E402
+
+pytestmark = pytest.mark.filterwarnings("ignore::UserWarning")
+
+
+def actions(seed: int, count: int, lanes: int | None = None, scale: float = 2.0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    shape = (count, 3) if lanes is None else (count, lanes, 3)
+    return rng.uniform(-scale, scale, size=shape)
+
+
+@pytest.mark.parametrize("env_id", sorted(ENV_IDS))
+def test_check_env_passes_for_every_registered_id(env_id):
+    from gymnasium.utils.env_checker import check_env
+
+    env = gym.make(env_id)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    assert env.observation_space.contains(obs)
+
+
+def test_a_seeded_reset_gives_the_same_bits_here_and_in_another_process():
+    env = gym.make("tacitarm/LineReach-v0", motor_noise=0.05)
+    code = (
+        "import numpy as np, gymnasium as gym, tacitarm.envs\n"
+        "env = gym.make('tacitarm/LineReach-v0', motor_noise=0.05)\n"
+        "env.reset(seed=11)\n"
+        "rng = np.random.default_rng(5)\n"
+        "for _ in range(40):\n"
+        "    obs, r, *_ = env.step(rng.uniform(-2, 2, 3))\n"
+        "print(repr(obs.tobytes().hex()), repr(r))\n"
+    )
+
+    def here():
+        env.reset(seed=11)
+        rng = np.random.default_rng(5)
+        for _ in range(40):
+            obs, r, *_ = env.step(rng.uniform(-2, 2, 3))
+        return f"{obs.tobytes().hex()!r} {r!r}"
+
+    first = here()
+    assert here() == first
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == first
+
+
+def test_vector_lanes_equal_single_envs_bit_for_bit_with_autoreset():
+    """Lane i of the native vector env is the single env seeded seed + i, autoreset included."""
+    lanes, count = 3, 230
+    opts = {"episode_s": 2.0, "motor_noise": 0.03, "delay_s": 0.02}
+    venv = gym.make_vec(
+        "tacitarm/LineReach-v0",
+        num_envs=lanes,
+        vectorization_mode="vector_entry_point",
+        **opts,
+    )
+    acts = actions(1, count, lanes)
+    vobs, _ = venv.reset(seed=20)
+    v_obs, v_rew, v_end = [vobs], [], []
+    for a in acts:
+        o, r, te, tr, _info = venv.step(a)
+        v_obs.append(o)
+        v_rew.append(r)
+        v_end.append(te | tr)
+    assert np.any(np.array(v_end)), "the episodes of 2 s end within 230 intervals of 10 ms"
+    for i in range(lanes):
+        env = gym.make("tacitarm/LineReach-v0", **opts)
+        obs, _ = env.reset(seed=20 + i)
+        assert np.array_equal(obs, v_obs[0][i])
+        ended = False
+        for k, a in enumerate(acts):
+            if ended:  # next-step autoreset: this step resets the lane
+                obs, _ = env.reset()
+                r, ended = 0.0, False
+            else:
+                obs, r, te, tr, _ = env.step(a[i])
+                ended = te or tr
+            assert np.array_equal(obs, v_obs[k + 1][i]), (i, k)
+            assert r == v_rew[k][i], (i, k)
+
+
+def test_residual_over_tacit_with_zero_action_is_the_tacit_run():
+    env = ReachEnv(action="residual", base_controller="tacit", load_kg=0.5)
+    obs, _ = env.reset(seed=0)
+    for _ in range(300):
+        obs, *_ = env.step(np.zeros(3))
+    alone = Session(RunSpec.from_dict({"controller": "tacit", "load_kg": 0.5, "duration_s": 10.0}))
+    alone.advance(3000)
+    assert np.array_equal(obs, alone.observation()[0])
+
+
+def test_clipped_actions_are_shown_and_a_strayed_hand_terminates():
+    env = ReachEnv(max_torque=1.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step([5.0, 0.0, 0.0])
+    assert info["action_clipped"] and info["action_applied"].tolist() == [1.0, 0.0, 0.0]
+    _, _, _, _, info = env.step([0.5, 0.0, 0.0])
+    assert not info["action_clipped"]
+    env = ReachEnv(max_error_m=0.05)
+    env.reset(seed=0)
+    ended = False
+    for _ in range(100):
+        _, _, terminated, _truncated, info = env.step([0.0, 0.0, 0.0])
+        if terminated:
+            ended = True
+            break
+    assert ended and info["error_rms_m"] > 0.05
+
+
+def test_bad_input_is_named():
+    from gymnasium.error import ClosedEnvironmentError, ResetNeeded
+
+    env = ReachEnv()
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(3))
+    env.reset(seed=0)
+    with pytest.raises(ParameterError, match=r"shape \(3,\), got shape \(2,\)"):
+        env.step(np.zeros(2))
+    with pytest.raises(ParameterError, match="finite"):
+        env.step([np.nan, 0.0, 0.0])
+    with pytest.raises(ParameterError, match="finite"):
+        env.step([np.inf, 0.0, 0.0])
+    env.close()
+    with pytest.raises(ClosedEnvironmentError):
+        env.step(np.zeros(3))
+    with pytest.raises(ParameterError, match="unknown environment option 'lod_kg'"):
+        ReachEnv(lod_kg=0.5)
+    with pytest.raises(ParameterError, match="control_interval_s"):
+        ReachEnv(control_interval_s=0.0105)
+    with pytest.raises(ParameterError, match="action"):
+        ReachEnv(action="velocity")
+    venv = ReachVectorEnv(num_envs=2)
+    with pytest.raises(ResetNeeded):
+        venv.step(np.zeros((2, 3)))
+    venv.reset(seed=0)
+    with pytest.raises(ParameterError, match=r"shape \(2, 3\)"):
+        venv.step(np.zeros(3))
