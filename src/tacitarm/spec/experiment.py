@@ -2,43 +2,45 @@
 
 from __future__ import annotations
 
-import hashlib
-import itertools
 import json
 import math
 import os
-import stat
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError, _fmt
 from tacitarm._validation import int_at as _int
 from tacitarm._validation import quote_key as _quote
 from tacitarm._validation import table_at as _table
 from tacitarm._validation import unknown_keys as _unknown
+from tacitarm.spec._expansion import COST_KEYS as COST_KEYS
+from tacitarm.spec._expansion import COST_POINTS as COST_POINTS
+from tacitarm.spec._expansion import VALUE_CHECKS, _Expansion
+from tacitarm.spec._experiment_file import (
+    _TOP_KEYS,
+    _check_depth,
+    _document,
+    _load_file_plugins,
+    _read,
+)
+from tacitarm.spec._experiment_file import MAX_DEPTH as MAX_DEPTH
 from tacitarm.spec.cost import (
     FIXED_OVERHEAD_S,
     RUN_OVERHEAD_S,
     STEP_COST_S,
     step_cost_factor,
 )
-from tacitarm.spec.run import _canonical, _dump, _sweep_path, build_run, resolve_run
+from tacitarm.spec.run import _dump, _sweep_path, build_run, resolve_run
 from tacitarm.spec.sweep import (
     MAX_RUNS,
-    _apply,
     _check_path,
     _check_real_target,
     _check_value,
     _expand_values,
     _flatten_sweep,
     _parse_sample,
-    _point_text,
-    _points,
-    _samples,
 )
 
 
@@ -257,255 +259,6 @@ def _flat(d: Mapping[str, Any], prefix: str) -> dict[str, Any]:
     return out
 
 
-# --- the runs, expanded on first use ----------------------------------------------------------
-#: Keys of [run] that a run's cost (:meth:`Experiment.total_steps`) depends on: its resolved
-#: duration, step, engine and integrator come from these alone (a task sets the default
-#: duration: a centre-out task runs all its trials).
-COST_KEYS = ("duration_s", "dt_s", "engine", "integrator", "task")
-#: Swept values ``load_experiment(expand=False)`` checks on their own, at most; the run
-#: tables, resolved on first use, check every one. Each check resolves a run table
-#: (about 1 ms here), so that a dry run of a sweep of 10^6 values stays within seconds.
-VALUE_CHECKS = 1000
-#: Distinct values of the cost keys up to which the cost of an unexpanded sweep is
-#: computed from its grid (one run table resolved each); beyond, every run is resolved.
-COST_POINTS = 1000
-
-
-def _spread(n: int, k: int) -> list[int]:
-    """``min(n, k)`` indices of ``range(n)`` spread evenly, the first and the last included."""
-    if n <= k:
-        return list(range(n))
-    return sorted({round(i * (n - 1) / (k - 1)) for i in range(k)})
-
-
-class _Expansion:
-    """An experiment's runs: counted from its sweep, resolved and digested on first use.
-
-    Holds what :func:`load_experiment` read (the raw ``[run]`` table, the
-    resolved base run, the swept keys' paths, values and samples). The
-    run tables, the sweep's points and the digest are made by :meth:`expand`,
-    once; the run count and the costs need none of them.
-    """
-
-    def __init__(
-        self,
-        raw: dict[str, Any],
-        base: dict[str, Any],
-        grid: dict[str, list[Any]],
-        sample: dict[str, Any] | None,
-        paths: dict[str, list[str | int]],
-        checked: dict[str, list[int]],
-    ) -> None:
-        self.raw = raw
-        self.base = base
-        self.grid = grid
-        self.sample = sample
-        self.paths = paths
-        self.checked = checked  # per grid key: the indices of the values checked on their own
-        self.cols = list(grid) + (list(sample["ranges"]) if sample else [])
-        self.n_runs = math.prod(len(x) for x in grid.values()) * (sample["n"] if sample else 1)
-        self.unchecked = sum(len(grid[k]) - len(checked[k]) for k in grid)
-        self.specs: tuple[str, ...] | None = None
-        self.points: tuple[tuple[Any, ...], ...] = ()
-        self.digest = ""
-        self._costs: list[tuple[float, float, tuple[str, str], int]] | None = None
-
-    def check_values(self, limit: int | None) -> None:
-        """Check the swept values on their own: all, or about ``limit`` spread over the keys."""
-        total = sum(len(v) for v in self.grid.values())
-        for key, values in self.grid.items():
-            share = len(values) if limit is None else max(2, limit * len(values) // total)
-            done = set(self.checked[key])
-            for i in _spread(len(values), share):
-                if i not in done:
-                    _check_value(self.raw, self.paths[key], values[i], _sweep_path(key, i))
-                    self.checked[key].append(i)
-        self.unchecked = sum(len(self.grid[k]) - len(self.checked[k]) for k in self.grid)
-
-    def expand(self) -> tuple[tuple[str, ...], tuple[tuple[Any, ...], ...], str]:
-        """Every run table resolved and checked, the points and the digest (made once)."""
-        if self.specs is None:
-            if self.unchecked:
-                self.check_values(None)
-            points = _points(self.grid, self.sample)
-            specs: list[str] = []
-            for i, point in enumerate(points):
-                changes = [(self.paths[k], x) for k, x in zip(self.cols, point, strict=True)]
-                where = (
-                    "run"
-                    if not self.cols
-                    else f"run {i} of the sweep ({_point_text(self.cols, point)}): run"
-                )
-                specs.append(_dump(_apply(self.raw, changes, where)))
-            sweep = {"grid": self.grid, "sample": self.sample}
-            self.digest = hashlib.sha256(
-                _canonical(
-                    {"run": self.base, "sweep": sweep, "specs": [json.loads(s) for s in specs]}
-                ).encode()
-            ).hexdigest()
-            self.points = tuple(tuple(p) for p in points)
-            self.specs = tuple(specs)
-            self._costs = None
-        return self.specs, self.points, self.digest
-
-    def costs(self) -> list[tuple[float, float, tuple[str, str], int]]:
-        """``(duration [s], dt [s], (engine, integrator), runs)`` over the distinct run costs."""
-        if self._costs is None:
-            self._costs = self._grid_costs() if self.specs is None else None
-            if self._costs is None:
-                specs = [json.loads(s) for s in self.expand()[0]]
-                self._costs = [
-                    (s["duration_s"], s["dt_s"], (s["engine"], s["integrator"]), 1) for s in specs
-                ]
-        return self._costs
-
-    def _grid_costs(self) -> list[tuple[float, float, tuple[str, str], int]] | None:
-        """The costs from the cost keys' values alone; ``None`` where that is not possible."""
-        heads = set(COST_KEYS)
-        if "duration_s" in self.raw or any(self.paths[k][0] == "duration_s" for k in self.cols):
-            heads.discard("task")  # a given duration: the task sets none
-        axes = [k for k in self.grid if self.paths[k][0] in heads]
-        sampled = self.sample is not None and any(
-            self.paths[k][0] in heads for k in self.sample["ranges"]
-        )
-        sizes = [len(self.grid[k]) for k in axes] + ([self.sample["n"]] if sampled else [])
-        points = math.prod(sizes)
-        if points > COST_POINTS:
-            return None
-        samples = []
-        if sampled:
-            assert self.sample is not None
-            keys = list(self.sample["ranges"])
-            samples = [list(zip(keys, row, strict=True)) for row in _samples(self.sample)]
-        per_point = self.n_runs // points
-        out = []
-        for combo in itertools.product(*(self.grid[k] for k in axes)):
-            for extra in samples or [[]]:
-                changes = [(self.paths[k], x) for k, x in zip(axes, combo, strict=True)]
-                changes += [(self.paths[k], x) for k, x in extra]
-                try:
-                    s = _apply(self.raw, changes, "run")
-                except ParameterError:
-                    return None  # the full expansion names the run that fails
-                out.append((s["duration_s"], s["dt_s"], (s["engine"], s["integrator"]), per_point))
-        return out
-
-
-# --- loading ---------------------------------------------------------------------------------
-_TOP_KEYS = ("name", "description", "plugins", "run", "sweep")
-#: How deeply tables and lists may nest in an experiment file (its deepest keys, a custom
-#: arm's segments or a matrix field's rows, are four levels down).
-MAX_DEPTH = 16
-
-
-def _load_file_plugins(data: Mapping[str, Any]) -> tuple[str, ...]:
-    """Import the modules of an experiment file's ``[plugins]`` table."""
-    if "plugins" not in data:
-        return ()
-    table = _table("plugins", data["plugins"])
-    _unknown("plugins", table, ("modules",))
-    return load_plugins(table.get("modules", []), "plugins.modules")
-
-
-_NOT_FILES = (
-    (stat.S_ISDIR, "a folder"),
-    (stat.S_ISFIFO, "a fifo (named pipe)"),
-    (stat.S_ISSOCK, "a socket"),
-    (stat.S_ISCHR, "a character device"),
-    (stat.S_ISBLK, "a block device"),
-)
-
-
-def _not_a_file(mode: int) -> str | None:
-    """What a file of ``mode`` is, if it is not a regular file."""
-    for test, what in _NOT_FILES:
-        if test(mode):
-            return what
-    return None if stat.S_ISREG(mode) else "not a regular file"
-
-
-def _read_file(path: Path) -> str:
-    """The text of the experiment file ``path``: a regular UTF-8 file (a BOM is dropped).
-
-    It is opened without blocking and checked before it is read, so that a
-    fifo or a device is named, never waited on.
-    """
-    name = str(path)
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
-    except FileNotFoundError:
-        raise ParameterError(f"experiment file {name!r} does not exist") from None
-    except IsADirectoryError:
-        raise ParameterError(f"experiment file {name!r} is a folder, not a file") from None
-    except OSError as exc:
-        raise ParameterError(
-            f"experiment file {name!r} cannot be opened: {exc.strerror or exc}"
-        ) from None
-    try:
-        what = _not_a_file(os.fstat(fd).st_mode)
-    except OSError:
-        what = "not readable"
-    if what is not None:
-        os.close(fd)
-        raise ParameterError(
-            f"experiment file {name!r} is {what}, not a file; give the path of a .toml file"
-        )
-    with os.fdopen(fd, "rb") as fh:
-        data = fh.read()
-    try:
-        return data.decode("utf-8-sig")  # a UTF-8 byte-order mark (some editors write one) dropped
-    except UnicodeDecodeError as exc:
-        raise ParameterError(f"experiment file {name!r} is not UTF-8 text: {exc}") from None
-
-
-def _read(source: Any) -> tuple[dict[str, Any], str | None]:
-    if isinstance(source, Mapping):
-        return dict(source), None
-    if isinstance(source, os.PathLike) or (
-        isinstance(source, str) and "\n" not in source and source.strip().endswith(".toml")
-    ):
-        path = Path(source)
-        return _parse_toml(_read_file(path), str(path)), str(path)
-    if isinstance(source, str):
-        return _parse_toml(source, "experiment text"), None
-    raise ParameterError(
-        f"an experiment is a TOML file's path, its text or a mapping, got {type(source).__name__}"
-    )
-
-
-def _parse_toml(text: str, what: str) -> dict[str, Any]:
-    text = text.removeprefix("\ufeff")  # a byte-order mark
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ParameterError(f"{what} is not valid TOML: {exc}") from None
-    except RecursionError:
-        raise ParameterError(
-            f"{what} nests tables or lists too deeply to be read (an experiment file needs at "
-            f"most {MAX_DEPTH} levels)"
-        ) from None
-
-
-def _check_depth(data: Mapping[str, Any], what: str) -> None:
-    """Refuse tables or lists nested more than :data:`MAX_DEPTH` levels (without recursion)."""
-    stack: list[tuple[Any, str, int]] = [(data, "", 0)]
-    while stack:
-        node, where, depth = stack.pop()
-        if depth > MAX_DEPTH:
-            raise ParameterError(
-                f"{what}: {where} nests tables or lists more than {MAX_DEPTH} levels deep; an "
-                "experiment file needs at most four"
-            )
-        if isinstance(node, Mapping):
-            items = [(f"{where}.{_quote(str(k))}" if where else _quote(str(k)), x)
-                     for k, x in node.items()]  # fmt: skip
-        elif isinstance(node, (list, tuple)):
-            items = [(f"{where}[{i}]", x) for i, x in enumerate(node)]
-        else:
-            continue
-        stack.extend((x, w, depth + 1) for w, x in items if isinstance(x, (Mapping, list, tuple)))
-
-
 def load_experiment(
     source: str | os.PathLike[str] | Mapping[str, Any], *, expand: bool = True
 ) -> Experiment:
@@ -610,15 +363,3 @@ def load_experiment(
         _document=_document(name, description, raw, data.get("sweep"), plugins),
         plugins=plugins,
     )
-
-
-def _document(
-    name: str, description: str, raw: Any, sweep: Any, plugins: tuple[str, ...] = ()
-) -> dict[str, Any]:
-    doc: dict[str, Any] = {"name": name, "description": description}
-    if plugins:
-        doc["plugins"] = {"modules": list(plugins)}
-    doc["run"] = raw
-    if sweep is not None:
-        doc["sweep"] = sweep
-    return json.loads(_dump(doc))
