@@ -135,7 +135,8 @@ def test_cli_controller_of_a_plugin(plugin, capsys):
     _forget_plugin()
     assert main(["run", "pd-0kg", "--controller", "hold_start"]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("tacitarm: error: --controller: must be one of ['pd', 'tacit'")
+    assert err.startswith("tacitarm: error: --controller: must be one of [")
+    assert all(repr(name) in err for name in CONTROLLERS.names())
     assert "--plugin" in err and "got 'hold_start'" in err
 
 
