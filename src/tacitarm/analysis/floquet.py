@@ -11,7 +11,7 @@ full state at ``t = m T`` to the state one period later::
 feedback control integrates ``tau_fb`` without using it, which would add a
 neutral direction with multiplier exactly 1, so it is left out there). Each
 evaluation starts a run at ``t = 0`` with ``q0``, ``qd0`` and the
-controller's integral set (``set_state``, ``reset=False``): the target phase
+controller's integral set (:meth:`tacitarm.Session.set_state`): the target phase
 is that of every multiple of the period, so ``P`` is the stroboscopic map of
 the continuous run.
 
@@ -35,9 +35,9 @@ reported (:attr:`FloquetResult.h_agreement`): central differences err by
 smooth orbit; a large disagreement marks an orbit too sensitive (chaotic)
 for the linearisation to mean much.
 
-Every return-map evaluation of every system runs in one
-:func:`tacitarm.simulate_batch` call (``record="cycles"``), so many gain
-settings cost little more than one.
+Every return-map evaluation of every system runs as a lane of one
+:class:`tacitarm.Session` (one per kind of loop), advanced by whole
+periods, so many gain settings cost little more than one.
 """
 
 from __future__ import annotations
@@ -58,7 +58,8 @@ from tacitarm.controllers.feedback import (
     TaskSpaceGains,
 )
 from tacitarm.paper import PAPER_DURATION, START_POSTURE
-from tacitarm.simulation import batch
+from tacitarm.simulation.run import Run
+from tacitarm.simulation.session import Session
 from tacitarm.simulation.stability import check_step_stability
 from tacitarm.tasks.base import Task
 
@@ -201,9 +202,9 @@ def return_map(
             f"got {states.shape}"
         )
     periods = v.integer("periods", periods, minimum=1)
-    prepared = []
+    runs: list[Run] = []
     checked: set[int] = set()
-    for r, (i, x) in enumerate(zip(which, states, strict=True)):
+    for i, x in zip(which, states, strict=True):
         sysm = systems[int(i)]
         n = sysm.n
         if x.shape[0] != sysm.n_state:
@@ -211,38 +212,55 @@ def return_map(
                 f"states of system {int(i)} must have {sysm.n_state} components, got {x.shape[0]}"
             )
         ctrl = sysm.controller()
-        if sysm.learning:
-            ctrl.set_state({"integral_": x[2 * n : 3 * n]})
-        run = batch.Run(
-            sysm.arm,
-            ctrl,
-            sysm.task,
-            x[:n],
-            periods * sysm.period,
-            qd0=x[n : 2 * n],
-            dt=sysm.dt,
-            integrator=sysm.integrator,
-            max_speed=sysm.max_speed,
+        runs.append(
+            Run(
+                sysm.arm,
+                ctrl,
+                sysm.task,
+                x[:n],
+                periods * sysm.period,
+                qd0=x[n : 2 * n],
+                dt=sysm.dt,
+                integrator=sysm.integrator,
+                max_speed=sysm.max_speed,
+            )
         )
         if int(i) not in checked:
             # the step check once per loop (it samples postures; a 1e-6 perturbation of the
             # start does not change its verdict, and it is costly per run)
             check_step_stability(sysm.arm, ctrl, x[:n], sysm.dt, sysm.integrator)
             checked.add(int(i))
-        prepared.append(batch.prepare(r, run, compiled=None, reset=False))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        batch.execute(prepared, "cycles", threads)
-    res = np.full_like(states, np.nan)
-    for r, (i, p) in enumerate(zip(which, prepared, strict=True)):
-        if p.status[0] != 0 or p.q is None:
-            continue
+    # one session for every group of rows that can share a compiled loop
+    groups: dict[tuple, list[int]] = {}
+    for r, i in enumerate(which):
         sysm = systems[int(i)]
-        n = sysm.n
-        res[r, :n] = p.q
-        res[r, n : 2 * n] = p.qd
-        if sysm.learning:
-            res[r, 2 * n : 3 * n] = p.state["integral_"]
+        key = (sysm.n, float(sysm.dt), sysm.integrator, sysm.period, float(sysm.max_speed))
+        groups.setdefault(key, []).append(r)
+    res = np.full_like(states, np.nan)
+    for rows in groups.values():
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            session = Session([runs[r] for r in rows], threads=threads)
+        learning = [systems[int(which[r])].learning for r in rows]
+        if any(learning):
+            state = session.state()
+            integral = state["controller.integral_"]
+            for lane, r in enumerate(rows):
+                if learning[lane]:
+                    n = systems[int(which[r])].n
+                    integral[lane] = states[r, 2 * n : 3 * n]
+            session.set_state({"controller.integral_": integral})
+        first = session.runs[0]
+        session.advance(int(v.whole_steps(first.duration, first.dt)))
+        out = session.state()
+        for lane, r in enumerate(rows):
+            if out["status"][lane, 0] != 0:
+                continue
+            n = systems[int(which[r])].n
+            res[r, :n] = out["q"][lane]
+            res[r, n : 2 * n] = out["qd"][lane]
+            if learning[lane]:
+                res[r, 2 * n : 3 * n] = out["controller.integral_"][lane]
     return res
 
 
