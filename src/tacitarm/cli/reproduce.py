@@ -31,6 +31,7 @@ from tacitarm.cli._parser import (
     sim_kwargs,
 )
 from tacitarm.experiments import engines as engines_experiment
+from tacitarm.experiments import modelfree as modelfree_experiment
 from tacitarm.experiments import reproduce
 from tacitarm.experiments.claims import summary
 from tacitarm.optimal.periodic import OptimalControlSettings
@@ -55,6 +56,7 @@ def add_parser(sub: Any) -> None:
     add_sim_options(fig)
     studies.add_parsers(what)
     _add_engines(what)
+    _add_modelfree(what)
     allp = what.add_parser("all", help="tables, figures, claims.json and the HTML report")
     add_out(allp, "everything")
     add_formats(allp, "png,pdf", "; png is always written, for the report")
@@ -84,6 +86,22 @@ def _add_engines(what: Any) -> None:
     add_format(p, ("text", "json"))
 
 
+def _add_modelfree(what: Any) -> None:
+    p = what.add_parser(
+        "modelfree",
+        help="model-free baselines with a cost (CMA-ES) beside tacit and the optimum",
+        description="For 0 and 0.5 kg: tacit learning's run, CMA-ES on its gains and CMA-ES on "
+        "a periodic torque profile (the plant in the loop, no model), beside the model-based "
+        "optimum of Table 2 (needs casadi); energy, error, evaluations and wall time, and "
+        "whether a model-free optimiser reaches the optimum's energy (needs cma).",
+    )
+    p.add_argument("--quick", action="store_true", help="small budgets and short runs")
+    p.add_argument("--seed", type=int, default=1, help="CMA-ES's seed (default 1)")
+    p.add_argument("--budget", type=int, default=None, help="plant evaluations of each search")
+    add_threads(p)
+    add_format(p, ("text", "json"))
+
+
 def command(args: argparse.Namespace) -> int:
     """Run ``reproduce WHAT``."""
     commands = {
@@ -91,6 +109,7 @@ def command(args: argparse.Namespace) -> int:
         "table2": table2,
         "figures": figures,
         "engines": engines,
+        "modelfree": modelfree,
         "all": everything,
         **studies.commands(),
     }
@@ -128,6 +147,16 @@ def engines(args: argparse.Namespace) -> int:
         result = engines_experiment.engines(
             quick=args.quick, threads=args.threads, progress=progress
         )
+    print(result.to_json() if args.format == "json" else result.to_text())
+    return 0
+
+
+def modelfree(args: argparse.Namespace) -> int:
+    """``reproduce modelfree``."""
+    positive_option("--threads", args.threads)
+    result = modelfree_experiment.modelfree(
+        quick=args.quick, seed=args.seed, budget=args.budget, threads=args.threads
+    )
     print(result.to_json() if args.format == "json" else result.to_text())
     return 0
 
