@@ -113,6 +113,7 @@ SUBPACKAGES = (
     "tacitarm.optimal",
     "tacitarm.plots",
     "tacitarm.experiments",
+    "tacitarm.envs",
 )
 
 #: Headings for the top-level names, by the subpackage that defines them.
