@@ -235,6 +235,12 @@ def _make_parent(save: Path) -> None:
 
 
 # --- commands ----------------------------------------------------------------------------------
+#: The most steps ``run`` keeps without ``--save`` (200 s at 1 ms, about 50 MB): a longer run
+#: prints its table from the per-cycle sums of the loop and judges its health (strayed,
+#: spinning, unsettled) from every K-th step, K the smallest that keeps this many.
+KEEP_STEPS = 200_000
+
+
 def _run_spec(args: argparse.Namespace, spec: RunSpec, name: str, save: Path | None) -> int:
     """One run, whatever described it: simulate, print its cycles and health, save it.
 
@@ -243,10 +249,17 @@ def _run_spec(args: argparse.Namespace, spec: RunSpec, name: str, save: Path | N
     spinning, unsettled) is issued as a warning either way.
     """
     record = spec.record if spec.record.startswith("every:") else "full"
+    steps = whole_steps(spec.duration_s, spec.dt_s) or 0
+    bounded = save is None and record == "full" and steps > KEEP_STEPS
+    if bounded:  # the table from the per-cycle sums; the health from every K-th step
+        record = f"every:{-(-steps // KEEP_STEPS)}"
     with Progress(1) as progress:
         progress(f"simulating {name}, {spec.duration_s:g} s")
         result = simulate(spec, record=record)
-    m = cycle_metrics(result, energy=args.energy)
+        if bounded:
+            m = batch.simulate_batch([spec], record="cycles").segment_metrics(0, args.energy)
+    if not bounded:
+        m = cycle_metrics(result, energy=args.energy)
     unit = "cycles" if result.task.segment_kind == "cycle" else "trials"
     _print_cycles(args, m, f"{name}: {spec.describe()}", unit)
     if save is not None:
