@@ -151,3 +151,18 @@ def test_bad_input_is_named():
     venv.reset(seed=0)
     with pytest.raises(ParameterError, match=r"shape \(2, 3\)"):
         venv.step(np.zeros(3))
+
+
+def test_the_training_example_learns_on_the_vector_env(tmp_path):
+    """examples/train_agent_cem.py, a few generations: the best policy beats PD alone."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "examples" / "train_agent_cem.py"
+    spec = importlib.util.spec_from_file_location("train_agent_cem", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    means, bests, zero = mod.train(generations=3, population=16, episode_s=2.0, seed=0)
+    again = mod.train(generations=3, population=16, episode_s=2.0, seed=0)
+    assert np.array_equal(means, again[0]) and np.array_equal(bests, again[1])
+    assert bests.max() > zero
