@@ -109,7 +109,7 @@ from tacitarm import _io
 from tacitarm import _validation as v
 from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
 from tacitarm.kernel import fma
-from tacitarm.simulation import _loopparts
+from tacitarm.simulation import _loopparts, _sessionstate
 from tacitarm.simulation._template import _tuple_copy, _tuple_of, loop_source
 
 log = logging.getLogger(__name__)
@@ -447,7 +447,8 @@ def loop_entry(
     signal-dependent motor noise; ``lanes`` runs advance in lock step in
     each loop iteration (see :data:`LANES`); ``session`` builds the loop of
     a session step (:mod:`tacitarm.simulation._template`), which may also
-    record ``"none"``.
+    record ``"none"``; it returns the loop and its ``make_state``, which
+    builds the one object the loop takes (:mod:`._sessionstate`).
 
     ``counts`` holds the lengths of the engine's params, the controller's
     params and state, the task's params and state, and the field's params and
@@ -512,6 +513,8 @@ def loop_entry(
         h.update(name.encode())
         if fn is not None:
             h.update(_source_digest(fn)[0].encode())
+    if session:  # the state object's type, which the loop's code does not show
+        h.update(Path(_sessionstate.__file__).read_bytes())
     h.update(f"{numba.__version__} {np.__version__} {sys.version}".encode())
     key = h.hexdigest()[:24]
     folder = cache_dir()
@@ -529,9 +532,10 @@ def loop_entry(
     namespace["OK"] = _loopparts.OK
     namespace["stack_array"] = _loopparts.stack_array
     namespace["fma"] = fma
+    namespace["SessionState"] = _sessionstate.SessionState
     # what runs is the text generated here, never what the file says
     exec(compile(source, str(path), "exec"), namespace)
-    disps = (namespace["group"], namespace["run"])
+    disps = tuple(namespace[k] for k in ("group", "run", "make_state") if k in namespace)
     folders = {f for f in map(_numba_folder, disps) if f is not None}
     for numba_folder in folders:
         if numba_folder.is_dir():
@@ -557,4 +561,6 @@ def loop_entry(
         lanes,
         session,
     )
+    if session:
+        return namespace["run"], namespace["make_state"]
     return namespace["run"]

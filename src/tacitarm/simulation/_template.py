@@ -28,6 +28,8 @@ _BASE_ARGS = (
     "stride, acc, n_seg, status, delay_steps, noise_sigma, noise_counter"
 )
 _SESSION_ARGS = ", H, xs, ext, win, obs"
+#: What a session step unpacks from its one state object (see ``_sessionstate``).
+_SESSION_FIELDS = (_BASE_ARGS.split(", ", 1)[1] + _SESSION_ARGS).split(", ")
 
 
 def _tuple_of(name: str, count: int) -> str:
@@ -60,7 +62,7 @@ from numba import njit, prange
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def group(gi, {args}):
-    B = q0.shape[0]
+{unpack}    B = q0.shape[0]
     n = {n}
 """
 
@@ -71,9 +73,17 @@ _ENTRY = """
 
 @njit(cache=True, nogil=True, error_model="numpy", parallel={parallel})
 def run({args}):
-    for gi in {range}((q0.shape[0] + {lanes_minus_1}) // {lanes}):
+    for gi in {range}(({b} + {lanes_minus_1}) // {lanes}):
         # the loop index is unsigned inside numba's parallel loop: one type, one compile
         group(np.int64(gi), {args})
+"""
+
+# a session's arrays travel as one object (one unboxing a call, not thirty)
+_MAKE_STATE = """
+
+@njit(cache=True)
+def make_state({fields}):
+    return SessionState({fields})
 """
 
 _SETUP = """\
@@ -416,7 +426,12 @@ def loop_source(
     and ``scratch_rows``.
     """
     zero, cyc_steps, cyc_final = _cycles_code(n, session)
-    args = _BASE_ARGS + (_SESSION_ARGS if session else "")
+    if session:
+        args = "n_steps, S"
+        unpack = "".join(f"    {f} = S.{f}\n" for f in _SESSION_FIELDS)
+        b = "S.q0.shape[0]"
+    else:
+        args, unpack, b = _BASE_ARGS, "", "q0.shape[0]"
     init = _SETUP.format(lanes=lanes, lane="{lane}", n=n, **setup)
     init += _START_SESSION if session else _START_RUN
     if delay:
@@ -442,7 +457,7 @@ def loop_source(
     units = [u for u in units if u]
     units += ["engine_fn(n, dt, q@, qd@, tau@, s@, c@, ep@, scratch@)\n"]
     kind = "\n# A session step: each lane goes on from its own step." if session else ""
-    out = [_HEADER.format(lanes=lanes, n=n, args=args, kind=kind, **header)]
+    out = [_HEADER.format(lanes=lanes, n=n, args=args, kind=kind, unpack=unpack, **header)]
     for k in range(lanes):
         out.append(_lane(init.replace("{lane}", str(k)), k, 4))
     # the step of each lane: the loop's own index in a whole run, the lane's
@@ -482,5 +497,7 @@ def loop_source(
         for k in range(lanes):
             out.append(_lane(_END_SESSION, k, 4))
             out.append(_lane(observe, k, 4))
-    out.append(_ENTRY.format(lanes=lanes, lanes_minus_1=lanes - 1, args=args, **header))
+    out.append(_ENTRY.format(lanes=lanes, lanes_minus_1=lanes - 1, args=args, b=b, **header))
+    if session:
+        out.append(_MAKE_STATE.format(fields=", ".join(_SESSION_FIELDS)))
     return "".join(out)

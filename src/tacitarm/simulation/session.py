@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import logging
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numba
@@ -73,9 +72,8 @@ _KEY_FIELDS = (
 )
 
 
-@dataclass(frozen=True)
 class SessionStep:
-    """What one :meth:`Session.advance` returns (arrays with a lane axis first).
+    """What one :meth:`Session.advance` returns (arrays with a lane axis first; copies).
 
     Attributes
     ----------
@@ -96,12 +94,31 @@ class SessionStep:
     ok : ndarray of bool, shape (N,)
         False for a lane that has diverged (now or before); it stays stopped
         until it is reset.
+    status : ndarray of int64, shape (N, 3)
+        Per lane: the status code (0 running), the steps taken, the joint that
+        diverged (-1 for none).
     """
 
-    t: np.ndarray
-    observation: np.ndarray
-    window: np.ndarray
-    ok: np.ndarray
+    __slots__ = ("_dt", "observation", "status", "window")
+
+    def __init__(self, status: np.ndarray, observation: np.ndarray, window: np.ndarray, dt: float):
+        self.status = status
+        self.observation = observation
+        self.window = window
+        self._dt = dt
+
+    @property
+    def t(self) -> np.ndarray:
+        """Each lane's time after the call [s]."""
+        return self.status[:, 1] * self._dt
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Whether each lane is still running."""
+        return self.status[:, 0] == _loopparts.OK
+
+    def __repr__(self) -> str:
+        return f"SessionStep(t={self.t!r}, ok={self.ok!r})"
 
 
 def _as_runs(runs: Any) -> list[Run]:
@@ -281,14 +298,16 @@ class Session:
             0 if fk is None else len(fk.state),
         )
         want = numba.get_num_threads() if self._threads is None else self._threads
-        self._entry = _codegen.loop_entry(
+        # a loop of one lane runs on the calling thread: numba's thread count is not touched
+        self._parallel = bool(B > 1 and want > 1)
+        self._entry, make_state = _codegen.loop_entry(
             ek.fn,
             ck.fn,
             tk.fn,
             None if fk is None else fk.fn,
             n,
             mode,
-            bool(B > 1 and want > 1),
+            self._parallel,
             counts,
             ek.scratch_rows,
             self._delay,
@@ -298,6 +317,8 @@ class Session:
         )
         self._native = first.run.engine == "native"
         self._max_speed = float(first.run.max_speed)
+        # one object that refers to every array above (written in place from here on)
+        self._S = make_state(*self._args(0)[1:])
         self._fast = None
         self.reset()
 
@@ -442,12 +463,7 @@ class Session:
                 self._call(n_steps)
             finally:
                 self._status[held, 0] = _loopparts.OK
-        return SessionStep(
-            self._status[:, 1] * self.dt,
-            self._obs.copy(),
-            self._win.copy(),
-            self._status[:, 0] == _loopparts.OK,
-        )
+        return SessionStep(self._status.copy(), self._obs.copy(), self._win.copy(), self.dt)
 
     def _set_torque(self, torque: Any) -> None:
         try:
@@ -510,23 +526,25 @@ class Session:
 
     def _call(self, n_steps: int) -> None:
         old = None
-        if self._threads is not None and numba.get_num_threads() != self._threads:
+        if (
+            self._parallel
+            and self._threads is not None
+            and numba.get_num_threads() != self._threads
+        ):
             old = numba.get_num_threads()
             numba.set_num_threads(self._threads)
         try:
-            args = self._args(n_steps)
             if self._fast is None:
-                self._entry(*args)
-                # the compiled function for these argument types, called without
-                # numba's dispatch (the types never change: the arrays are the
-                # session's own, written in place): about half the cost of a call
+                self._entry(n_steps, self._S)
+                # the compiled function for these argument types, called without numba's
+                # dispatch (the types never change: the arrays are written in place)
                 disp = self._entry
-                sig = tuple(disp.typeof_pyval(a) for a in args)
+                sig = (disp.typeof_pyval(n_steps), disp.typeof_pyval(self._S))
                 cres = getattr(disp, "overloads", {}).get(sig)
                 if cres is not None:
                     self._fast = cres.entry_point
             else:
-                self._fast(*args)
+                self._fast(n_steps, self._S)
         finally:
             if old is not None:
                 numba.set_num_threads(old)
