@@ -5,7 +5,9 @@ README.md runs on its own in a fresh interpreter, in an empty folder;
 the ```text block that follows it (after blank lines only) is what it
 prints on standard output, exactly, and a block with no such output block
 must print nothing. A block preceded by the line ``<!-- slow -->`` runs only
-with ``-m slow``. Chaotic runs are shown by their status or class, never by
+with ``-m slow``; one preceded by ``<!-- needs ode -->`` (before or after
+that line) is skipped, with the reason, where the ODE library is missing.
+Chaotic runs are shown by their status or class, never by
 their numbers.
 """
 
@@ -20,11 +22,15 @@ from pathlib import Path
 
 import pytest
 
+from tacitarm import ParameterError
+from tacitarm.engines.ode import _lib as ode_lib
+
 ROOT = Path(__file__).resolve().parents[1]
 README = ROOT / "README.md"
 
 _FENCE = re.compile(r"^```(\w*)\s*$")
 SLOW_MARK = "<!-- slow -->"
+ODE_MARK = "<!-- needs ode -->"
 
 
 @dataclass(frozen=True)
@@ -33,6 +39,7 @@ class Snippet:
     code: str
     expected: str | None
     slow: bool
+    needs_ode: bool = False
 
 
 def snippets(text: str) -> list[Snippet]:
@@ -63,9 +70,11 @@ def snippets(text: str) -> list[Snippet]:
             gap = lines[_block_end(lines, start) + 1 : blocks[k + 1][0]]
             if all(not g.strip() for g in gap):
                 expected = blocks[k + 1][2]
-        before = [ln for ln in lines[:start] if ln.strip()]
-        slow = bool(before) and before[-1].strip() == SLOW_MARK
-        out.append(Snippet(start + 1, body, expected, slow))
+        before = [ln.strip() for ln in lines[:start] if ln.strip()]
+        marks = set()
+        while before and before[-1].startswith("<!--"):
+            marks.add(before.pop())
+        out.append(Snippet(start + 1, body, expected, SLOW_MARK in marks, ODE_MARK in marks))
     return out
 
 
@@ -115,8 +124,18 @@ def test_the_parser_pairs_blocks():
     assert (second.expected, second.slow) == (None, True)
 
 
+def _has_ode() -> bool:
+    try:
+        ode_lib.load()
+    except ParameterError:
+        return False
+    return True
+
+
 @pytest.mark.parametrize("snippet", _params())
 def test_readme_snippet(snippet: Snippet, tmp_path):
+    if snippet.needs_ode and not _has_ode():
+        pytest.skip("the ODE library (libode8) is not installed: apt install libode8")
     env = {**os.environ, "PYTHONWARNINGS": "ignore", "MPLBACKEND": "agg"}
     proc = subprocess.run(
         [sys.executable, "-c", snippet.code],
