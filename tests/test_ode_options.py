@@ -6,6 +6,7 @@ of an experiment file, a sweep of that table. The tests of this file that do
 not build an ODE world need no ODE library.
 """
 
+import dataclasses
 import json
 import math
 import os
@@ -19,7 +20,7 @@ import pytest
 
 import tacitarm
 from tacitarm import ParameterError, RunSpec
-from tacitarm.engines import ENGINES, EngineChoice, configured, engine_class, engine_options
+from tacitarm.engines import ENGINES, engine_class, engine_options
 from tacitarm.engines.ode import _lib
 from tacitarm.engines.ode.engine import (
     DEFAULT_CFM,
@@ -133,22 +134,24 @@ def test_describe_names_what_differs_from_odes_defaults():
 
 def test_the_run_carries_the_options_to_the_engine():
     spec = RunSpec(engine="ode", controller="pd", duration_s=4.0, engine_options={"erp": 0.5})
-    engine = spec.to_run().engine
-    assert isinstance(engine, EngineChoice) and engine == "ode" and str(engine) == "ode"
-    assert engine.options["erp"] == 0.5 and hash(engine) == hash("ode")
-    back = pickle.loads(pickle.dumps(engine))
-    assert isinstance(back, EngineChoice) and back.options == engine.options
-    # without options the run's engine is the plain name
-    assert type(RunSpec(engine="ode").to_run().engine) is str
-    assert configured("ode") == "ode" and type(configured("ode")) is str
-    maker = engine_class(engine)
-    assert maker.func is OdeEngine and maker.keywords["erp"] == 0.5
+    run = spec.to_run()
+    assert type(run.engine) is str and run.engine == "ode"
+    assert run.engine_options == {**engine_options("ode"), "erp": 0.5}
+    back = pickle.loads(pickle.dumps(run.engine_options))
+    assert back == run.engine_options
+    # without options the run has none
+    plain = RunSpec(engine="ode").to_run()
+    assert type(plain.engine) is str and plain.engine_options is None
+    assert engine_class("ode") is OdeEngine
 
 
 @needs_ode
 def test_the_engine_is_built_with_the_options():
+    from tacitarm.simulation.run import prepare
+
     opts = {"stepper": "quick", "quick_iterations": 7, "erp": 0.5, "cfm": 1e-4}
-    eng = engine_class(configured("ode", opts))(paper_arm(), 1e-3, "semi_implicit_euler")
+    spec = RunSpec(engine="ode", controller="pd", duration_s=2.0, engine_options=opts)
+    eng = prepare(None, spec.to_run(), compiled=None, reset=True).engine
     lib = _lib.load()
     assert (eng.stepper, eng.quick_iterations) == ("quick", 7)
     assert lib.dWorldGetERP(eng._world) == 0.5 and lib.dWorldGetCFM(eng._world) == 1e-4
@@ -254,8 +257,10 @@ def test_runs_with_different_options_in_one_threaded_batch():
 
 
 def test_top_level_names():
-    assert tacitarm.engines.configured is configured
-    assert "EngineChoice" in tacitarm.engines.__all__
+    """The options are a field of the run, not carried by the engine's name."""
+    assert "EngineChoice" not in tacitarm.engines.__all__
+    assert not hasattr(tacitarm.engines, "EngineChoice")
+    assert "engine_options" in {f.name for f in dataclasses.fields(tacitarm.Run)}
 
 
 def test_the_dry_run_cost_reads_the_stepper():

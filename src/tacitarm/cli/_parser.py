@@ -13,13 +13,14 @@ import contextlib
 import math
 import os
 import tempfile
+import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.controllers import CONTROLLERS
-from tacitarm.engines import engine_names
+from tacitarm.engines import ENGINES, engine_names, engine_options
 from tacitarm.experiments import reproduce
 from tacitarm.metrics.cycles import ENERGY_READINGS
 from tacitarm.optimal.periodic import COSTS, TRACKING
@@ -101,16 +102,101 @@ def add_format(p: argparse.ArgumentParser, choices: Sequence[str], what: str = "
     )
 
 
-def add_engine(g: Any) -> None:
-    """``--engine``, of the registered engines (:func:`tacitarm.engines.engine_names`)."""
+def add_engine(g: Any, *, plugins: bool = False) -> None:
+    """``--engine``, of the registered engines (:func:`tacitarm.engines.engine_names`).
+
+    With ``plugins`` (a command with ``--plugin``) the name is checked by
+    :func:`check_engine` once the ``--plugin`` modules are imported, so that
+    a plugin's engine is a choice too; otherwise argparse checks it.
+    """
     names = engine_names()
     choices = (DEFAULT_ENGINE, *(n for n in names if n != DEFAULT_ENGINE))  # the default first
+    if plugins:
+        g.add_argument(
+            "--engine",
+            default=DEFAULT_ENGINE,
+            metavar="NAME",
+            help=f"physics engine: {', '.join(choices)}, or one that a --plugin module "
+            f"registers (default: {DEFAULT_ENGINE})",
+        )
+        return
     g.add_argument(
         "--engine",
         choices=choices,
         default=DEFAULT_ENGINE,
         help=f"physics engine (default: {DEFAULT_ENGINE})",
     )
+
+
+def check_engine(name: str, option: str = "--engine") -> str:
+    """``name`` if the engine registry holds it (after ``--plugin``), else a clear error.
+
+    Raises
+    ------
+    ParameterError
+        Naming ``option``, the value and the registered engines.
+    """
+    return ENGINES.get(name, option).name
+
+
+def add_engine_option(g: Any) -> None:
+    """``--engine-option KEY=VALUE`` (repeatable): an option of the engine's schema."""
+    with_options = [n for n in engine_names() if ENGINES.get(n).keys]
+    examples = "; ".join(f"{n}: {', '.join(ENGINES.get(n).keys)}" for n in with_options)
+    g.add_argument(
+        "--engine-option",
+        action="append",
+        default=None,
+        metavar="KEY=VALUE",
+        help="an option of the engine, VALUE a TOML scalar or a number (repeatable; "
+        f"{examples or 'no engine takes options'})",
+    )
+
+
+def _option_value(text: str) -> Any:
+    """``VALUE`` of ``--engine-option KEY=VALUE``: a TOML scalar, a number, else the text."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        pass
+    try:
+        return float(text)  # numbers TOML spells otherwise (.5, 1.e-3)
+    except ValueError:
+        return text  # a bare word: stepper=quick
+
+
+def parse_engine_options(
+    items: Sequence[str] | None, engine: str, option: str = "--engine-option"
+) -> dict[str, Any]:
+    """The ``--engine-option KEY=VALUE`` items as a table, each checked by the engine's schema.
+
+    Returns
+    -------
+    dict
+        The options as given (their values canonical), ``{}`` for none; a key
+        given twice takes its last value.
+
+    Raises
+    ------
+    ParameterError
+        Naming the option as given: one without ``=``, an unknown key (with
+        the engine's keys), a value out of its bounds.
+    """
+    out: dict[str, Any] = {}
+    for item in items or ():
+        key, eq, text = item.partition("=")
+        key = key.strip()
+        if not eq or not key:
+            raise ParameterError(
+                f"{option} {item!r}: give KEY=VALUE, for example {option} stepper=quick"
+            )
+        value = _option_value(text.strip())
+        try:
+            checked = engine_options(engine, {key: value}, "engine_options")
+        except ParameterError as exc:
+            raise ParameterError(f"{option} {item!r}: {exc}") from None
+        out[key] = checked[key]
+    return out
 
 
 def add_controller(g: Any, what: str) -> None:
@@ -139,10 +225,18 @@ def check_controller(name: str, option: str = "--controller") -> str:
     return CONTROLLERS.get(name, option).name
 
 
-def add_sim_options(p: argparse.ArgumentParser, *, energy: bool = True) -> None:
-    """The simulation group: engine, integrator, step, centres of mass (and energy reading)."""
+def add_sim_options(
+    p: argparse.ArgumentParser, *, energy: bool = True, plugins: bool = False
+) -> None:
+    """The simulation group: engine, integrator, step, centres of mass (and energy reading).
+
+    With ``plugins`` (a command with ``--plugin``) ``--engine`` is checked after
+    the plugins load (:func:`check_engine`) and ``--engine-option`` is offered.
+    """
     g = p.add_argument_group("simulation")
-    add_engine(g)
+    add_engine(g, plugins=plugins)
+    if plugins:
+        add_engine_option(g)
     g.add_argument(
         "--integrator",
         choices=INTEGRATORS,

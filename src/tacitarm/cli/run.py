@@ -18,7 +18,9 @@ from tacitarm.cli._parser import (
     add_sim_options,
     check_controller,
     check_dt,
+    check_engine,
     check_out_file,
+    parse_engine_options,
     sim_kwargs,
 )
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
@@ -36,6 +38,7 @@ _SCENARIO_OPTIONS = (
     ("tilt", "--tilt", None, "run.task.tilt_deg"),
     ("duration", "--duration", None, "run.duration_s"),
     ("engine", "--engine", DEFAULT_ENGINE, "run.engine"),
+    ("engine_option", "--engine-option", None, "run.engine_options"),
     ("integrator", "--integrator", batch.INTEGRATORS[0], "run.integrator"),
     ("dt", "--dt", 1e-3, "run.dt_s"),
     ("com", "--com", "de_leva", "run.com"),
@@ -100,7 +103,7 @@ def add_parser(sub: Any) -> None:
         "--save", default=None, metavar="FILE.npz", help="write the result to this .npz file"
     )
     add_plugin_option(run)
-    add_sim_options(run)
+    add_sim_options(run, plugins=True)
 
 
 # --- checks ------------------------------------------------------------------------------------
@@ -295,6 +298,8 @@ def command(args: argparse.Namespace) -> int:
         return _run_file(args)
     if args.controller is not None:
         check_controller(args.controller, "--controller")
+    engine = check_engine(args.engine, "--engine")
+    options = parse_engine_options(args.engine_option, engine, "--engine-option")
     check_dt(args.dt)
     save = None
     if args.save is not None:
@@ -302,7 +307,9 @@ def command(args: argparse.Namespace) -> int:
     sc = _scenario_from_args(args)
     _check_duration(sc.duration, args.dt, sc.task.period)
     kw = sim_kwargs(args)
-    spec = RunSpec(sc.to_table(), dt_s=kw["dt"], integrator=kw["integrator"], engine=kw["engine"])
+    spec = RunSpec(sc.to_table(), dt_s=kw["dt"], integrator=kw["integrator"], engine=engine)
+    if options:
+        spec = spec.replace(engine_options=options)
     name = sc.name
     if not _is_paper_controller(args.controller):
         # a controller of another kind than the scenario's (a plugin's, say): its own

@@ -5,8 +5,10 @@ the same :class:`Engine` interface (the ``mujoco`` package is imported only
 when a MuJoCo engine is built). A new engine registers itself in its own file
 (:meth:`tacitarm._registry.Registry.register`), with the schema of its options
 (``params``): ``"ode"``'s stepper, ERP, CFM and inertia
-(:data:`tacitarm.engines.ode.engine.OPTIONS`). A run's options travel with its
-engine's name (:func:`configured`, :class:`EngineChoice`).
+(:data:`tacitarm.engines.ode.engine.OPTIONS`). A run's options are its own
+field, :attr:`tacitarm.Run.engine_options`, checked by that schema
+(:func:`engine_options`) where the run is prepared and passed to the engine's
+constructor as keyword arguments.
 """
 
 from __future__ import annotations
@@ -16,7 +18,7 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 from tacitarm import _validation as v
-from tacitarm.engines.base import ENGINES, Engine, EngineChoice
+from tacitarm.engines.base import ENGINES, Engine
 from tacitarm.engines.mujoco import MujocoEngine
 from tacitarm.engines.native import NativeEngine
 from tacitarm.engines.ode import OdeEngine  # noqa: F401  (registers "ode"; loads ODE lazily)
@@ -24,10 +26,8 @@ from tacitarm.engines.ode import OdeEngine  # noqa: F401  (registers "ode"; load
 __all__ = [
     "ENGINES",
     "Engine",
-    "EngineChoice",
     "MujocoEngine",
     "NativeEngine",
-    "configured",
     "engine_class",
     "engine_names",
     "engine_options",
@@ -72,11 +72,12 @@ def engine_options(
 
 
 def configured(name: str, options: Mapping[str, Any] | None = None, **more: Any) -> str:
-    """Engine ``name`` with ``options``, as a :class:`tacitarm.Run`'s ``engine`` takes it.
+    """Deprecated: give a run's options as :attr:`tacitarm.Run.engine_options` instead.
 
-    ``configured("ode", stepper="quick", erp=0.5)`` is an :class:`EngineChoice`:
-    the name ``"ode"`` carrying the checked options, every default filled in
-    (:func:`engine_options`). Without options it is the plain name.
+    Kept only for :mod:`tacitarm.experiments.engines` until it passes
+    ``Run(engine=..., engine_options=...)``: engine ``name`` (checked) with
+    ``options`` (checked by its schema, every default filled in), which
+    :func:`engine_class` binds. Without options it is the plain name.
     """
     if not isinstance(options, Mapping | None):
         return engine_options(name, options)  # raises, naming what was given
@@ -84,15 +85,38 @@ def configured(name: str, options: Mapping[str, Any] | None = None, **more: Any)
     if not given:
         ENGINES.get(name, "engine")
         return str(name)
-    return EngineChoice(str(name), engine_options(name, given))
+    return _Configured(str(name), engine_options(name, given))
+
+
+class _Configured(str):
+    """What :func:`configured` returns: the name with options (deprecated, see there)."""
+
+    _options: dict[str, Any]
+
+    def __new__(cls, name: str, options: Mapping[str, Any]) -> _Configured:
+        out = super().__new__(cls, name)
+        out._options = dict(options)
+        return out
+
+    def __str__(self) -> str:
+        return self
+
+    def __reduce__(self):
+        return (_Configured, (str.__str__(self), self._options))
+
+    def __eq__(self, other: object) -> bool:
+        return str.__eq__(self, other)
+
+    def __hash__(self) -> int:
+        return str.__hash__(self)
 
 
 def engine_class(name: str, where: str = "engine") -> Callable[..., Engine]:
     """What builds engine ``name``: its registered class (an error names ``where``).
 
-    For an :class:`EngineChoice` with options, the class with those options
-    bound (``functools.partial``), called like the class.
+    It is called ``(arm, dt, integrator, **options)``, the options checked by
+    :func:`engine_options` (as :func:`tacitarm.simulation.run.prepare` does).
     """
     factory = ENGINES.get(str.__str__(name), where).factory
-    options = name.options if isinstance(name, EngineChoice) else {}
-    return functools.partial(factory, **options) if options else factory
+    legacy = getattr(name, "_options", None) if isinstance(name, _Configured) else None
+    return functools.partial(factory, **legacy) if legacy else factory

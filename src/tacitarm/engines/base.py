@@ -9,8 +9,7 @@ tasks never touch an engine; the simulation loop does.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
@@ -19,63 +18,13 @@ from tacitarm._registry import Registry
 from tacitarm.arm.model import ArmParams
 from tacitarm.kernel import Kernel
 
-__all__ = ["ENGINES", "Engine", "EngineChoice"]
+__all__ = ["ENGINES", "Engine"]
 
 #: The physics engines, by name. Each registers its :class:`Engine` subclass in its
 #: own file; meta ``costs`` maps each of its integrators to the cost of one arm step
 #: relative to the native engine's semi-implicit Euler step (measured; the sweeps'
 #: ``--dry-run`` estimate reads it).
 ENGINES: Registry[type[Engine]] = Registry("engine")
-
-
-class EngineChoice(str):
-    """An engine's name with the options it is built with: ``"ode"`` plus ``{"erp": 0.5}``.
-
-    It is the name (a ``str`` equal to it, so that every check and grouping of
-    ``Run.engine`` sees the engine it names) and carries the engine's options
-    (:attr:`options`, checked by the engine's parameter schema) to where the
-    engine is built: :func:`tacitarm.engines.engine_class` builds it with them.
-    A :class:`tacitarm.Run` has one field for its engine, ``engine``; this is
-    how a run's engine options travel in it. Make one with
-    :func:`tacitarm.engines.configured`, which checks the options.
-
-    Attributes
-    ----------
-    options : dict
-        Keyword arguments of the engine's constructor (a copy is returned).
-    """
-
-    _options: dict[str, Any]
-
-    def __new__(cls, name: str, options: Mapping[str, Any]) -> EngineChoice:
-        out = super().__new__(cls, name)
-        out._options = dict(options)
-        return out
-
-    @property
-    def name(self) -> str:
-        """The engine's registered name (a plain ``str``)."""
-        return str.__str__(self)
-
-    @property
-    def options(self) -> dict[str, Any]:
-        return dict(self._options)
-
-    def __str__(self) -> str:  # str() of it keeps the options (validation calls str())
-        return self
-
-    def __repr__(self) -> str:
-        opts = ", ".join(f"{k}={x!r}" for k, x in self._options.items())
-        return f"EngineChoice({str.__repr__(self)}, {{{opts}}})" if opts else str.__repr__(self)
-
-    def __reduce__(self):
-        return (EngineChoice, (self.name, self._options))
-
-    def __eq__(self, other: object) -> bool:
-        return str.__eq__(self, other)
-
-    def __hash__(self) -> int:
-        return str.__hash__(self)
 
 
 class Engine(ABC):

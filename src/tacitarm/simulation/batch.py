@@ -42,6 +42,7 @@ from tacitarm.simulation.run import (
     physical_memory,
     prepare,
     record_bytes,
+    run_engine_options,
 )
 from tacitarm.simulation.stability import check_batch_stability
 
@@ -284,6 +285,9 @@ def make_result(p, stride: int = 1) -> SimulationResult:
         "motor_noise": run.motor_noise,
         "seed": int(run.seed),
     }
+    options = run_engine_options(run)
+    if options is not None:  # only when given: a result without them reads as before
+        settings["engine_options"] = options
     return SimulationResult(
         t=_times(rows, run.dt * stride),
         **s,

@@ -14,7 +14,7 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.base import Controller, runs_own_kernel
-from tacitarm.engines import engine_class, engine_names
+from tacitarm.engines import engine_class, engine_names, engine_options
 from tacitarm.engines.fields import ForceField
 from tacitarm.kernel import Kernel
 from tacitarm.result import n_slots
@@ -120,8 +120,9 @@ class Run:
         Step [s].
     integrator : {"semi_implicit_euler", "rk4"}
         The integration scheme.
-    engine : {"native", "mujoco"}
-        The physics engine.
+    engine : str
+        The physics engine, by its registered name (``"native"``, ``"mujoco"``,
+        ``"ode"``, or a plugin's).
     field : ForceField, optional
         A force field on the hand, applied by the plant.
     max_speed : float
@@ -140,6 +141,17 @@ class Run:
         ``None`` (default) builds the loop without noise.
     seed : int
         Seed of the motor noise, >= 0; the same seed gives the same bits.
+    engine_options : mapping, optional
+        Options of the engine, as its registered schema names them (the
+        keyword arguments of its constructor): for ``"ode"`` the ``stepper``
+        (``"world"`` or ``"quick"``), ``quick_iterations`` (>= 1), ``erp``
+        [-] in [0, 1], ``cfm`` [-] >= 0, ``inertia`` (``"given"`` or
+        ``"geometry"``) and ``capsule_radius_m`` [m]
+        (:data:`tacitarm.engines.ode.engine.OPTIONS`). Checked by that schema
+        when the run is prepared (an unknown key raises, naming the key, the
+        value and the engine's keys; ``"native"`` and ``"mujoco"`` take
+        none), every default filled in. ``None`` (default) builds the engine
+        with its defaults; the result's ``settings`` record them only when given.
     """
 
     arm: ArmParams
@@ -157,6 +169,24 @@ class Run:
     delay: float | None = None
     motor_noise: float | None = None
     seed: int = 0
+    engine_options: Mapping[str, Any] | None = None
+
+
+def run_engine_options(run: Run) -> dict[str, Any] | None:
+    """``run.engine_options`` checked by its engine's schema, every default filled in.
+
+    ``None`` where the run gives none. The one check of a run's engine
+    options (:func:`tacitarm.engines.engine_options`); :func:`prepare` calls it.
+
+    Raises
+    ------
+    ParameterError
+        For an unknown engine, an unknown key (naming the key, the value and
+        the engine's keys) or a value out of its bounds (``engine_options.KEY``).
+    """
+    if run.engine_options is None:
+        return None
+    return engine_options(run.engine, run.engine_options, "engine_options")
 
 
 @dataclass
@@ -224,6 +254,7 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
             )
         v.choice("integrator", run.integrator, INTEGRATORS)
         v.choice("engine", run.engine, engine_names())
+        options = run_engine_options(run)
         max_speed = v.real("max_speed [rad/s]", run.max_speed, positive=True)
         n = run.arm.n_joints
         ctrl = run.controller
@@ -254,7 +285,7 @@ def prepare(index: int | None, run: Run, *, compiled: bool | None, reset: bool) 
     del max_speed
     if reset:
         ctrl.reset()
-    engine = engine_class(run.engine)(run.arm, dt, run.integrator)
+    engine = engine_class(run.engine)(run.arm, dt, run.integrator, **(options or {}))
     ek = engine.kernel()
     own = runs_own_kernel(ctrl)
     if own:

@@ -15,7 +15,7 @@ from typing import Any
 from tacitarm import _validation as v
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.base import Controller
-from tacitarm.engines import engine_names
+from tacitarm.engines import engine_names, engine_options
 from tacitarm.engines.fields import ForceField
 from tacitarm.metrics.health import assess
 from tacitarm.result import SimulationDiverged, SimulationResult
@@ -42,13 +42,18 @@ class SimulationSettings:
     integrator : str
         ``"semi_implicit_euler"`` (default) or ``"rk4"``.
     engine : str
-        Physics engine by name: ``"native"`` (ours) or ``"mujoco"``.
+        Physics engine by its registered name: ``"native"`` (ours), ``"mujoco"``,
+        ``"ode"`` or a plugin's.
     max_speed : float
         A joint faster than this [rad/s] stops the run as diverged.
     compiled : bool or None
         ``None`` picks the compiled loop for controllers with their own kernel
         (on either engine) and the plain-Python loop for the others; ``False``
         forces the plain-Python loop; ``True`` requires the compiled loop.
+    engine_options : mapping, optional
+        Options of the engine (see :class:`tacitarm.Run`): checked by its
+        registered schema and kept with every default filled in; ``None``
+        (default) for its defaults (and then left out of :meth:`to_dict`).
     """
 
     duration: float
@@ -57,6 +62,7 @@ class SimulationSettings:
     engine: str = "native"
     max_speed: float = 1000.0
     compiled: bool | None = None
+    engine_options: Mapping[str, Any] | None = None
 
     def __post_init__(self) -> None:
         dt = v.real("dt [s]", self.dt, positive=True)
@@ -79,6 +85,12 @@ class SimulationSettings:
         )
         if self.compiled not in (None, True, False):
             raise v.ParameterError(f"compiled must be None, True or False, got {self.compiled!r}")
+        if self.engine_options is not None:
+            object.__setattr__(
+                self,
+                "engine_options",
+                engine_options(self.engine, self.engine_options, "engine_options"),
+            )
 
     @property
     def n_steps(self) -> int:
@@ -86,8 +98,13 @@ class SimulationSettings:
         return round(self.duration / self.dt)
 
     def to_dict(self) -> dict[str, Any]:
-        """Plain JSON-ready values."""
-        return v.to_mapping(self)
+        """Plain JSON-ready values (``engine_options`` only when given)."""
+        out = v.to_mapping(self)
+        if out["engine_options"] is None:
+            del out["engine_options"]
+        else:
+            out["engine_options"] = dict(out["engine_options"])
+        return out
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any]) -> SimulationSettings:
@@ -115,6 +132,7 @@ def simulate(
     motor_noise: float | None = None,
     seed: int = 0,
     meta: Mapping[str, Any] | None = None,
+    engine_options: Mapping[str, Any] | None = None,
 ) -> SimulationResult:
     """Run ``controller`` on ``arm`` following ``task`` and return the recorded result.
 
@@ -155,6 +173,10 @@ def simulate(
         Seed of the motor noise.
     meta : mapping, optional
         Labels stored with the result (for example the preset's name).
+    engine_options : mapping, optional
+        Options of the engine (``{"stepper": "quick", "erp": 0.5}`` for ODE),
+        checked by its registered schema; the result's ``settings`` record them
+        (every default filled in) when given. See :class:`tacitarm.Run`.
 
     Returns
     -------
@@ -188,6 +210,7 @@ def simulate(
             "motor_noise": motor_noise is not None,
             "seed": seed != 0,
             "meta": meta is not None,
+            "engine_options": engine_options is not None,
         }
         extra = [name for name, yes in given.items() if yes]
         if extra:
@@ -203,7 +226,9 @@ def simulate(
         raise v.ParameterError(
             f"simulate needs {', '.join(missing)} with an ArmParams (or one RunSpec alone)"
         )
-    settings = SimulationSettings(duration, dt, integrator, engine, max_speed, compiled)
+    settings = SimulationSettings(
+        duration, dt, integrator, engine, max_speed, compiled, engine_options
+    )
     mode, stride = batch.parse_record(record)
     if mode == "cycles":
         raise v.ParameterError(
@@ -225,6 +250,7 @@ def simulate(
         delay,
         motor_noise,
         seed,
+        settings.engine_options,
     )
     p = batch.prepare(None, run, compiled=compiled, reset=reset)
     batch.check_memory([p], mode, stride)
@@ -285,4 +311,5 @@ def _simulate_spec(spec, compiled, reset, record):
         motor_noise=run.motor_noise,
         seed=run.seed,
         meta=run.meta,
+        engine_options=run.engine_options,
     )

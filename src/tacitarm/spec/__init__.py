@@ -66,13 +66,19 @@ The keys of ``[run]`` (units in the names or in brackets):
     (default 0.001 s); the step must divide the task's cycle (or trial) into
     whole steps and the duration must be whole steps and at least one cycle.
 ``integrator``, ``engine``, ``record``, ``max_speed``
-    ``"semi_implicit_euler"`` | ``"rk4"``; ``"native"`` | ``"mujoco"``;
-    ``"cycles"`` (default) | ``"full"`` | ``"every:K"``; the speed [rad/s] above
-    which a run stops as diverged (default 1000).
+    ``"semi_implicit_euler"`` | ``"rk4"``; ``"native"`` | ``"mujoco"`` |
+    ``"ode"`` (or a plugin's); ``"cycles"`` (default) | ``"full"`` |
+    ``"every:K"``; the speed [rad/s] above which a run stops as diverged
+    (default 1000).
+``engine_options``
+    A table of the engine's options, checked by its registered schema
+    (``"ode"``: ``stepper``, ``quick_iterations``, ``erp``, ``cfm``,
+    ``inertia``, ``capsule_radius_m``; the other built-in engines take none);
+    in the resolved table only where it differs from the engine's defaults.
 
 Each key of ``[sweep]`` is a dotted path into ``[run]`` (``"gains.k"``,
-``load_kg``, ``"task.tilt_deg"``; an integer picks a list item:
-``"gains.C.2"``, ``"segments.0.mass_kg"``). Its value is a list of values or
+``load_kg``, ``"task.tilt_deg"``, ``"engine_options.erp"``; an integer picks
+a list item: ``"gains.C.2"``, ``"segments.0.mass_kg"``). Its value is a list of values or
 one of ``{ linspace = [a, b, n] }`` (n values from a to b), ``{ geomspace =
 [a, b, n] }`` (geometric, a and b > 0), ``{ logspace = [p, q, n] }`` (10^p to
 10^q, as numpy's), ``{ range = [a, b, step] }`` (a, a + step, ... short of b,

@@ -26,9 +26,20 @@ from tacitarm.spec.sweep import (
 
 # --- the runs, expanded on first use ----------------------------------------------------------
 #: Keys of [run] that a run's cost (:meth:`Experiment.total_steps`) depends on: its resolved
-#: duration, step, engine and integrator come from these alone (a task sets the default
-#: duration: a centre-out task runs all its trials).
-COST_KEYS = ("duration_s", "dt_s", "engine", "integrator", "task")
+#: duration, step, engine, engine options (ODE's quick stepper costs more a step) and
+#: integrator come from these alone (a task sets the default duration: a centre-out task
+#: runs all its trials).
+COST_KEYS = ("duration_s", "dt_s", "engine", "engine_options", "integrator", "task")
+#: One run's cost: ``(duration [s], dt [s], (engine, integrator, engine options or None),
+#: runs)``; the middle is what :func:`tacitarm.spec.cost.step_cost_factor` takes.
+Cost = tuple[float, float, tuple[str, str, dict[str, Any] | None], int]
+
+
+def _kind(s: dict[str, Any]) -> tuple[str, str, dict[str, Any] | None]:
+    """``(engine, integrator, engine options)`` of a resolved run table: its step's cost."""
+    return (s["engine"], s["integrator"], s.get("engine_options"))
+
+
 #: Swept values ``load_experiment(expand=False)`` checks on their own, at most; the run
 #: tables, resolved on first use, check every one. Each check resolves a run table
 #: (about 1 ms here), so that a dry run of a sweep of 10^6 values stays within seconds.
@@ -75,7 +86,7 @@ class _Expansion:
         self.specs: tuple[str, ...] | None = None
         self.points: tuple[tuple[Any, ...], ...] = ()
         self.digest = ""
-        self._costs: list[tuple[float, float, tuple[str, str], int]] | None = None
+        self._costs: list[Cost] | None = None
 
     def check_values(self, limit: int | None) -> None:
         """Check the swept values on their own: all, or about ``limit`` spread over the keys."""
@@ -115,18 +126,16 @@ class _Expansion:
             self._costs = None
         return self.specs, self.points, self.digest
 
-    def costs(self) -> list[tuple[float, float, tuple[str, str], int]]:
-        """``(duration [s], dt [s], (engine, integrator), runs)`` over the distinct run costs."""
+    def costs(self) -> list[Cost]:
+        """``(duration [s], dt [s], (engine, integrator, options), runs)`` over the run costs."""
         if self._costs is None:
             self._costs = self._grid_costs() if self.specs is None else None
             if self._costs is None:
                 specs = [json.loads(s) for s in self.expand()[0]]
-                self._costs = [
-                    (s["duration_s"], s["dt_s"], (s["engine"], s["integrator"]), 1) for s in specs
-                ]
+                self._costs = [(s["duration_s"], s["dt_s"], _kind(s), 1) for s in specs]
         return self._costs
 
-    def _grid_costs(self) -> list[tuple[float, float, tuple[str, str], int]] | None:
+    def _grid_costs(self) -> list[Cost] | None:
         """The costs from the cost keys' values alone; ``None`` where that is not possible."""
         heads = set(COST_KEYS)
         if "duration_s" in self.raw or any(self.paths[k][0] == "duration_s" for k in self.cols):
@@ -154,5 +163,5 @@ class _Expansion:
                     s = _apply(self.raw, changes, "run")
                 except ParameterError:
                     return None  # the full expansion names the run that fails
-                out.append((s["duration_s"], s["dt_s"], (s["engine"], s["integrator"]), per_point))
+                out.append((s["duration_s"], s["dt_s"], _kind(s), per_point))
         return out

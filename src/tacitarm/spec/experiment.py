@@ -174,7 +174,8 @@ class Experiment:
 
         Each arm step costs :data:`STEP_COST_S` (76 ns, native engine,
         semi-implicit Euler, per-cycle records, measured on a 2-core machine;
-        times :func:`step_cost_factor` for RK4 and MuJoCo) and each run
+        times :func:`step_cost_factor` of each run's engine, integrator and
+        engine options: RK4, MuJoCo, ODE and its quick stepper) and each run
         :data:`RUN_OVERHEAD_S` (0.25 ms: building, tables, classification,
         store) besides, and the sweep :data:`FIXED_OVERHEAD_S` (0.5 s); the
         runs share the threads. Neither the start of the process (about 1 s)

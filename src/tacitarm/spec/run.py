@@ -25,7 +25,7 @@ from tacitarm._validation import vector_at as _vector
 from tacitarm.arm.anthropometry import de_leva_arm
 from tacitarm.arm.model import ArmParams, Segment
 from tacitarm.controllers import CONTROLLERS
-from tacitarm.engines import ENGINES, configured, engine_names, engine_options
+from tacitarm.engines import ENGINES, engine_names, engine_options
 from tacitarm.engines.fields import FIELDS
 from tacitarm.paper import PAPER_DURATION, paper_arm
 from tacitarm.paper.setup import posture_deg
@@ -530,7 +530,8 @@ def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
     Returns
     -------
     tacitarm.Run
-        With a fresh controller of its own; ``meta`` holds ``controller_name``.
+        With a fresh controller of its own; ``meta`` holds ``controller_name``;
+        ``engine_options`` the table's (a copy), ``None`` where it has none.
         ``spec["record"]`` is not part of a Run: pass it to ``simulate_batch``.
     """
 
@@ -545,11 +546,12 @@ def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
         qd0=tuple(math.radians(x) for x in s["qd0_deg_s"]),
         dt=s["dt_s"],
         integrator=s["integrator"],
-        engine=configured(s["engine"], s.get("engine_options")),
+        engine=s["engine"],
         field=_field_object(s),
         max_speed=s["max_speed"],
         meta={**s.get("labels", {}), "controller_name": s["controller"]},
         delay=s.get("delay_s"),
         motor_noise=s.get("motor_noise"),
         seed=s.get("seed", 0),
+        engine_options=dict(s["engine_options"]) if "engine_options" in s else None,
     )

@@ -163,9 +163,21 @@ class RunSpec:
         given too: a changed ``controller`` its gains, a changed ``task`` or
         ``field`` kind its table, a changed task kind the run's length (a
         centre-out task lasts its trials), a changed ``arm`` its recipe (centres
-        of mass, mass scale, segments).
+        of mass, mass scale, segments). A changed ``engine`` keeps only the
+        ``engine_options`` that the new engine has too (by name) and drops the
+        others: ``replace(engine="native")`` of a run on ODE with a quick
+        stepper is the native run, without options; ``engine_options`` given
+        with it are merged into those kept.
         """
         table = self.to_dict()
+        new_engine = changes.get("engine", self._table["engine"])
+        if new_engine != self._table["engine"] and "engine_options" in table:
+            keys = ENGINES.get(new_engine, "run.engine").keys
+            kept = {k: x for k, x in table["engine_options"].items() if k in keys}
+            if kept:
+                table["engine_options"] = kept
+            else:
+                del table["engine_options"]
         if "arm" in changes and changes["arm"] != self._table["arm"]:
             for key in ("segments", "body_mass_kg", "n_links", "com", "mass_scale"):
                 if key not in changes:

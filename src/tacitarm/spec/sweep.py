@@ -21,6 +21,7 @@ from tacitarm._validation import real_at as _real
 from tacitarm._validation import table_at as _table
 from tacitarm._validation import unknown_keys as _unknown
 from tacitarm.controllers import CONTROLLERS
+from tacitarm.engines import ENGINES
 from tacitarm.engines.fields import FIELDS
 from tacitarm.spec.run import (
     _MISSING,
@@ -163,17 +164,25 @@ def _check_path(path: str, where: str) -> list[str | int]:
         raise ParameterError(f"{where}: record cannot be swept (one record for a whole sweep)")
     out.append(head)
     rest = parts[1:]
+    # the keys of every registered part; the run's own part (its controller, task kind,
+    # field kind or engine) checks its keys when the run table is resolved
     sub: dict[str, tuple[str, ...]] = {
         head: tuple(dict.fromkeys(itertools.chain(*(reg.get(n).keys for n in reg.names()))))
-        for head, reg in (("gains", CONTROLLERS), ("task", TASKS), ("field", FIELDS))
+        for head, reg in (
+            ("gains", CONTROLLERS),
+            ("task", TASKS),
+            ("field", FIELDS),
+            ("engine_options", ENGINES),
+        )
     }
     sub["task"] = ("kind", *sub["task"])
     sub["field"] = ("kind", *sub["field"])
     if head in sub:
         if not rest:
+            keys = [k for k in sub[head] if k != "kind"]
+            example = "k" if head == "gains" else keys[0] if keys else "KEY"
             raise ParameterError(
-                f"{where}: run.{head} is a table; sweep its keys (for example "
-                f'"{head}.{sub[head][1] if head != "gains" else "k"}")'
+                f'{where}: run.{head} is a table; sweep its keys (for example "{head}.{example}")'
             )
         key = rest.pop(0)
         if key not in sub[head]:
