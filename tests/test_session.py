@@ -200,3 +200,59 @@ def test_the_external_controller_is_a_registered_part():
     assert "external" in ta.CONTROLLERS
     run = spec(controller="external", duration_s=2.0).to_run()
     assert isinstance(run.controller, ta.ExternalTorque)
+
+
+def _k_calls_equal_whole(runs_a, runs_b, total, k=7, record="full"):
+    whole = simulate_batch(runs_a, record=record)
+    session = Session(runs_b, record=record)
+    for steps in split(total, k):
+        session.advance(steps)
+    same(session.result(), whole)
+
+
+@pytest.mark.slow
+def test_every_other_built_in_part_in_seven_calls_gives_the_same_bits():
+    """FEL, state FEL, the torque replay, the scheduled and matrix fields, rk4, MuJoCo."""
+    from tacitarm.controllers.fel import FELController
+    from tacitarm.controllers.fel_state import StateFELController
+    from tacitarm.controllers.replay import FeedforwardReplayController
+    from tacitarm.engines.fields import ScheduledField, VelocityField
+    from tacitarm.experiments.contrasts import ik_desired
+    from tacitarm.experiments.forcefield_fel import ik_plan
+    from tacitarm.paper import START_POSTURE, paper_arm, paper_gains, paper_task
+    from tacitarm.tasks.centre_out import CentreOutTask
+
+    arm, task = paper_arm(0.5), paper_task()
+    plan = ik_desired(arm, task, nodes=64, substeps=4)
+    _k_calls_equal_whole(
+        [ta.Run(arm, FELController(plan), task, START_POSTURE, 4.0)],
+        [ta.Run(arm, FELController(plan), task, START_POSTURE, 4.0)],
+        4000,
+    )
+    co = CentreOutTask(n_trials=2, seed=0)
+    splan = ik_plan(paper_arm(0.0), co, 2 * co.trial_duration)
+    dur = 2 * co.trial_duration
+
+    def state_fel():
+        return ta.Run(paper_arm(0.0), StateFELController(splan), co, START_POSTURE, dur)
+
+    _k_calls_equal_whole([state_fel()], [state_fel()], round(dur / 1e-3))
+    rng = np.random.default_rng(0)
+    tau = 0.2 * rng.normal(size=(50, 3))
+
+    def replay(field):
+        ctrl = FeedforwardReplayController(tau, 2.0, paper_gains())
+        return ta.Run(arm, ctrl, task, START_POSTURE, 4.0, field=field, integrator="rk4")
+
+    fields = (  # two kinds of field, two lanes each: two sessions
+        (
+            ScheduledField(((0, 4), (-4, 0)), (0, 1, 1), 2.0),
+            ScheduledField(((0, 2), (-2, 0)), (1, 0, 1), 2.0),
+        ),
+        (VelocityField(((0.0, 2.0), (-2.0, 0.0))), VelocityField(((1.0, 0.0), (0.0, 1.0)))),
+    )
+    for one, two in fields:
+        _k_calls_equal_whole([replay(one), replay(two)], [replay(one), replay(two)], 4000)
+    pytest.importorskip("mujoco")
+    mj = [spec(duration_s=4.0, engine="mujoco", motor_noise=0.02, seed=3)]
+    _k_calls_equal_whole(mj, mj, 4000, record="cycles")

@@ -1,0 +1,160 @@
+"""The pieces of :class:`tacitarm.Session` that are not the session: what a step returns, checks.
+
+:class:`SessionStep` (what :meth:`tacitarm.Session.advance` returns), the
+observation's layout, and the checks of the runs and lanes a session is
+given.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from tacitarm import _validation as v
+from tacitarm.simulation import _loopparts
+from tacitarm.simulation.run import Run
+
+#: What :attr:`SessionStep.observation` holds per lane, in order (``n`` joints).
+OBSERVATION_FIELDS = (
+    ("q", "n", "rad"),
+    ("qd", "n", "rad/s"),
+    ("endpoint", 2, "m"),
+    ("target", 2, "m"),
+    ("target_velocity", 2, "m/s"),
+)
+
+#: The status code of a lane that sits out one call of :meth:`Session.advance`.
+_HELD = 99
+
+#: Names of the parts of the key that lanes of one session must share.
+_KEY_FIELDS = (
+    "delay (given or not)",
+    "motor_noise (given or not)",
+    "engine",
+    "integrator",
+    "number of joints",
+    "dt [s]",
+    "duration [s]",
+    "max_speed [rad/s]",
+    "engine kernel and its parameter shapes",
+    "controller kernel and its parameter shapes",
+    "task kernel and its parameter shapes",
+    "field kernel and its parameter shapes",
+)
+
+
+class SessionStep:
+    """What one :meth:`Session.advance` returns (arrays with a lane axis first; copies).
+
+    Attributes
+    ----------
+    t : ndarray, shape (N,)
+        Each lane's time after the call [s].
+    observation : ndarray, shape (N, 2 n + 6)
+        What the controller senses at each lane's next step (delayed when the
+        run has a delay), in the order of :data:`OBSERVATION_FIELDS`: joint
+        angles [rad], joint velocities [rad/s], endpoint [m], target [m],
+        target velocity [m/s].
+    window : ndarray, shape (N, 6)
+        Sums over the call's steps, slots :data:`WINDOW_SLOTS`: steps taken,
+        squared endpoint error [m^2], ``|tau qd|`` summed over the joints for
+        the applied command, its feedback part, its feedforward part (the
+        external torque included) and the external torque alone [W]. Times
+        ``dt`` they are energies [J] and an integral of the squared error
+        [m^2 s].
+    ok : ndarray of bool, shape (N,)
+        False for a lane that has diverged (now or before); it stays stopped
+        until it is reset.
+    status : ndarray of int64, shape (N, 3)
+        Per lane: the status code (0 running), the steps taken, the joint that
+        diverged (-1 for none).
+    """
+
+    __slots__ = ("_dt", "observation", "status", "window")
+
+    def __init__(self, status: np.ndarray, observation: np.ndarray, window: np.ndarray, dt: float):
+        self.status = status
+        self.observation = observation
+        self.window = window
+        self._dt = dt
+
+    @property
+    def t(self) -> np.ndarray:
+        """Each lane's time after the call [s]."""
+        return self.status[:, 1] * self._dt
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Whether each lane is still running."""
+        return self.status[:, 0] == _loopparts.OK
+
+    def __repr__(self) -> str:
+        return f"SessionStep(t={self.t!r}, ok={self.ok!r})"
+
+
+def _as_runs(runs: Any) -> list[Run]:
+    if isinstance(runs, Run) or hasattr(runs, "to_run"):
+        runs = [runs]
+    if not isinstance(runs, Sequence) or isinstance(runs, (str, bytes)) or not runs:
+        raise v.ParameterError(
+            f"runs must be a Run, a RunSpec or a non-empty sequence of them, got {runs!r:.80}"
+        )
+    out = []
+    for i, r in enumerate(runs):
+        if hasattr(r, "to_run") and not isinstance(r, Run):
+            r = r.to_run()
+        if not isinstance(r, Run):
+            raise v.ParameterError(f"runs[{i}] must be a Run or a RunSpec, got {type(r).__name__}")
+        out.append(r)
+    seen: dict[int, int] = {}
+    for i, r in enumerate(out):
+        prev = seen.setdefault(id(r.controller), i)
+        if prev != i:
+            raise v.ParameterError(
+                f"runs[{i}].controller is the same object as runs[{prev}].controller; "
+                "give each lane its own controller (their learned states would mix)"
+            )
+    return out
+
+
+def _lanes_of(lanes: Any, total: int) -> np.ndarray:
+    if lanes is None:
+        return np.arange(total)
+    if isinstance(lanes, (int, np.integer)) and not isinstance(lanes, bool):
+        lanes = [lanes]
+    try:
+        idx = np.asarray(lanes)
+    except (TypeError, ValueError):
+        idx = np.asarray([], dtype=float)
+    if idx.ndim != 1 or idx.dtype.kind not in "iu" or np.any(idx < 0) or np.any(idx >= total):
+        raise v.ParameterError(
+            f"lanes must be None, a lane index or a sequence of lane indices in "
+            f"[0, {total}), got {lanes!r:.80}"
+        )
+    return idx.astype(np.int64)
+
+
+def _names(kernel) -> tuple[str, ...]:
+    """A kernel's state names, or their indices where it names none."""
+    names = tuple(kernel.state_names or ())
+    return names if len(names) == len(kernel.state) else tuple(map(str, range(len(kernel.state))))
+
+
+_PREPARED_INPUTS = (
+    "index",
+    "run",
+    "n",
+    "n_steps",
+    "q0",
+    "qd0",
+    "engine",
+    "ek",
+    "ck",
+    "tk",
+    "fk",
+    "path",
+    "path_reason",
+    "delay_steps",
+)
