@@ -13,7 +13,6 @@ constructor as keyword arguments.
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -71,52 +70,10 @@ def engine_options(
     return part.resolve(where, given)
 
 
-def configured(name: str, options: Mapping[str, Any] | None = None, **more: Any) -> str:
-    """Deprecated: give a run's options as :attr:`tacitarm.Run.engine_options` instead.
-
-    Kept only for :mod:`tacitarm.experiments.engines` until it passes
-    ``Run(engine=..., engine_options=...)``: engine ``name`` (checked) with
-    ``options`` (checked by its schema, every default filled in), which
-    :func:`engine_class` binds. Without options it is the plain name.
-    """
-    if not isinstance(options, Mapping | None):
-        return engine_options(name, options)  # raises, naming what was given
-    given = {**dict(options or {}), **more}
-    if not given:
-        ENGINES.get(name, "engine")
-        return str(name)
-    return _Configured(str(name), engine_options(name, given))
-
-
-class _Configured(str):
-    """What :func:`configured` returns: the name with options (deprecated, see there)."""
-
-    _options: dict[str, Any]
-
-    def __new__(cls, name: str, options: Mapping[str, Any]) -> _Configured:
-        out = super().__new__(cls, name)
-        out._options = dict(options)
-        return out
-
-    def __str__(self) -> str:
-        return self
-
-    def __reduce__(self):
-        return (_Configured, (str.__str__(self), self._options))
-
-    def __eq__(self, other: object) -> bool:
-        return str.__eq__(self, other)
-
-    def __hash__(self) -> int:
-        return str.__hash__(self)
-
-
 def engine_class(name: str, where: str = "engine") -> Callable[..., Engine]:
     """What builds engine ``name``: its registered class (an error names ``where``).
 
     It is called ``(arm, dt, integrator, **options)``, the options checked by
     :func:`engine_options` (as :func:`tacitarm.simulation.run.prepare` does).
     """
-    factory = ENGINES.get(str.__str__(name), where).factory
-    legacy = getattr(name, "_options", None) if isinstance(name, _Configured) else None
-    return functools.partial(factory, **legacy) if legacy else factory
+    return ENGINES.get(name, where).factory

@@ -34,7 +34,7 @@ from typing import Any
 
 from tacitarm._report import Report
 from tacitarm._validation import ParameterError
-from tacitarm.engines import configured, engine_class, engine_names, engine_options
+from tacitarm.engines import engine_class, engine_names, engine_options
 from tacitarm.experiments.table1 import Table1, tabulate
 from tacitarm.metrics.cycles import CycleMetrics
 from tacitarm.paper import (
@@ -87,9 +87,9 @@ class EngineSetting:
     dt: float = 1e-3
     options: tuple[tuple[str, Any], ...] = ()
 
-    def engine_choice(self) -> str:
-        """The run's ``engine``: name and options (:func:`tacitarm.engines.configured`)."""
-        return configured(self.engine, dict(self.options))
+    def run_options(self) -> dict[str, Any] | None:
+        """The run's ``engine_options``: the options given, ``None`` for the engine's defaults."""
+        return dict(self.options) or None
 
     def describe(self) -> dict[str, Any]:
         """Engine, step [s] and every option of the engine (defaults filled in)."""
@@ -314,7 +314,6 @@ def _row(
 def _runs(setting: EngineSetting, com: str) -> list[Run]:
     """Table 1's six 70 s runs (its scenarios) on ``setting``."""
     out = []
-    engine = setting.engine_choice()
     for ctrl, load in _cells():
         sc = scenario(f"{ctrl}-{load:g}kg", com=com)
         out.append(
@@ -325,8 +324,9 @@ def _runs(setting: EngineSetting, com: str) -> list[Run]:
                 sc.q0,
                 sc.duration,
                 dt=setting.dt,
-                engine=engine,
+                engine=setting.engine,
                 meta={"scenario": sc.name, "setting": setting.label},
+                engine_options=setting.run_options(),
             )
         )
     return out
