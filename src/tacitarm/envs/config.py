@@ -227,19 +227,16 @@ class ReachCore:
     def reward(self, step: SessionStep) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         """Rewards and the info of one interval (arrays over the lanes)."""
         w = step.window
-        dt = self.dt
-        steps = np.maximum(w[:, 0], 1.0)
-        error_sq = w[:, 1] * dt
-        energy = w[:, 2] * dt
-        reward = -(self.config.error_weight * error_sq + self.config.energy_weight * energy)
+        wdt = w * self.dt  # the interval's integrals: error [m^2 s], energies [J]
+        reward = -(self.config.error_weight * wdt[:, 1] + self.config.energy_weight * wdt[:, 2])
         info = {
             "t_s": step.t,
-            "error_rms_m": np.sqrt(w[:, 1] / steps),
-            "error_sq_integral_m2s": error_sq,
-            "energy_j": energy,
-            "energy_fb_j": w[:, 3] * dt,
-            "energy_ff_j": w[:, 4] * dt,
-            "energy_agent_j": w[:, 5] * dt,
+            "error_rms_m": np.sqrt(w[:, 1] / np.maximum(w[:, 0], 1.0)),
+            "error_sq_integral_m2s": wdt[:, 1],
+            "energy_j": wdt[:, 2],
+            "energy_fb_j": wdt[:, 3],
+            "energy_ff_j": wdt[:, 4],
+            "energy_agent_j": wdt[:, 5],
             "ok": step.ok,
         }
         return reward, info

@@ -83,7 +83,7 @@ class ReachEnv(gym.Env):
         step = core.session.advance(core.steps_per_action, torque)
         reward, info = core.reward(step)
         terminated, truncated = core.ended(step, info)
-        out = {k: float(a[0]) if a.dtype.kind == "f" else bool(a[0]) for k, a in info.items()}
+        out: dict[str, Any] = {k: a[0].item() for k, a in info.items()}
         out["action_clipped"] = bool(clipped)
         out["action_applied"] = torque.copy()
         if terminated[0] or truncated[0]:
