@@ -74,6 +74,43 @@ def _group_key(p: _Prepared) -> tuple:
     )
 
 
+def stack_parts(group: list[_Prepared]) -> tuple[tuple[np.ndarray, ...], ...]:
+    """The parts' parameters and states of a group, stacked with a leading run axis.
+
+    Returns ``(E, C, CS, T, TS, F, FS)``: engine, controller and its state,
+    task and its state, field and its state (empty tuples without a field).
+    """
+    first = group[0]
+
+    def stacked(getter, count, what):
+        return tuple(_stack([getter(p)[i] for p in group], what) for i in range(count))
+
+    E = stacked(lambda p: p.ek.params, len(first.ek.params), "engine")
+    C = stacked(lambda p: p.ck.params, len(first.ck.params), "controller")
+    CS = stacked(lambda p: p.ck.state, len(first.ck.state), "controller state")
+    T = stacked(lambda p: p.tk.params, len(first.tk.params), "task")
+    TS = stacked(lambda p: p.tk.state, len(first.tk.state), "task state")
+    if first.fk is None:
+        return E, C, CS, T, TS, (), ()
+    F = stacked(lambda p: p.fk.params, len(first.fk.params), "field")
+    FS = stacked(lambda p: p.fk.state, len(first.fk.state), "field state")
+    return E, C, CS, T, TS, F, FS
+
+
+def part_counts(first: _Prepared) -> tuple[int, ...]:
+    """The lengths of the parts' tuples, as :func:`._codegen.loop_entry` takes them."""
+    fk = first.fk
+    return (
+        len(first.ek.params),
+        len(first.ck.params),
+        len(first.ck.state),
+        len(first.tk.params),
+        len(first.tk.state),
+        0 if fk is None else len(fk.params),
+        0 if fk is None else len(fk.state),
+    )
+
+
 def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -> None:
     """Run one group of compatible runs in one compiled call; fill each run's outputs."""
     first = group[0]
@@ -81,19 +118,7 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
     run0 = first.run
     ek, ck, tk, fk = first.ek, first.ck, first.tk, first.fk
 
-    def stacked(getter, count, what):
-        return tuple(_stack([getter(p)[i] for p in group], what) for i in range(count))
-
-    E = stacked(lambda p: p.ek.params, len(ek.params), "engine")
-    C = stacked(lambda p: p.ck.params, len(ck.params), "controller")
-    CS = stacked(lambda p: p.ck.state, len(ck.state), "controller state")
-    T = stacked(lambda p: p.tk.params, len(tk.params), "task")
-    TS = stacked(lambda p: p.tk.state, len(tk.state), "task state")
-    if fk is None:
-        F, FS = (), ()
-    else:
-        F = stacked(lambda p: p.fk.params, len(fk.params), "field")
-        FS = stacked(lambda p: p.fk.state, len(fk.state), "field state")
+    E, C, CS, T, TS, F, FS = stack_parts(group)
     lengths = np.ascontiguousarray(np.stack([np.array(p.run.arm.lengths) for p in group]))
     q = np.ascontiguousarray(np.stack([p.q0 for p in group]))
     qd = np.ascontiguousarray(np.stack([p.qd0 for p in group]))
@@ -117,15 +142,7 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
     if first.run.engine != "native":
         for p in group:
             p.engine.reset(p.q0, p.qd0)
-    counts = (
-        len(ek.params),
-        len(ck.params),
-        len(ck.state),
-        len(tk.params),
-        len(tk.state),
-        0 if fk is None else len(fk.params),
-        0 if fk is None else len(fk.state),
-    )
+    counts = part_counts(first)
     entry = _codegen.loop_entry(
         ek.fn,
         ck.fn,

@@ -33,7 +33,7 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.result import n_slots
 from tacitarm.simulation import _codegen, _loopparts
-from tacitarm.simulation._loop import _group_key, _stack
+from tacitarm.simulation._loop import _group_key, part_counts, stack_parts
 from tacitarm.simulation._session_parts import (
     _HELD,
     _KEY_FIELDS,
@@ -119,19 +119,7 @@ class Session:
         ek, ck, tk, fk = first.ek, first.ck, first.tk, first.fk
         self._kernels = (ek, ck, tk, fk)
 
-        def stacked(getter, count, what):
-            return tuple(_stack([getter(p)[i] for p in prepared], what) for i in range(count))
-
-        self._E = stacked(lambda p: p.ek.params, len(ek.params), "engine")
-        self._C = stacked(lambda p: p.ck.params, len(ck.params), "controller")
-        self._CS = stacked(lambda p: p.ck.state, len(ck.state), "controller state")
-        self._T = stacked(lambda p: p.tk.params, len(tk.params), "task")
-        self._TS = stacked(lambda p: p.tk.state, len(tk.state), "task state")
-        if fk is None:
-            self._F, self._FS = (), ()
-        else:
-            self._F = stacked(lambda p: p.fk.params, len(fk.params), "field")
-            self._FS = stacked(lambda p: p.fk.state, len(fk.state), "field state")
+        self._E, self._C, self._CS, self._T, self._TS, self._F, self._FS = stack_parts(prepared)
         self._CS0 = tuple(a.copy() for a in self._CS)
         self._TS0 = tuple(a.copy() for a in self._TS)
         self._FS0 = tuple(a.copy() for a in self._FS)
@@ -179,15 +167,7 @@ class Session:
         self._ext = np.zeros((B, n))
         self._win = np.zeros((B, len(WINDOW_SLOTS)))
         self._obs = np.zeros((B, 2 * n + 6))
-        counts = (
-            len(ek.params),
-            len(ck.params),
-            len(ck.state),
-            len(tk.params),
-            len(tk.state),
-            0 if fk is None else len(fk.params),
-            0 if fk is None else len(fk.state),
-        )
+        counts = part_counts(first)
         want = numba.get_num_threads() if self._threads is None else self._threads
         # a loop of one lane runs on the calling thread: numba's thread count is not touched
         self._parallel = bool(B > 1 and want > 1)
