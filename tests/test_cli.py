@@ -229,7 +229,7 @@ def test_all_applies_dt_everywhere_and_names_what_is_missing(tmp_path, monkeypat
     assert "no optimal control found (test)" in line
     assert line.endswith(
         f"no report was written; missing: table2.json, table2.csv, figures, contrasts.json, "
-        f"cerebellar.json, claims.json, report.html (in {tmp_path})"
+        f"cerebellar.json, engines.json, claims.json, report.html (in {tmp_path})"
     )
     assert seen["run"]["dt"] == 0.0005 and seen["run"]["energy"] == "positive_work"
     settings, kw = seen["table2"]
@@ -252,7 +252,7 @@ def test_all_interrupted_exits_130_without_a_report(tmp_path, monkeypatch, capsy
     last = err.splitlines()[-1]
     assert last == (
         f"tacitarm: interrupted; no report was written; missing: figures, contrasts.json, "
-        f"cerebellar.json, claims.json, report.html (in {tmp_path})"
+        f"cerebellar.json, engines.json, claims.json, report.html (in {tmp_path})"
     )
     assert "Traceback" not in err and "\r" not in err
     assert not (tmp_path / "report.html").exists() and not (tmp_path / "claims.json").exists()

@@ -47,7 +47,7 @@ def test_reproduce_all_without_casadi_leaves_table2_out(tmp_path, quick, monkeyp
     assert {u.id: u.reason for u in done.unchecked}["optimum-energy"] == (
         "needs casadi (No module named 'casadi' (test))"
     )
-    assert reproduce.all_steps() == reproduce.figures_steps() + 3
+    assert reproduce.all_steps() == reproduce.figures_steps() + 4  # contrasts, patient, ODE, claims
 
 
 def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, monkeypatch):
@@ -59,7 +59,7 @@ def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, monkeypatch
         reproduce.reproduce_all(tmp_path, table2=False)
     assert info.value.__notes__ == [
         "no report was written; missing: figures, contrasts.json, cerebellar.json, "
-        f"claims.json, report.html (in {tmp_path})"
+        f"engines.json, claims.json, report.html (in {tmp_path})"
     ]
     assert (tmp_path / "table1.csv").exists() and not (tmp_path / "report.html").exists()
 

@@ -46,6 +46,7 @@ ALL_PARTS = (
     "figures",
     "contrasts.json",
     "cerebellar.json",
+    "engines.json",
     "claims.json",
     "report.html",
 )

@@ -32,6 +32,7 @@ from tacitarm._io import write_text
 from tacitarm.experiments import cerebellar as cerebellar_experiment
 from tacitarm.experiments import claims as claims_module
 from tacitarm.experiments import contrasts as contrasts_experiment
+from tacitarm.experiments import engines as engines_experiment
 from tacitarm.experiments import report as report_module
 from tacitarm.experiments import sensitivity as sensitivity_experiment
 from tacitarm.experiments import table1 as table1_experiment
@@ -147,11 +148,11 @@ def all_steps(table2: bool | None = None) -> int:
     -------
     int
         The runs and figures, Table 2's steps, the contrasts, the cerebellar
-        patient, and the claims with the report.
+        patient, Table 1 on the paper's engine (ODE), and the claims with the report.
     """
     if table2 is None:
         table2 = casadi_missing() is None
-    return figures_steps() + (TABLE2_STEPS if table2 else 0) + 3
+    return figures_steps() + (TABLE2_STEPS if table2 else 0) + 4
 
 
 def sensitivity_steps(samples: int | None, method: str = "sobol", per_joint: bool = False) -> int:
@@ -302,9 +303,20 @@ def reproduce_all(
         cb = cerebellar_experiment.cerebellar(levels=CEREBELLAR_LEVELS, com=com, **sim)
         files["cerebellar.json"] = write_text(path / "cerebellar.json", cb.to_json())
         if progress:
+            progress("the paper's engine: Table 1 on ODE at the paper's settings")
+        paper_engine = [
+            s for s in engines_experiment.FULL_GRID if s.label == engines_experiment.PAPER_SETTING
+        ]
+        eng = engines_experiment.engines(paper_engine, com=com, energy=energy)
+        files["engines.json"] = write_text(path / "engines.json", eng.to_json())
+        skipped = [r["reason"] for r in eng.rows if r["status"] == "skipped"]
+        eng_reason = f"needs the ODE library ({skipped[0]})" if skipped else None
+        if progress:
             progress("claims and report")
-        claims = claims_module.check_claims(runs, tab2, contrasts=con, cerebellar=cb)
-        unchecked = claims_module.unchecked_claims(tab2, why_not, contrasts=con, cerebellar=cb)
+        claims = claims_module.check_claims(runs, tab2, contrasts=con, cerebellar=cb, engines=eng)
+        unchecked = claims_module.unchecked_claims(
+            tab2, why_not, contrasts=con, cerebellar=cb, engines=eng, engines_reason=eng_reason
+        )
         files["claims.json"] = write_text(
             path / "claims.json", claims_module.claims_to_json(claims)
         )
