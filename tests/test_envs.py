@@ -166,3 +166,32 @@ def test_the_training_example_learns_on_the_vector_env(tmp_path):
     again = mod.train(generations=3, population=16, episode_s=2.0, seed=0)
     assert np.array_equal(means, again[0]) and np.array_equal(bests, again[1])
     assert bests.max() > zero
+
+
+def test_actions_and_options_of_the_wrong_kind_are_refused():
+    env = ReachEnv()
+    env.reset(seed=0)
+    with pytest.raises(ParameterError, match="real joint torques"):
+        env.step(np.array(["1", "2", "3"]))
+    with pytest.raises(ParameterError, match="real joint torques"):
+        env.step(np.array([1 + 1j, 0, 0]))
+    with pytest.raises(ParameterError, match="max_torque"):
+        ReachEnv(max_torque=[1.0, 2.0])
+    with pytest.raises(ParameterError, match="max_torque"):
+        ReachEnv(max_torque="abc")
+    with pytest.raises(ParameterError, match="delay_s"):
+        ReachEnv(delay_s="x")
+    with pytest.raises(ParameterError, match="episode_s"):
+        ReachEnv(episode_s=1.0)  # shorter than one 2 s cycle of the line
+
+
+def test_a_lane_being_reset_ignores_its_action_and_info_has_masks():
+    venv = ReachVectorEnv(num_envs=2, max_torque=1e308)
+    venv.reset(seed=0)
+    obs, _, terminated, _, info = venv.step(np.array([[1e308, -1e308, 1e308], [0.0, 0.0, 0.0]]))
+    assert terminated.tolist() == [True, False]
+    assert info["_energy_j"].tolist() == [True, True]
+    # a policy fed the diverged observation: lane 0's action is not finite, and is not used
+    obs, reward, terminated, _, info = venv.step(0.1 * obs[:, :3])
+    assert info["autoreset"].tolist() == [True, False] and reward[0] == 0.0
+    assert np.all(np.isfinite(obs))

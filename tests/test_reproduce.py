@@ -47,7 +47,8 @@ def test_reproduce_all_without_casadi_leaves_table2_out(tmp_path, quick, monkeyp
     assert {u.id: u.reason for u in done.unchecked}["optimum-energy"] == (
         "needs casadi (No module named 'casadi' (test))"
     )
-    assert reproduce.all_steps() == reproduce.figures_steps() + 4  # contrasts, patient, ODE, claims
+    # the contrasts, the patient, ODE, the claims
+    assert reproduce.all_steps() == reproduce.figures_steps() + 4
 
 
 def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, monkeypatch):

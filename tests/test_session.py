@@ -256,3 +256,45 @@ def test_every_other_built_in_part_in_seven_calls_gives_the_same_bits():
     pytest.importorskip("mujoco")
     mj = [spec(duration_s=4.0, engine="mujoco", motor_noise=0.02, seed=3)]
     _k_calls_equal_whole(mj, mj, 4000, record="cycles")
+
+
+def test_restored_state_the_loop_must_never_see_is_refused():
+    """A negative step count once crashed the process inside the compiled loop (review)."""
+    session = Session([spec(duration_s=2.0), spec(duration_s=2.0)], record="full")
+    session.advance(3)
+    state = session.state()
+    for column, value, match in (
+        (1, -5, r"steps taken\) must lie in \[0, 2000\]"),
+        (1, 2001, r"steps taken\) must lie in \[0, 2000\]"),
+        (0, 99, "status codes"),
+        (2, 3, "joint index"),
+    ):
+        bad = state["status"].copy()
+        bad[:, column] = value
+        with pytest.raises(ParameterError, match=match):
+            session.set_state({"status": bad})
+    q = state["q"].copy()
+    q[0, 0] = np.nan
+    with pytest.raises(ParameterError, match=r"state\['q'\] must be finite"):
+        session.set_state({"q": q})
+    with pytest.raises(TypeError, match="cannot be pickled"):
+        import pickle
+
+        pickle.dumps(session)
+
+
+def test_lanes_seeds_and_starts_are_checked_before_the_loop():
+    session = Session([spec(duration_s=2.0), spec(duration_s=2.0)], record="full")
+    session.advance(1500, lanes=[1])
+    session.advance(400, lanes=[0])  # the record's horizon is lane 0's, not lane 1's
+    assert session.steps.tolist() == [400, 1500]
+    assert session.advance(5, lanes=[]).window[:, 0].tolist() == [0.0, 0.0]
+    session.reset([])
+    with pytest.raises(ParameterError, match=r"q0 .* real numbers"):
+        session.reset(q0=["a", "b", "c"])
+    with pytest.raises(ParameterError, match=r"q0 .* real numbers"):
+        session.reset(q0=[1j, 0, 0])
+    with pytest.raises(ParameterError, match=r"seed must be at most 2\*\*63 - 1"):
+        session.reset(seed=2**70)
+    with pytest.raises(ParameterError, match="n_steps must be an integer in"):
+        session.advance(2**63)

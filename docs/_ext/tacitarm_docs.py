@@ -119,20 +119,23 @@ def compute_claims():
     from tacitarm.experiments import claims as cl
     from tacitarm.experiments.cerebellar import cerebellar
     from tacitarm.experiments.contrasts import contrasts
+    from tacitarm.experiments.engines import FULL_GRID, PAPER_SETTING, engines
 
     full = os.environ.get(FULL_CLAIMS_ENV) == "1"
     runs = paper_runs()
     scale = cerebellar(levels=(1.0, 0.5, 0.2, 0.0))
+    # Table 1 on the paper's engine (ODE at its settings; skipped where libode is missing)
+    ode = engines([s for s in FULL_GRID if s.label == PAPER_SETTING])
     if full:
         from tacitarm.experiments.table2 import table2
 
         t2 = table2()
         con = contrasts()
-        return cl.check_claims(runs, t2, contrasts=con, cerebellar=scale), []
+        return cl.check_claims(runs, t2, contrasts=con, cerebellar=scale, engines=ode), []
     con = contrasts(controllers=("pd", "tacit", "fel_ik"))
     why = "needs Table 2 (the model-based optimum), left out of this build"
-    checked = cl.check_claims(runs, contrasts=con, cerebellar=scale)
-    left = cl.unchecked_claims(reason=why, contrasts=con, cerebellar=scale)
+    checked = cl.check_claims(runs, contrasts=con, cerebellar=scale, engines=ode)
+    left = cl.unchecked_claims(reason=why, contrasts=con, cerebellar=scale, engines=ode)
     return checked, left
 
 

@@ -51,10 +51,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.analysis._loop_system import LoopSystem
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.feedback import (
-    FeedbackController,
-    TacitLearningController,
     TaskSpaceGains,
 )
 from tacitarm.paper import PAPER_DURATION, START_POSTURE
@@ -86,83 +85,6 @@ DEFAULT_H_CHECK = 1e-5
 CLOSURE_TOL = 1e-9
 #: Fractions of the Newton step tried by the line search.
 _ALPHAS = (1.0, 0.5, 0.25, 0.125)
-
-
-@dataclass(frozen=True)
-class LoopSystem:
-    """One closed loop whose return map is studied.
-
-    Parameters
-    ----------
-    arm : ArmParams
-        The plant.
-    gains : TaskSpaceGains
-        The task-space gains (eq. 1 and 2).
-    task : Task
-        A periodic task with a ``period`` [s] (a :class:`~tacitarm.LineTask`).
-    learning : bool
-        Tacit learning (eq. 2; the integral is part of the state) or feedback (eq. 1).
-    dt : float
-        Step [s]; must divide the period.
-    integrator : str
-        ``"semi_implicit_euler"`` or ``"rk4"``.
-    max_speed : float
-        A joint faster than this [rad/s] stops a run (its map value is NaN).
-    """
-
-    arm: ArmParams
-    gains: TaskSpaceGains
-    task: Task
-    learning: bool = True
-    dt: float = 1e-3
-    integrator: str = "semi_implicit_euler"
-    max_speed: float = 1000.0
-
-    def __post_init__(self) -> None:
-        if not isinstance(self.arm, ArmParams):
-            raise v.ParameterError(f"arm must be an ArmParams, got {type(self.arm).__name__}")
-        if not isinstance(self.gains, TaskSpaceGains):
-            raise v.ParameterError(
-                f"gains must be a TaskSpaceGains, got {type(self.gains).__name__}"
-            )
-        if not isinstance(self.task, Task):
-            raise v.ParameterError(f"task must be a tacitarm Task, got {type(self.task).__name__}")
-        period = getattr(self.task, "period", None)
-        if period is None:
-            raise v.ParameterError(
-                f"task must be periodic (have a period [s]), got {type(self.task).__name__}"
-            )
-        if self.gains.n_joints != self.arm.n_joints:
-            raise v.ParameterError(
-                f"gains are for {self.gains.n_joints} joints, the arm has {self.arm.n_joints}"
-            )
-
-    @property
-    def n(self) -> int:
-        """Number of joints."""
-        return self.arm.n_joints
-
-    @property
-    def n_state(self) -> int:
-        """Dimension of the return map's state: ``3 n`` with the integral, else ``2 n``."""
-        return 3 * self.n if self.learning else 2 * self.n
-
-    @property
-    def period(self) -> float:
-        """The task's period [s]."""
-        return float(self.task.period)
-
-    def controller(self):
-        """A fresh controller of this loop."""
-        if self.learning:
-            return TacitLearningController(self.gains)
-        return FeedbackController(self.gains)
-
-    def state_labels(self) -> tuple[str, ...]:
-        """Names of the state components: ``q_<joint>``, ``qd_<joint>``, ``I_<joint>``."""
-        names = self.arm.joint_names
-        parts = ["q", "qd", "I"] if self.learning else ["q", "qd"]
-        return tuple(f"{p}_{j}" for p in parts for j in names)
 
 
 def return_map(
@@ -202,6 +124,11 @@ def return_map(
             f"got {states.shape}"
         )
     periods = v.integer("periods", periods, minimum=1)
+    if which.ndim != 1 or np.any(which < 0) or np.any(which >= len(systems)):
+        raise v.ParameterError(
+            f"which must index the {len(systems)} systems (0 to {len(systems) - 1}), "
+            f"got {which.tolist()!r:.80}"
+        )
     runs: list[Run] = []
     checked: set[int] = set()
     for i, x in zip(which, states, strict=True):
@@ -234,7 +161,14 @@ def return_map(
     groups: dict[tuple, list[int]] = {}
     for r, i in enumerate(which):
         sysm = systems[int(i)]
-        key = (sysm.n, float(sysm.dt), sysm.integrator, sysm.period, float(sysm.max_speed))
+        key = (
+            type(sysm.task),  # another kind of task has another kernel: another loop
+            sysm.n,
+            float(sysm.dt),
+            sysm.integrator,
+            sysm.period,
+            float(sysm.max_speed),
+        )
         groups.setdefault(key, []).append(r)
     res = np.full_like(states, np.nan)
     for rows in groups.values():

@@ -81,7 +81,8 @@ class ReachConfig:
     error_weight : float
         Weight [1/(m^2 s)] of the integral of the squared endpoint error.
     energy_weight : float
-        Weight [1/J] of the energy ``sum |tau qd| dt`` of the applied torque.
+        Weight [1/J] of the energy ``sum |tau qd| dt`` of the commanded torque
+        (controller and agent, before motor noise; not a field's torque).
     max_error_m : float
         An interval whose RMS endpoint error exceeds this [m] ends the
         episode (terminated), as does a diverged simulation.
@@ -119,6 +120,10 @@ class ReachConfig:
         v.real("control_interval_s [s]", self.control_interval_s, positive=True)
         v.real("episode_s [s]", self.episode_s, positive=True)
         v.real("dt_s [s]", self.dt_s, positive=True)
+        if self.delay_s is not None:
+            v.real("delay_s [s]", self.delay_s, nonnegative=True)
+        if self.motor_noise is not None:
+            v.real("motor_noise [-]", self.motor_noise, nonnegative=True)
         v.choice("action", self.action, ACTION_MODES)
         if not isinstance(self.base_controller, str):
             raise v.ParameterError(
@@ -183,39 +188,56 @@ class ReachCore:
         try:
             spec = RunSpec.from_dict(config.run_table())
         except v.ParameterError as exc:
-            raise v.ParameterError(f"environment options: {exc}") from None
+            # the run's duration is the episode: name the option the user gave
+            text = str(exc).replace("run.duration_s", "episode_s (the run's duration_s)")
+            raise v.ParameterError(f"environment options: {text}") from None
         self.spec = spec
         self.session = Session([spec.to_run() for _ in range(lanes)], threads=threads)
         self.n = self.session.n_joints
         self.dt = self.session.dt
         self.steps_per_action = int(v.whole_steps(config.control_interval_s, config.dt_s))
         self.max_actions = int(v.whole_steps(config.episode_s, config.control_interval_s))
-        bound = np.broadcast_to(np.asarray(config.max_torque, dtype=np.float64), (self.n,))
+        try:
+            bound = np.broadcast_to(np.asarray(config.max_torque, dtype=np.float64), (self.n,))
+        except (TypeError, ValueError):
+            bound = np.full(self.n, np.nan)
         if not np.all(np.isfinite(bound)) or np.any(bound <= 0):
             raise v.ParameterError(
-                f"max_torque [N m] must be positive and finite (one value or one a joint), "
+                f"max_torque [N m] must be positive and finite (one value, or {self.n}: one "
+                "a joint), "
                 f"got {config.max_torque!r}"
             )
         self.max_torque = bound.copy()
         self.obs_size = 2 * self.n + 6
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """Bounds of one observation: angles wrapped to no range, speeds to ``max_speed``."""
+        """Bounds of one observation: none (angles are not wrapped; speeds stop at max_speed)."""
         high = np.full(self.obs_size, np.inf)
         return -high, high
 
-    def check_actions(self, action: Any, shape: tuple[int, ...]) -> tuple[np.ndarray, np.ndarray]:
-        """The action as float64 of ``shape``, clipped to the bounds, and where it was clipped."""
+    def check_actions(
+        self, action: Any, shape: tuple[int, ...], ignore: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The action as float64 of ``shape``, clipped to the bounds, and where it was clipped.
+
+        Rows in ``ignore`` (lanes being reset, whose action is not used) are
+        taken as zero before the checks.
+        """
         try:
-            arr = np.asarray(action, dtype=np.float64)
+            raw = np.asarray(action)
+            if raw.dtype.kind not in "fiu":
+                raise TypeError(raw.dtype)
+            arr = raw.astype(np.float64)
         except (TypeError, ValueError):
             raise v.ParameterError(
-                f"action must be joint torques [N m] of shape {shape}, got {action!r:.80}"
+                f"action must be real joint torques [N m] of shape {shape}, got {action!r:.80}"
             ) from None
         if arr.shape != shape:
             raise v.ParameterError(
                 f"action must be joint torques [N m] of shape {shape}, got shape {arr.shape}"
             )
+        if ignore is not None and ignore.any():
+            arr[ignore] = 0.0
         if not np.all(np.isfinite(arr)):
             raise v.ParameterError(
                 f"action must be finite torques [N m], got {arr.tolist()!r:.120}"

@@ -87,7 +87,10 @@ class ReachVectorEnv(VectorEnv):
         if not self._started:
             raise ResetNeeded("call reset() before step()")
         core = self._core
-        torque, clipped = core.check_actions(actions, (self.num_envs, core.n))
+        # a lane being reset ignores its action (it may be built from a diverged observation)
+        torque, clipped = core.check_actions(
+            actions, (self.num_envs, core.n), ignore=self._autoreset
+        )
         again = np.flatnonzero(self._autoreset)
         if again.size:
             core.session.reset(again, seed=[core.noise_seed(self._rngs[i]) for i in again])
@@ -104,6 +107,8 @@ class ReachVectorEnv(VectorEnv):
         self._autoreset = terminated | truncated
         info["action_clipped"] = clipped
         info["autoreset"] = np.isin(np.arange(self.num_envs), again)
+        every = np.ones(self.num_envs, dtype=bool)  # Gymnasium's masks: each key for every lane
+        info |= {f"_{key}": every for key in list(info)}
         return step.observation, reward, terminated, truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:

@@ -7,14 +7,14 @@ given.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm.simulation import _loopparts
-from tacitarm.simulation.run import Run
+from tacitarm.simulation.run import MAX_STEPS, Run
 
 #: What :attr:`SessionStep.observation` holds per lane, in order (``n`` joints).
 OBSERVATION_FIELDS = (
@@ -60,8 +60,9 @@ class SessionStep:
     window : ndarray, shape (N, 6)
         Sums over the call's steps, slots :data:`WINDOW_SLOTS`: steps taken,
         squared endpoint error [m^2], ``|tau qd|`` summed over the joints for
-        the applied command, its feedback part, its feedforward part (the
-        external torque included) and the external torque alone [W]. Times
+        the command (before motor noise, without a field's torque), its
+        feedback part, its feedforward part (the external torque included)
+        and the external torque alone [W]. Times
         ``dt`` they are energies [J] and an integral of the squared error
         [m^2 s].
     ok : ndarray of bool, shape (N,)
@@ -127,7 +128,9 @@ def _lanes_of(lanes: Any, total: int) -> np.ndarray:
     try:
         idx = np.asarray(lanes)
     except (TypeError, ValueError):
-        idx = np.asarray([], dtype=float)
+        idx = np.asarray([[]], dtype=float)
+    if idx.ndim == 1 and idx.size == 0:
+        return np.zeros(0, dtype=np.int64)  # no lane: nothing to do
     if idx.ndim != 1 or idx.dtype.kind not in "iu" or np.any(idx < 0) or np.any(idx >= total):
         raise v.ParameterError(
             f"lanes must be None, a lane index or a sequence of lane indices in "
@@ -158,3 +161,34 @@ _PREPARED_INPUTS = (
     "path_reason",
     "delay_steps",
 )
+
+
+def check_restored(checked: Mapping[str, np.ndarray], horizon: int | None, n_joints: int) -> None:
+    """Refuse restored values the compiled loop must never see (bad steps, codes, states)."""
+    status = checked.get("status")
+    if status is not None:
+        codes, steps, joints = status[:, 0], status[:, 1], status[:, 2]
+        allowed = (_loopparts.OK, _loopparts.NONFINITE, _loopparts.TOO_FAST)
+        if not np.all(np.isin(codes, allowed)):
+            raise v.ParameterError(
+                f"state['status'][:, 0] must be status codes {allowed}, got {codes.tolist()}"
+            )
+        top = horizon if horizon is not None else MAX_STEPS
+        if np.any(steps < 0) or np.any(steps > top):
+            raise v.ParameterError(
+                f"state['status'][:, 1] (steps taken) must lie in [0, {top}], got {steps.tolist()}"
+            )
+        if np.any(joints < -1) or np.any(joints >= n_joints):
+            raise v.ParameterError(
+                f"state['status'][:, 2] must be a joint index or -1, got {joints.tolist()}"
+            )
+    for key in ("q", "qd"):
+        if key in checked and not np.all(np.isfinite(checked[key])):
+            raise v.ParameterError(f"state[{key!r}] must be finite")
+    sums = checked.get("cycle_sums")
+    if sums is not None:
+        seg = sums[:, -1]
+        if not np.all(np.isfinite(sums)) or np.any(seg != np.floor(seg)) or np.any(seg < -1):
+            raise v.ParameterError(
+                "state['cycle_sums'] must be finite, its last column a segment index >= -1"
+            )

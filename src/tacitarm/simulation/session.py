@@ -43,13 +43,24 @@ from tacitarm.simulation._session_parts import (
     _as_runs,
     _lanes_of,
     _names,
+    check_restored,
 )
 from tacitarm.simulation._template import WINDOW_SLOTS, cycle_state_size
 from tacitarm.simulation.batch import BatchResult, collect
-from tacitarm.simulation.run import Run, _Prepared, check_memory, parse_record, prepare
+from tacitarm.simulation.run import (
+    MAX_STEPS,
+    Run,
+    _Prepared,
+    check_memory,
+    parse_record,
+    prepare,
+)
 from tacitarm.simulation.stability import check_batch_stability
 
 log = logging.getLogger(__name__)
+
+#: The largest seed a lane takes (the generator's counter is 64 bits; seeds are int64).
+_MAX_SEED = 2**63 - 1
 
 __all__ = ["OBSERVATION_FIELDS", "WINDOW_SLOTS", "Session", "SessionStep"]
 
@@ -261,7 +272,10 @@ class Session:
                 raise v.ParameterError(
                     f"seed must be one int or {k} ints (one a lane), got {seed!r}"
                 )
-            seeds = np.array([v.integer("seed", s, minimum=0) for s in raw], dtype=np.int64)
+            checked = [v.integer("seed", s, minimum=0) for s in raw]
+            if any(s > _MAX_SEED for s in checked):
+                raise v.ParameterError(f"seed must be at most 2**63 - 1, got {seed!r:.80}")
+            seeds = np.array(checked, dtype=np.int64)
         self._q[idx] = q
         self._qd[idx] = qd
         self._status[idx] = (_loopparts.OK, 0, -1)
@@ -307,15 +321,23 @@ class Session:
             If ``n_steps`` or ``torque`` is malformed, or a record would pass
             its run's duration.
         """
-        if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
-            raise v.ParameterError(f"n_steps must be an integer >= 0, got {n_steps!r}")
+        if (
+            isinstance(n_steps, bool)
+            or not isinstance(n_steps, (int, np.integer))
+            or not 0 <= n_steps <= MAX_STEPS
+        ):
+            raise v.ParameterError(
+                f"n_steps must be an integer in [0, {MAX_STEPS:.0e}], got {n_steps!r}"
+            )
         n_steps = int(n_steps)
         if torque is None:
             self._ext.fill(0.0)
         else:
             self._set_torque(torque)
+        idx = None if lanes is None else _lanes_of(lanes, self.n_lanes)
         if self._horizon is not None:
-            last = int(self._status[:, 1].max()) + n_steps
+            steps = self._status[:, 1] if idx is None else self._status[idx, 1]
+            last = (int(steps.max()) if steps.size else 0) + n_steps
             if last > self._horizon:
                 raise v.ParameterError(
                     f"n_steps = {n_steps} would take a lane to step {last}, past its run's "
@@ -325,7 +347,6 @@ class Session:
         if lanes is None:
             self._call(n_steps)
         else:
-            idx = _lanes_of(lanes, self.n_lanes)
             held = np.ones(self.n_lanes, dtype=bool)
             held[idx] = False
             held &= self._status[:, 0] == _loopparts.OK
@@ -354,8 +375,16 @@ class Session:
         self._ext[...] = arr
 
     def _rows(self, what: str, value: Any, k: int) -> np.ndarray:
-        arr = np.asarray(value, dtype=np.float64)
         n = self.n_joints
+        try:
+            arr = np.asarray(value)
+            if arr.dtype.kind not in "fiu":
+                raise TypeError(arr.dtype)
+            arr = arr.astype(np.float64)
+        except (TypeError, ValueError):
+            raise v.ParameterError(
+                f"{what} must be real numbers of shape ({n},) or ({k}, {n}), got {value!r:.80}"
+            ) from None
         if arr.shape == (n,):
             arr = np.broadcast_to(arr, (k, n))
         if arr.shape != (k, n) or not np.all(np.isfinite(arr)):
@@ -491,6 +520,7 @@ class Session:
                     f"got {arr.dtype} of shape {arr.shape}"
                 )
             checked[key] = arr
+        check_restored(checked, self._horizon, self.n_joints)
         for key, arr in checked.items():
             live[key][...] = arr
         if not self._native and ("q" in checked or "qd" in checked):
@@ -498,6 +528,12 @@ class Session:
                 p.engine.reset(self._q[lane], self._qd[lane])
         self._call(0)
         return self._obs.copy()
+
+    def __reduce__(self):
+        raise TypeError(
+            "a Session holds compiled state and cannot be pickled; pickle its runs "
+            "(Session.runs, or the RunSpecs) and its state() and build a new one"
+        )
 
     # -- what it recorded ------------------------------------------------------------------
 
