@@ -1,10 +1,13 @@
 """Generate, compile and cache the simulation loop from its parts.
 
 For one combination of parts (engine step, controller, task, optional force
-field), number of joints, record mode and threading, :func:`loop_entry`
-writes the Python source of a loop that calls the parts' kernels (the
-signatures of :mod:`tacitarm.kernel`), compiles it with numba and returns
-the compiled function.
+field), number of joints and lanes, :func:`loop_entry` writes the Python
+source of a loop that calls the parts' kernels (the signatures of
+:mod:`tacitarm.kernel`), compiles it with numba and returns the compiled
+function. The record mode, the sensory delay and the motor noise
+are not compiled in: each is a branch that the arrays of a call fix for every
+step (see :func:`._template.loop_source`), so one compiled loop serves them
+all, and the serial and parallel entries share its compiled ``group``.
 
 Never stale
 -----------
@@ -115,11 +118,7 @@ from tacitarm.simulation._template import _tuple_copy, _tuple_of, loop_source
 log = logging.getLogger(__name__)
 
 #: Bump when the template below changes in a way its text does not show.
-TEMPLATE_VERSION = "12"
-
-RECORD_MODES = ("full", "every", "cycles")
-#: What a session step may record besides (nothing: its interval sums only).
-SESSION_RECORD_MODES = (*RECORD_MODES, "none")
+TEMPLATE_VERSION = "13"
 
 #: Runs one loop iteration advances in lock step, in a batch of two runs or more.
 LANES = 2
@@ -431,24 +430,23 @@ def loop_entry(
     task_fn,
     field_fn,
     n: int,
-    record: str,
     parallel: bool,
     counts: tuple[int, ...],
     scratch_rows: int,
-    delay: bool = False,
-    noise: bool = False,
     lanes: int = 1,
     session: bool = False,
 ):
     """The compiled loop for these parts (see the module docstring).
 
-    ``delay`` builds the loop with a buffer of the sensed signals (the
-    controller then sees them ``delay_steps`` steps late); ``noise`` with
-    signal-dependent motor noise; ``lanes`` runs advance in lock step in
-    each loop iteration (see :data:`LANES`); ``session`` builds the loop of
-    a session step (:mod:`tacitarm.simulation._template`), which may also
-    record ``"none"``; it returns the loop and its ``make_state``, which
-    builds the one object the loop takes (:mod:`._sessionstate`).
+    One loop serves every record mode, delay and motor noise (each a branch
+    fixed for a call, see :func:`._template.loop_source`); ``parallel``
+    picks its entry over numba's threads (``run_parallel``) or on the calling
+    thread (``run``), both in one file with one ``group``; ``lanes`` runs
+    advance in lock step in each loop iteration (see :data:`LANES`);
+    ``session`` builds the loop of a session step
+    (:mod:`tacitarm.simulation._template`): it returns the loop and its
+    ``make_state``, which builds the one object the loop takes
+    (:mod:`._sessionstate`).
 
     ``counts`` holds the lengths of the engine's params, the controller's
     params and state, the task's params and state, and the field's params and
@@ -458,21 +456,15 @@ def loop_entry(
     Raises
     ------
     tacitarm.ParameterError
-        If ``record`` is not one of :data:`RECORD_MODES`, or the cache folder
-        (or numba's folder inside it) is not private to this user.
+        If the cache folder (or numba's folder inside it) is not private to
+        this user.
     """
 
-    modes = SESSION_RECORD_MODES if session else RECORD_MODES
-    if record not in modes:
-        raise v.ParameterError(f"record must be one of {modes}, got {record!r}")
     ne, nc, ncs, nt, nts, nf, nfs = counts
     source = loop_source(
         session=bool(session),
         lanes=int(lanes),
         n=int(n),
-        record=record,
-        delay=bool(delay),
-        noise=bool(noise),
         field=field_fn is not None,
         header={
             "version": TEMPLATE_VERSION,
@@ -480,8 +472,6 @@ def loop_entry(
             "controller": _label(ctrl_fn),
             "task": _label(task_fn),
             "field": "none" if field_fn is None else _label(field_fn),
-            "parallel": bool(parallel),
-            "range": "prange" if parallel else "range",
         },
         setup={
             "ep": _tuple_of("E", ne),
@@ -535,7 +525,8 @@ def loop_entry(
     namespace["SessionState"] = _sessionstate.SessionState
     # what runs is the text generated here, never what the file says
     exec(compile(source, str(path), "exec"), namespace)
-    disps = tuple(namespace[k] for k in ("group", "run", "make_state") if k in namespace)
+    names = ("group", "run", "run_parallel", "make_state")
+    disps = tuple(namespace[k] for k in names if k in namespace)
     folders = {f for f in map(_numba_folder, disps) if f is not None}
     for numba_folder in folders:
         if numba_folder.is_dir():
@@ -551,16 +542,9 @@ def loop_entry(
     _guard_compiled(disps, path.stem)
     sys.modules[modname] = module
     log.debug(
-        "loop %s for n=%d, record=%s, parallel=%s, delay=%s, noise=%s, lanes=%d, session=%s",
-        path.name,
-        n,
-        record,
-        parallel,
-        delay,
-        noise,
-        lanes,
-        session,
+        "loop %s: n=%d, parallel=%s, lanes=%d, session=%s", path.name, n, parallel, lanes, session
     )
+    entry = namespace["run_parallel" if parallel else "run"]
     if session:
-        return namespace["run"], namespace["make_state"]
-    return namespace["run"]
+        return entry, namespace["make_state"]
+    return entry

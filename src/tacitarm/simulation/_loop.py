@@ -149,12 +149,9 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         tk.fn,
         None if fk is None else fk.fn,
         n,
-        mode,
         bool(parallel and B > 1),
         counts,
         ek.scratch_rows,
-        first.delay_steps is not None,
-        first.run.motor_noise is not None,
         _codegen.LANES if B > 1 else 1,
     )
     entry(

@@ -68,12 +68,21 @@ def group(gi, {args}):
 
 # the parallel loop calls the lanes' code as a function: numba's analysis of a
 # parallel loop grows fast with the size of its body (a whole loop inlined
-# there took about twice as long to compile)
+# there took about twice as long to compile). Both entries live in one file and
+# share ``group``: numba compiles each on its first call, so a loop used only
+# serially never compiles the parallel one, and the two never compile ``group``
+# twice.
 _ENTRY = """
 
-@njit(cache=True, nogil=True, error_model="numpy", parallel={parallel})
+@njit(cache=True, nogil=True, error_model="numpy")
 def run({args}):
-    for gi in {range}(({b} + {lanes_minus_1}) // {lanes}):
+    for gi in range(({b} + {lanes_minus_1}) // {lanes}):
+        group(np.int64(gi), {args})
+
+
+@njit(cache=True, nogil=True, error_model="numpy", parallel=True)
+def run_parallel({args}):
+    for gi in prange(({b} + {lanes_minus_1}) // {lanes}):
         # the loop index is unsigned inside numba's parallel loop: one type, one compile
         group(np.int64(gi), {args})
 """
@@ -132,6 +141,7 @@ for i in range(n):
     text@[i] = 0.0
 rj@ = rec_joint[b@]
 rt@ = rec_task[b@]
+rows_on@ = rj@.shape[1] > 0
 ac@ = acc[b@]
 """
 
@@ -210,20 +220,9 @@ _OBSERVE_DELAYED = """\
             ob@[2 * n + 4 + a] = hrd@[o@, a]
 """
 
-_SENSE_PLAIN_INIT = """\
-pc@ = p@
-jacc@ = jac@
-rc@ = r@
-rdc@ = rd@
-rddc@ = rdd@
-"""
 
-_SENSE_PLAIN = """\
-for i in range(n):
-    qc@[i] = q@[i]
-    qdc@[i] = qd@[i]
-"""
-
+# the delay buffers of a whole run (rows beyond W@ are never read; without a
+# delay, one row that is never touched)
 _SENSE_DELAY_BUFFERS = """\
 hq@ = np.empty((W@, n))
 hqd@ = np.empty((W@, n))
@@ -245,7 +244,12 @@ hrd@ = H[5][b@]
 hrdd@ = H[6][b@]
 """
 
-_SENSE_DELAY_INIT = """\
+# what the controller reads: copies of the sensed arrays, filled from the delay
+# buffers when the lane has a delay (D@ > 0), else from the arrays themselves
+# (a lane's delay is fixed for the call, so the branch in the step always goes
+# the same way). Separate stack arrays, never an alias chosen at run time: the
+# compiler keeps both in registers, and the copies cost next to nothing.
+_SENSE_INIT = """\
 D@ = delay_steps[b@]
 W@ = D@ + 1
 {buffers}pc@ = stack_array(2, 0)
@@ -256,29 +260,41 @@ rddc@ = stack_array(2, 0)
 """
 
 # the controller sees what was sensed D steps ago (the first sample before that)
-_SENSE_DELAY = """\
-w@ = j@ % W@
-for i in range(n):
-    hq@[w@, i] = q@[i]
-    hqd@[w@, i] = qd@[i]
-    hjac@[w@, 0, i] = jac@[0, i]
-    hjac@[w@, 1, i] = jac@[1, i]
-for a in range(2):
-    hp@[w@, a] = p@[a]
-    hr@[w@, a] = r@[a]
-    hrd@[w@, a] = rd@[a]
-    hrdd@[w@, a] = rdd@[a]
-o@ = (j@ - D@) % W@ if j@ >= D@ else 0
-for i in range(n):
-    qc@[i] = hq@[o@, i]
-    qdc@[i] = hqd@[o@, i]
-    jacc@[0, i] = hjac@[o@, 0, i]
-    jacc@[1, i] = hjac@[o@, 1, i]
-for a in range(2):
-    pc@[a] = hp@[o@, a]
-    rc@[a] = hr@[o@, a]
-    rdc@[a] = hrd@[o@, a]
-    rddc@[a] = hrdd@[o@, a]
+_SENSE = """\
+if D@ > 0:
+    w@ = j@ % W@
+    for i in range(n):
+        hq@[w@, i] = q@[i]
+        hqd@[w@, i] = qd@[i]
+        hjac@[w@, 0, i] = jac@[0, i]
+        hjac@[w@, 1, i] = jac@[1, i]
+    for a in range(2):
+        hp@[w@, a] = p@[a]
+        hr@[w@, a] = r@[a]
+        hrd@[w@, a] = rd@[a]
+        hrdd@[w@, a] = rdd@[a]
+    o@ = (j@ - D@) % W@ if j@ >= D@ else 0
+    for i in range(n):
+        qc@[i] = hq@[o@, i]
+        qdc@[i] = hqd@[o@, i]
+        jacc@[0, i] = hjac@[o@, 0, i]
+        jacc@[1, i] = hjac@[o@, 1, i]
+    for a in range(2):
+        pc@[a] = hp@[o@, a]
+        rc@[a] = hr@[o@, a]
+        rdc@[a] = hrd@[o@, a]
+        rddc@[a] = hrdd@[o@, a]
+else:
+    for i in range(n):
+        qc@[i] = q@[i]
+        qdc@[i] = qd@[i]
+        jacc@[0, i] = jac@[0, i]
+        jacc@[1, i] = jac@[1, i]
+    for a in range(2):
+        pc@[a] = p@[a]
+        rc@[a] = r@[a]
+        rdc@[a] = rd@[a]
+        rddc@[a] = rdd@[a]
 """
 
 # the external torque of a session step, a feedforward command held over the
@@ -296,9 +312,11 @@ sigma@ = noise_sigma[b@]
 counter@ = noise_counter[b@]
 """
 
+# (a lane with sigma 0 has no noise: its torque and its counter stay as they are)
 _NOISE = """\
-for i in range(n):
-    tau@[i] = tau@[i] * (1.0 + sigma@ * next_normal(counter@))
+if sigma@ != 0.0:
+    for i in range(n):
+        tau@[i] = tau@[i] * (1.0 + sigma@ * next_normal(counter@))
 """
 
 _FIELD = """\
@@ -389,14 +407,15 @@ def _cycles_code(n: int, session: bool) -> tuple[str, list[str], str]:
     return zero, [change, add], final
 
 
-_RECORD = {
-    "full": "record_row(n, j@, q@, qd@, fb@, ff@, p@, r@, rj@, rt@)\n",
-    "every": (
-        "if j@ % stride == 0:\n"
-        "    record_row(n, j@ // stride, q@, qd@, fb@, ff@, p@, r@, rj@, rt@)\n"
-    ),
-    "none": "",
-}
+# the rows of a record: every step (stride 1) or every stride-th; a lane whose
+# record has no rows (record "cycles" or "none") writes none
+_RECORD = """\
+if rows_on@:
+    if stride == 1:
+        record_row(n, j@, q@, qd@, fb@, ff@, p@, r@, rj@, rt@)
+    elif j@ % stride == 0:
+        record_row(n, j@ // stride, q@, qd@, fb@, ff@, p@, r@, rj@, rt@)
+"""
 
 
 def _lane(fragment: str, lane: int, indent: int) -> str:
@@ -410,9 +429,6 @@ def loop_source(
     *,
     lanes: int,
     n: int,
-    record: str,
-    delay: bool,
-    noise: bool,
     field: bool,
     header: dict[str, object],
     setup: dict[str, object],
@@ -420,8 +436,12 @@ def loop_source(
 ) -> str:
     """The text of the generated loop (see the module docstring and the comment above ``_HEADER``).
 
-    ``record`` is ``"full"``, ``"every"``, ``"cycles"`` or (a session only)
-    ``"none"``; ``setup`` holds the parts' tuples (``ep``, ``cp``, ``cs``,
+    One loop serves every record mode, delay and noise: what differs is read
+    from the arrays at the start of a call and fixed for it (a lane records
+    rows when its record has rows, every ``stride``-th step; sums cycles when
+    ``n_seg`` > 0; delays when its ``delay_steps`` > 0; adds noise when its
+    ``noise_sigma`` is not 0), so each branch in the step goes the same way at
+    every step. ``setup`` holds the parts' tuples (``ep``, ``cp``, ``cs``,
     ``tp``, ``ts``, ``fp``, ``fs``, and ``tsc``, a copy of the task's state)
     and ``scratch_rows``.
     """
@@ -434,27 +454,23 @@ def loop_source(
         args, unpack, b = _BASE_ARGS, "", "q0.shape[0]"
     init = _SETUP.format(lanes=lanes, lane="{lane}", n=n, **setup)
     init += _START_SESSION if session else _START_RUN
-    if delay:
-        buffers = _SENSE_DELAY_SESSION_BUFFERS if session else _SENSE_DELAY_BUFFERS
-        init += _SENSE_DELAY_INIT.replace("{n}", str(n)).replace("{buffers}", buffers)
-    else:
-        init += _SENSE_PLAIN_INIT
-    init += _NOISE_INIT if noise else ""
-    init += zero if record == "cycles" else ""
+    buffers = _SENSE_DELAY_SESSION_BUFFERS if session else _SENSE_DELAY_BUFFERS
+    init += _SENSE_INIT.replace("{n}", str(n)).replace("{buffers}", buffers)
+    init += _NOISE_INIT
+    init += zero
     units = [
         "seg@ = task_fn(j@, t@, tp@, ts@, r@, rd@, rdd@)\n",
         "trig_kernel(n, q@, s@, c@)\n",
         "endpoint_jacobian_kernel(n, L@, s@, c@, p@, jac@)\n",
-        _SENSE_DELAY if delay else _SENSE_PLAIN,
+        _SENSE,
         "ctrl_fn(n, t@, dt, qc@, qdc@, pc@, jacc@, rc@, rdc@, rddc@, cp@, cs@, fb@, ff@)\n",
     ]
     units += [_EXTERNAL] if session else []
     units += ["for i in range(n):\n    tau@[i] = fb@[i] + ff@[i]\n"]
     units += [_WINDOW] if session else []
-    units += [_NOISE] if noise else []
+    units += [_NOISE]
     units += [_FIELD] if field else []
-    units += cyc_steps if record == "cycles" else [_RECORD[record]]
-    units = [u for u in units if u]
+    units += [*cyc_steps, _RECORD]
     units += ["engine_fn(n, dt, q@, qd@, tau@, s@, c@, ep@, scratch@)\n"]
     kind = "\n# A session step: each lane goes on from its own step." if session else ""
     out = [_HEADER.format(lanes=lanes, n=n, args=args, kind=kind, unpack=unpack, **header)]
@@ -488,12 +504,11 @@ def loop_source(
         out.append(f"            if not ({anyone}):\n                break\n")
     for k in range(lanes):
         out.append(_lane(_WRITE_BACK, k, 4))
-    if record == "cycles":
-        for k in range(lanes):
-            out.append(_lane(cyc_final, k, 4))
+    for k in range(lanes):
+        out.append(_lane(cyc_final, k, 4))
     if session:
         observe = _OBSERVE.replace("{tsc}", str(setup["tsc"]))
-        observe += _OBSERVE_DELAYED if delay else ""
+        observe += _OBSERVE_DELAYED
         for k in range(lanes):
             out.append(_lane(_END_SESSION, k, 4))
             out.append(_lane(observe, k, 4))

@@ -144,7 +144,6 @@ class Session:
         self._status = np.zeros((B, 3), dtype=np.int64)
         self._status[:, 2] = -1
         self._delay = first.delay_steps is not None
-        self._noise = first.run.motor_noise is not None
         self._delay_steps = np.array([p.delay_steps or 0 for p in prepared], dtype=np.int64)
         self._sigma = np.array([p.run.motor_noise or 0.0 for p in prepared], dtype=np.float64)
         self._seeds = np.array([p.run.seed for p in prepared], dtype=np.int64)
@@ -188,12 +187,9 @@ class Session:
             tk.fn,
             None if fk is None else fk.fn,
             n,
-            mode,
             self._parallel,
             counts,
             ek.scratch_rows,
-            self._delay,
-            self._noise,
             _codegen.LANES if B > 1 else 1,
             True,
         )
