@@ -551,7 +551,7 @@ _KEYS = sorted(
     {
         *ex.RUN_KEYS,
         *CONTROLLERS.get("tacit").keys,
-        *ex.run._SEGMENT_KEYS,
+        *ex._arm._SEGMENT_KEYS,
         *(k for name in TASKS.names() for k in TASKS.get(name).keys),
         "b",
         "B",

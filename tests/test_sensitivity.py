@@ -6,15 +6,20 @@ import json
 import math
 
 import numpy as np
+import pandas as pd
 import pytest
 
+import tacitarm
 from tacitarm._validation import ParameterError
 from tacitarm.arm.anthropometry import DE_LEVA
 from tacitarm.cli import main
 from tacitarm.experiments import sensitivity as sens
+from tacitarm.experiments._sensitivity_runs import _runs_of
 from tacitarm.paper import (
+    CONTROLLER_NAMES,
     PAPER_INERTIAS,
     PAPER_LENGTHS,
+    PAPER_LOADS,
     PAPER_MASSES,
     paper_arm,
 )
@@ -322,3 +327,33 @@ def test_cli_forcefield_rejects_before_any_work(argv, text, tmp_path, capsys, mo
     assert main(["reproduce", "forcefield", "--out", str(tmp_path / "o"), *argv]) == 2
     assert text in _err_line(capsys)
     assert not (tmp_path / "o").exists()
+
+
+def test_a_setting_is_a_run_table_with_the_studys_bits(rng):
+    """spec_for states a setting in the run description; its run gives the study's bits."""
+    space = sens.parameter_space(per_joint=True)
+    values = {p.name: rng.uniform(p.low, p.high) for p in space}
+    spec = sens.spec_for(values, 0.5, "tacit", duration=4.0)
+    assert tacitarm.RunSpec.from_toml(spec.to_toml()) == spec  # a TOML file can state it
+    assert spec.to_run().arm == sens.arm_for(values, 0.5)
+    study = _runs_of(np.array([[values[p.name] for p in space]]), space, 4.0)
+    mine = tacitarm.simulate_batch([spec], record="cycles").cycles()
+    theirs = tacitarm.simulate_batch(study, record="cycles").cycles()
+    k = len(CONTROLLER_NAMES) * PAPER_LOADS.index(0.5) + CONTROLLER_NAMES.index("tacit")
+    row = theirs[theirs["run"] == k].drop(columns="run").reset_index(drop=True)
+    pd.testing.assert_frame_equal(mine.drop(columns="run").reset_index(drop=True), row)
+
+
+def test_the_arm_keys_of_a_run_table_are_checked_by_name():
+    with pytest.raises(ParameterError, match=r"run\.damping\[1\]: must be >= 0"):
+        tacitarm.RunSpec(damping=[0.0, -1.0, 0.0])
+    with pytest.raises(ParameterError, match=r"run\.armature: must be a number or a list of 3"):
+        tacitarm.RunSpec(armature="stiff")
+    with pytest.raises(ParameterError, match=r"run\.joint_names: does not apply to arm = 'paper'"):
+        tacitarm.RunSpec(joint_names=["a", "b", "c"])
+    # zero terms leave the table (and its digest) as it was
+    assert tacitarm.RunSpec(damping=0.0, armature=[0.0] * 3) == tacitarm.RunSpec()
+    arm = tacitarm.RunSpec(damping=0.02, armature=1e-3, load_inertia_kg_m2=1e-4).to_run().arm
+    assert arm.damping == (0.02,) * 3  # as stated
+    assert arm.armature == pytest.approx((0.3e-3,) * 3, rel=1e-15)  # times mass_scale
+    assert arm.load_inertia == pytest.approx(0.3e-4, rel=1e-15)

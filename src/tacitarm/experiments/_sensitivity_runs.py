@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from tacitarm import _validation as v
 from tacitarm._validation import ParameterError
 from tacitarm.arm.anthropometry import DE_LEVA
-from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.arm.model import ArmParams
 from tacitarm.metrics.health import CONVERGED_TOLERANCE
 from tacitarm.paper import (
     CONTROLLER_NAMES,
@@ -27,6 +27,7 @@ from tacitarm.paper import (
 )
 from tacitarm.paper import published as paper
 from tacitarm.simulation.batch import Run, simulate_batch
+from tacitarm.spec import RunSpec, build_arm
 
 METHODS = ("sobol", "morris")
 #: Default base samples (Sobol: a power of 2) or trajectories (Morris) per method.
@@ -144,8 +145,63 @@ def _check_values(values: Mapping[str, float], space: Sequence[Parameter]) -> di
     return {n: v.real(f"values[{n!r}]", values[n]) for n in names}
 
 
+def arm_table(values: Mapping[str, float], load_kg: float = 0.0) -> dict[str, Any]:
+    """The arm keys of a ``[run]`` table (:mod:`tacitarm.spec`) for one setting.
+
+    Parameters
+    ----------
+    values : mapping
+        One value per parameter of :func:`parameter_space` (shared or per
+        joint, told apart by the keys), in the parameters' units.
+    load_kg : float
+        Hand load as the paper states it [kg]; scaled by 0.3 like the arm.
+
+    Returns
+    -------
+    dict
+        A ``"custom"`` arm: the paper's segments with the setting's centres of
+        mass [m] and inertias [kg m^2], ``mass_scale`` 0.3, the load, and the
+        joints' ``damping`` [N m s/rad] and ``armature`` [kg m^2] and the load's
+        inertia [kg m^2] (a sphere of radius ``load_radius``), before scaling.
+    """
+    per_joint = "damping_shoulder" in values if isinstance(values, Mapping) else False
+    vals = _check_values(values, parameter_space(per_joint))
+    load = v.real("load_kg [kg]", load_kg, nonnegative=True)
+    segments = [
+        {
+            "length_m": length,
+            "mass_kg": mass,
+            "com_m": vals[f"com_{name}"] * length,
+            "inertia_kg_m2": inertia * vals["inertia_scale"],
+            "name": name,
+        }
+        for name, length, mass, inertia in zip(
+            _SEGMENTS, PAPER_LENGTHS, PAPER_MASSES, PAPER_INERTIAS, strict=True
+        )
+    ]
+    if per_joint:
+        damping = [vals[f"damping_{j}"] for j in _JOINTS]
+        armature = [vals[f"armature_{j}"] for j in _JOINTS]
+    else:
+        damping, armature = [vals["damping"]] * 3, [vals["armature"]] * 3
+    radius = vals["load_radius"]
+    return {
+        "arm": "custom",
+        "segments": segments,
+        "joint_names": list(_JOINTS),
+        "mass_scale": PAPER_MASS_SCALE,
+        "load_kg": load,
+        "damping": damping,
+        "armature": armature,
+        "load_inertia_kg_m2": SPHERE_FACTOR * load * radius * radius,
+    }
+
+
 def arm_for(values: Mapping[str, float], load_kg: float = 0.0) -> ArmParams:
     """The paper's arm with ``values`` for its unstated parameters, 30 % scaled.
+
+    Built from :func:`arm_table` by the run description's own arm builder
+    (:func:`tacitarm.spec.build_arm`), so a setting is a run table like any other.
 
     Parameters
     ----------
@@ -161,35 +217,37 @@ def arm_for(values: Mapping[str, float], load_kg: float = 0.0) -> ArmParams:
         With ``values`` equal to :func:`nominal_values`, exactly
         ``paper_arm(load_kg)``.
     """
-    per_joint = "damping_shoulder" in values if isinstance(values, Mapping) else False
-    vals = _check_values(values, parameter_space(per_joint))
-    load = v.real("load_kg [kg]", load_kg, nonnegative=True)
-    segs = []
-    for name, length, mass, inertia in zip(
-        _SEGMENTS, PAPER_LENGTHS, PAPER_MASSES, PAPER_INERTIAS, strict=True
-    ):
-        segs.append(
-            Segment(
-                length, mass, vals[f"com_{name}"] * length, inertia * vals["inertia_scale"], name
-            )
-        )
-    if per_joint:
-        damping = tuple(vals[f"damping_{j}"] for j in _JOINTS)
-        armature = tuple(vals[f"armature_{j}"] for j in _JOINTS)
-    else:
-        damping, armature = vals["damping"], vals["armature"]
-    radius = vals["load_radius"]
-    arm = ArmParams(
-        tuple(segs),
-        load_mass=load,
-        gravity=9.81,
-        joint_names=_JOINTS,
-        armature=armature,
-        load_inertia=SPHERE_FACTOR * load * radius * radius,
+    return build_arm(arm_table(values, load_kg), "setting")
+
+
+def spec_for(
+    values: Mapping[str, float],
+    load_kg: float = 0.0,
+    controller: str = "tacit",
+    duration: float = PAPER_DURATION,
+) -> RunSpec:
+    """One run of the study as a run description (to run, save as TOML or sweep alone).
+
+    Parameters
+    ----------
+    values : mapping
+        One value per parameter of :func:`parameter_space`.
+    load_kg : float
+        Hand load as the paper states it [kg].
+    controller : str
+        One of the paper's controllers (``"pd"``, ``"tacit"``, ``"high_gain_pd"``).
+    duration : float
+        Length of the run [s].
+
+    Returns
+    -------
+    RunSpec
+        The run the study simulates for this setting, load and controller: the
+        same arm, gains, line and start, so the same bits (a test).
+    """
+    return RunSpec(
+        arm_table(values, load_kg), controller=controller, duration_s=duration, record="cycles"
     )
-    arm = arm.scaled(PAPER_MASS_SCALE)
-    # damping acts on the simulated arm as given (ArmParams.scaled leaves it)
-    return dataclasses.replace(arm, damping=damping)
 
 
 @dataclass(frozen=True)

@@ -85,10 +85,12 @@ from tacitarm.experiments._sensitivity_runs import (
     Parameter,
     _check_times,
     arm_for,
+    arm_table,
     cells_for,
     evaluate,
     nominal_values,
     parameter_space,
+    spec_for,
 )
 from tacitarm.paper import (
     CONTROLLER_NAMES,
@@ -104,11 +106,13 @@ __all__ = [
     "Parameter",
     "SensitivityResult",
     "arm_for",
+    "arm_table",
     "cells_for",
     "evaluate",
     "nominal_values",
     "parameter_space",
     "sensitivity",
+    "spec_for",
 ]
 
 

@@ -44,6 +44,17 @@ The keys of ``[run]`` (units in the names or in brackets):
     Factor on every mass, inertia and the load (paper arm: 0.3; others: 1).
 ``load_kg``
     Hand load as stated, before ``mass_scale`` [kg] (default 0).
+``damping``
+    Viscous friction of the joints [N m s/rad]: a number (every joint) or one
+    per joint, >= 0 (default 0; not scaled by ``mass_scale``).
+``armature``
+    Rotor inertia of the joints, before ``mass_scale`` [kg m^2]: a number or
+    one per joint, >= 0 (default 0).
+``load_inertia_kg_m2``
+    The hand load's own inertia about its centre, before ``mass_scale``
+    [kg m^2] (default 0: a point load).
+``joint_names``
+    For ``arm = "custom"``: one name per joint, shoulder first (optional).
 ``controller``
     A registered controller (``tacitarm.controllers.CONTROLLERS``; default ``"tacit"``).
 ``gains``
@@ -106,6 +117,7 @@ from tacitarm.spec.cost import FIXED_OVERHEAD_S, RUN_OVERHEAD_S, STEP_COST_S, st
 from tacitarm.spec.experiment import Experiment, load_experiment
 from tacitarm.spec.run import (
     RUN_KEYS,
+    build_arm,
     build_run,
     check_sweep,
     describe_spec,
@@ -123,6 +135,7 @@ __all__ = [
     "STEP_COST_S",
     "Experiment",
     "RunSpec",
+    "build_arm",
     "build_run",
     "check_sweep",
     "describe_spec",

@@ -22,18 +22,22 @@ from tacitarm._validation import real_at as _real
 from tacitarm._validation import table_at as _table
 from tacitarm._validation import unknown_keys as _unknown
 from tacitarm._validation import vector_at as _vector
-from tacitarm.arm.anthropometry import de_leva_arm
-from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.arm.model import ArmParams
 from tacitarm.controllers import CONTROLLERS
 from tacitarm.engines import ENGINES, engine_names, engine_options
 from tacitarm.engines.fields import FIELDS
-from tacitarm.paper import PAPER_DURATION, paper_arm
+from tacitarm.paper import PAPER_DURATION
 from tacitarm.paper.setup import posture_deg
 from tacitarm.simulation.batch import INTEGRATORS, MAX_STEPS, Run, parse_record
+from tacitarm.spec._arm import (
+    _ARM_KEYS,
+    _ARMS,
+    _JOINT_KEYS,
+    arm_cached,
+    arm_part,
+    arm_values,
+)
 from tacitarm.tasks import TASKS
-
-_MISSING = object()
-_MAX_JOINTS = 20
 
 
 # --- messages --------------------------------------------------------------------------------
@@ -42,12 +46,6 @@ def _sweep_path(key: str, index: int | None = None) -> str:
 
 
 # --- the [run] table -------------------------------------------------------------------------
-_ARMS = ("paper", "de_leva", "custom")
-_ARM_KEYS = {
-    "paper": ("com", "mass_scale", "load_kg"),
-    "de_leva": ("body_mass_kg", "n_links", "com", "mass_scale", "load_kg"),
-    "custom": ("segments", "mass_scale", "load_kg"),
-}
 _COMMON_KEYS = (
     "arm",
     "controller",
@@ -71,14 +69,15 @@ _COMMON_KEYS = (
 RUN_KEYS = (
     "arm",
     "segments",
+    "joint_names",
     "body_mass_kg",
     "n_links",
     "com",
     "mass_scale",
     "load_kg",
+    *_JOINT_KEYS,
     *_COMMON_KEYS[1:],
 )
-_SEGMENT_KEYS = ("length_m", "mass_kg", "com_m", "inertia_kg_m2", "name")
 _TABLES = ("gains", "task", "field")
 
 
@@ -101,59 +100,7 @@ def _resolve_arm(raw: Mapping[str, Any], where: str) -> tuple[dict[str, Any], in
     arm = _choice(f"{where}.arm", arm, _ARMS)
     allowed = ("arm", *_ARM_KEYS[arm], *_COMMON_KEYS[1:])
     _kind_keys(where, raw, "arm", allowed, arm)
-    out: dict[str, Any] = {"arm": arm}
-    if arm == "custom":
-        segs = raw.get("segments", _MISSING)
-        if segs is _MISSING:
-            raise ParameterError(
-                f"{where}.segments: arm = 'custom' needs a list of segments, shoulder first, "
-                "each a table {length_m, mass_kg, com_m, inertia_kg_m2}"
-            )
-        if not isinstance(segs, list) or not 2 <= len(segs) <= _MAX_JOINTS:
-            raise ParameterError(
-                f"{where}.segments: must be a list of 2 to {_MAX_JOINTS} tables, got {_fmt(segs)}"
-            )
-        out["segments"] = []
-        for i, seg in enumerate(segs):
-            w = f"{where}.segments[{i}]"
-            seg = _table(w, seg)
-            _unknown(w, seg, _SEGMENT_KEYS)
-            one: dict[str, Any] = {}
-            for key, unit, pos in (
-                ("length_m", "m", True),
-                ("mass_kg", "kg", False),
-                ("com_m", "m", False),
-                ("inertia_kg_m2", "kg m^2", False),
-            ):
-                if key not in seg:
-                    raise ParameterError(f"{w}.{key}: missing; each segment needs {key} [{unit}]")
-                one[key] = _real(f"{w}.{key}", seg[key], unit, positive=pos, nonnegative=True)
-            name = seg.get("name", "")
-            if not isinstance(name, str):
-                raise ParameterError(f"{w}.name: must be a string, got {_fmt(name)}")
-            one["name"] = name
-            out["segments"].append(one)
-        n = len(segs)
-    elif arm == "de_leva":
-        out["body_mass_kg"] = _real(
-            f"{where}.body_mass_kg", raw.get("body_mass_kg", 70.0), "kg", positive=True
-        )
-        n = _int(f"{where}.n_links", raw.get("n_links", 3), minimum=2, maximum=_MAX_JOINTS)
-        out["n_links"] = n
-    else:
-        n = 3
-    if arm != "custom":
-        out["com"] = _choice(f"{where}.com", raw.get("com", "de_leva"), ("de_leva", "mid"))
-    out["mass_scale"] = _real(
-        f"{where}.mass_scale",
-        raw.get("mass_scale", 0.3 if arm == "paper" else 1.0),
-        positive=True,
-        maximum=1e6,
-    )
-    out["load_kg"] = _real(
-        f"{where}.load_kg", raw.get("load_kg", 0.0), "kg", nonnegative=True, maximum=1e6
-    )
-    return out, n
+    return arm_values(raw, where, arm)
 
 
 def _resolve_part(registry: Any, where: str, raw: Any, default: str, n: int) -> dict[str, Any]:
@@ -282,30 +229,33 @@ def _canonical(obj: Any) -> str:
     return json.dumps(obj, sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-@functools.lru_cache(maxsize=4096)
-def _arm_cached(text: str):
-    a = json.loads(text)
+def build_arm(table: Mapping[str, Any], where: str = "run") -> ArmParams:
+    """The arm that the arm keys of a ``[run]`` table describe (the one builder of arms).
 
-    if a["arm"] == "paper":
-        return paper_arm(a["load_kg"], com=a["com"], mass_scale=a["mass_scale"])
-    if a["arm"] == "de_leva":
-        return de_leva_arm(
-            a["body_mass_kg"],
-            n_links=a["n_links"],
-            com=a["com"],
-            mass_scale=a["mass_scale"],
-            load_mass=a["load_kg"],
-        )
-    segs = tuple(
-        Segment(s["length_m"], s["mass_kg"], s["com_m"], s["inertia_kg_m2"], s["name"])
-        for s in a["segments"]
-    )
-    return ArmParams(segs, load_mass=a["load_kg"]).scaled(a["mass_scale"])
+    Parameters
+    ----------
+    table : mapping
+        The arm keys of a run table (``arm``, ``segments``, ``joint_names``,
+        ``body_mass_kg``, ``n_links``, ``com``, ``mass_scale``, ``load_kg``
+        [kg], ``damping`` [N m s/rad], ``armature`` [kg m^2],
+        ``load_inertia_kg_m2`` [kg m^2]; see :mod:`tacitarm.spec`); other keys
+        of a run table are allowed and ignored.
+    where : str
+        The path an error names (``"run"``).
 
+    Returns
+    -------
+    ArmParams
+        The arm a run of this table simulates (memoised: equal tables give
+        one object).
 
-def _arm_part(spec: Mapping[str, Any]) -> str:
-    keys = ("arm", "segments", "body_mass_kg", "n_links", "com", "mass_scale", "load_kg")
-    return _canonical({k: spec[k] for k in keys if k in spec})
+    Raises
+    ------
+    tacitarm.ParameterError
+        Naming the key, the value and what is allowed.
+    """
+    out, _ = _resolve_arm(_table(where, table), where)
+    return arm_cached(arm_part(out))
 
 
 @functools.lru_cache(maxsize=4096)
@@ -324,7 +274,7 @@ def _field_object(spec: Mapping[str, Any]):
 def _check_objects(spec: Mapping[str, Any], where: str) -> None:
     """Build the arm, task, gains and field once: their own checks, prefixed by the path."""
     for part, make in (
-        ("arm", lambda: _arm_cached(_arm_part(spec))),
+        ("arm", lambda: arm_cached(arm_part(spec))),
         ("task", lambda: _task_cached(_canonical(spec["task"]))),
         ("gains", lambda: _controller_object(spec)),
         ("field", lambda: _field_object(spec)),
@@ -482,8 +432,8 @@ def describe_spec(spec: Mapping[str, Any]) -> str:
     Each part's phrase comes from its registration (:meth:`tacitarm._registry.Part.summary`),
     so a plugin's parts are described as well as the built-in ones. Settings
     that differ from the paper's (the step, integrator, engine, a sensory delay,
-    motor noise) follow the duration, so that two different runs never read
-    alike.
+    motor noise, the joints' damping and armature, the load's inertia) follow
+    the duration, so that two different runs never read alike.
     """
     s = resolve_run(spec)
     ctrl = CONTROLLERS.get(s["controller"]).summary(s["gains"])
@@ -504,6 +454,17 @@ def describe_spec(spec: Mapping[str, Any]) -> str:
         extras.append(f"engine {phrase}")
     elif s["engine"] != "native":
         extras.append(f"engine {s['engine']}")
+    for key, label, unit in (
+        ("damping", "damping", "N m s/rad"),
+        ("armature", "armature", "kg m^2"),
+    ):
+        if key in s:
+            values = s[key]
+            same = len(set(values)) == 1
+            text = f"{values[0]:g}" if same else "/".join(f"{x:g}" for x in values)
+            extras.append(f"{label} {text} {unit}")
+    if "load_inertia_kg_m2" in s:
+        extras.append(f"load inertia {s['load_inertia_kg_m2']:g} kg m^2")
     if "delay_s" in s:
         extras.append(f"delay {s['delay_s']:g} s")
     if "motor_noise" in s:
@@ -538,7 +499,7 @@ def build_run(spec: Mapping[str, Any], *, resolved: bool = False):
     s = spec if resolved else resolve_run(spec)
     controller = _controller_object(s)
     return Run(
-        arm=_arm_cached(_arm_part(s)),
+        arm=arm_cached(arm_part(s)),
         controller=controller,
         task=_task_cached(_canonical(s["task"])),
         q0=tuple(math.radians(x) for x in s["q0_deg"]),

@@ -23,9 +23,8 @@ from tacitarm._validation import unknown_keys as _unknown
 from tacitarm.controllers import CONTROLLERS
 from tacitarm.engines import ENGINES
 from tacitarm.engines.fields import FIELDS
+from tacitarm.spec._arm import _MISSING, _SEGMENT_KEYS
 from tacitarm.spec.run import (
-    _MISSING,
-    _SEGMENT_KEYS,
     RUN_KEYS,
     _canonical,
     _sweep_path,
