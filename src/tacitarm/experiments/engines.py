@@ -41,12 +41,12 @@ from tacitarm.paper import (
     CONTROLLER_NAMES,
     PAPER_DURATION,
     PAPER_LOADS,
-    make_controller,
     paper_arm,
     scenario,
 )
 from tacitarm.paper import published as paper
 from tacitarm.simulation.batch import Run, simulate_batch
+from tacitarm.spec import RunSpec
 
 __all__ = [
     "FULL_GRID",
@@ -312,23 +312,17 @@ def _row(
 
 
 def _runs(setting: EngineSetting, com: str) -> list[Run]:
-    """Table 1's six 70 s runs (its scenarios) on ``setting``."""
+    """Table 1's six 70 s runs (its scenarios, as run descriptions) on ``setting``."""
     out = []
     for ctrl, load in _cells():
         sc = scenario(f"{ctrl}-{load:g}kg", com=com)
-        out.append(
-            Run(
-                sc.arm,
-                make_controller(sc.controller, sc.gains),
-                sc.task,
-                sc.q0,
-                sc.duration,
-                dt=setting.dt,
-                engine=setting.engine,
-                meta={"scenario": sc.name, "setting": setting.label},
-                engine_options=setting.run_options(),
-            )
-        )
+        table = sc.to_table()
+        table["labels"] = {"scenario": sc.name, "setting": setting.label}
+        options = setting.run_options()
+        if options:
+            table["engine_options"] = dict(options)
+        spec = RunSpec(table, dt_s=setting.dt, engine=setting.engine)
+        out.append(spec.to_run())
     return out
 
 

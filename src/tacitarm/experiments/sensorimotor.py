@@ -17,8 +17,9 @@ from typing import Any
 
 from tacitarm import _validation as v
 from tacitarm._report import Report
-from tacitarm.paper import PAPER_DURATION, START_POSTURE, make_controller, paper_arm, paper_task
-from tacitarm.simulation.batch import Run, simulate_batch
+from tacitarm.paper import PAPER_DURATION
+from tacitarm.simulation.batch import simulate_batch
+from tacitarm.spec import RunSpec
 from tacitarm.sweeps.classify import classify_run, run_class_inputs
 
 __all__ = ["DEFAULT_DELAYS", "DEFAULT_NOISES", "SensorimotorResult", "sensorimotor"]
@@ -104,25 +105,22 @@ def sensorimotor(
     """
 
     seeds = v.integer("seeds", seeds, minimum=1)
-    arm, task = paper_arm(v.real("load_kg [kg]", load_kg, nonnegative=True)), paper_task()
-    specs, runs = [], []
+    # every run is a run description: the paper's arm at the load, tacit learning, the line
+    base = RunSpec(
+        load_kg=v.real("load_kg [kg]", load_kg, nonnegative=True),
+        controller="tacit",
+        duration_s=duration,
+        record="cycles",
+    )
+    specs, described = [], []
     for d in delays:
         specs.append(("delay", float(d), 0))
-        runs.append(Run(arm, make_controller("tacit"), task, START_POSTURE, duration, delay=d))
+        described.append(base.replace(delay_s=d))
     for s in noises:
         for seed in range(seeds):
             specs.append(("noise", float(s), seed))
-            runs.append(
-                Run(
-                    arm,
-                    make_controller("tacit"),
-                    task,
-                    START_POSTURE,
-                    duration,
-                    motor_noise=s,
-                    seed=seed,
-                )
-            )
+            described.append(base.replace(motor_noise=s, seed=seed))
+    runs = [spec.to_run() for spec in described]
     if progress:
         progress(f"sensorimotor: {len(runs)} runs")
     out = simulate_batch(runs, record="cycles", threads=threads)
