@@ -91,7 +91,8 @@ def test_figures(short, tmp_path):
     assert lines[0].get_label() == "PD (eq. 1)" and len(lines) == 3
     assert len(plot_contrast_energy(short, 0.0, ax=ax)) == 3
     assert len(plot_contrast_fb_share(short, 0.0, ax=ax)) == 3
-    paths = make_contrast_figures(short, tmp_path / "figs")
+    assert [p.name for p in make_contrast_figures(short, tmp_path / "png")] == ["contrasts.png"]
+    paths = make_contrast_figures(short, tmp_path / "figs", formats=("png", "pdf"))
     assert [p.name for p in paths] == ["contrasts.png", "contrasts.pdf"]
     assert all(p.stat().st_size > 1000 for p in paths)
     assert not list((tmp_path / "figs").glob(".*"))  # no temporary files left

@@ -153,7 +153,7 @@ def reproduce_table2(
 def reproduce_figures(
     out: str | os.PathLike[str],
     *,
-    formats: str | Sequence[str] = ("png", "pdf"),
+    formats: str | Sequence[str] = ("png",),
     engine: str = "native",
     integrator: str = "semi_implicit_euler",
     dt: float = 1e-3,
@@ -240,7 +240,7 @@ def reproduce_contrasts(out: str | os.PathLike[str], **options: Any) -> Written:
     -------
     Written
         ``result`` the ``Contrasts``; its JSON and, where matplotlib is
-        there, ``contrasts.png`` and ``.pdf``.
+        there, ``contrasts.png``.
     """
     path = _folder(out)
     result = contrasts_experiment.contrasts(**options)

@@ -186,7 +186,7 @@ def sensitivity_steps(samples: int | None, method: str = "sobol", per_joint: boo
 def reproduce_all(
     out: str | os.PathLike[str],
     *,
-    formats: str | Sequence[str] = ("png", "pdf"),
+    formats: str | Sequence[str] = ("png",),
     engine: str = "native",
     integrator: str = "semi_implicit_euler",
     dt: float = 1e-3,

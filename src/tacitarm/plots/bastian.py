@@ -487,7 +487,7 @@ def make_cerebellar_figures(
     result: Any,
     out_dir: str | Path,
     *,
-    formats: str | Sequence[str] = ("png", "pdf"),
+    formats: str | Sequence[str] = ("png",),
     dpi: float = 110.0,
 ) -> dict[str, list[Path]]:
     """Draw the cerebellar figures into ``out_dir``; return ``name -> [paths]``.

@@ -130,7 +130,7 @@ def make_contrast_figures(
     result: Any,
     out_dir: str | Path,
     *,
-    formats: str | Sequence[str] = ("png", "pdf"),
+    formats: str | Sequence[str] = ("png",),
     dpi: float = 110.0,
 ) -> list[Path]:
     """Write the contrast figure (``contrasts.<format>``) into ``out_dir``; return the paths.
