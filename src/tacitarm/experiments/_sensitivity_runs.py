@@ -200,16 +200,10 @@ def arm_table(values: Mapping[str, float], load_kg: float = 0.0) -> dict[str, An
 def arm_for(values: Mapping[str, float], load_kg: float = 0.0) -> ArmParams:
     """The paper's arm with ``values`` for its unstated parameters, 30 % scaled.
 
-    Built from :func:`arm_table` by the run description's own arm builder
-    (:func:`tacitarm.spec.build_arm`), so a setting is a run table like any other.
-
-    Parameters
-    ----------
-    values : mapping
-        One value per parameter of :func:`parameter_space` (shared or per
-        joint, told apart by the keys), in the parameters' units.
-    load_kg : float
-        Hand load as the paper states it [kg]; scaled by 0.3 like the arm.
+    Built from :func:`arm_table` (its parameters: ``values`` in the
+    parameters' units, ``load_kg`` [kg]) by the run description's own arm
+    builder (:func:`tacitarm.spec.build_arm`), so a setting is a run table like
+    any other.
 
     Returns
     -------

@@ -33,6 +33,18 @@ _ARM_KEYS = {
     "de_leva": ("body_mass_kg", "n_links", "com", "mass_scale", "load_kg", *_JOINT_KEYS),
     "custom": ("segments", "joint_names", "mass_scale", "load_kg", *_JOINT_KEYS),
 }
+#: Every arm key of a run table, in the table's order.
+ARM_TABLE_KEYS = (
+    "arm",
+    "segments",
+    "joint_names",
+    "body_mass_kg",
+    "n_links",
+    "com",
+    "mass_scale",
+    "load_kg",
+    *_JOINT_KEYS,
+)
 _SEGMENT_KEYS = ("length_m", "mass_kg", "com_m", "inertia_kg_m2", "name")
 
 
@@ -169,17 +181,7 @@ def arm_cached(text: str):
 
 
 def arm_part(spec: Mapping[str, Any]) -> str:
-    keys = (
-        "arm",
-        "segments",
-        "joint_names",
-        "body_mass_kg",
-        "n_links",
-        "com",
-        "mass_scale",
-        "load_kg",
-        *_JOINT_KEYS,
-    )
+    keys = ARM_TABLE_KEYS
     return json.dumps(
         {k: spec[k] for k in keys if k in spec},
         sort_keys=True,

@@ -32,7 +32,7 @@ from tacitarm.simulation.batch import INTEGRATORS, MAX_STEPS, Run, parse_record
 from tacitarm.spec._arm import (
     _ARM_KEYS,
     _ARMS,
-    _JOINT_KEYS,
+    ARM_TABLE_KEYS,
     arm_cached,
     arm_part,
     arm_values,
@@ -66,18 +66,7 @@ _COMMON_KEYS = (
     "seed",
     "labels",
 )
-RUN_KEYS = (
-    "arm",
-    "segments",
-    "joint_names",
-    "body_mass_kg",
-    "n_links",
-    "com",
-    "mass_scale",
-    "load_kg",
-    *_JOINT_KEYS,
-    *_COMMON_KEYS[1:],
-)
+RUN_KEYS = (*ARM_TABLE_KEYS, *_COMMON_KEYS[1:])
 _TABLES = ("gains", "task", "field")
 
 
