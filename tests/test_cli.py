@@ -4,6 +4,7 @@ import io
 import json
 import math
 import os
+import re
 from pathlib import Path
 
 import pytest
@@ -47,6 +48,7 @@ def test_scenarios_describes_each(capsys):
 
 def test_run_applies_every_change_and_prints_each_cycle(tmp_path, capsys):
     save = tmp_path / "sub" / "r.npz"
+    save.parent.mkdir()  # --save makes no folder (audit 21: it once made them even at /)
     args = ["run", "tacit-0.5kg", "--duration", "6", "--load", "0.2", "--k", "25", "--C", "0.2",
             "--tilt", "-5", "--save", str(save)]  # fmt: skip
     assert main(args) == 0
@@ -323,8 +325,8 @@ _UNWRITABLE = "/proc/tacitarm-cannot-be-made"  # even root cannot make a folder 
     [
         (["run", "pd-0kg", "--duration", "2", "--save", ""],
          "--save '': give a file name"),
-        (["run", "pd-0kg", "--duration", "2", "--save", f"{_UNWRITABLE}/r.npz"],
-         f"--save '{_UNWRITABLE}/r.npz': cannot write in '/proc'"),
+        (["run", "pd-0kg", "--duration", "2", "--save", "/proc/r.npz"],
+         "--save '/proc/r.npz': cannot write in '/proc'"),
         (["run", "pd-0kg", "--duration", "2", "--save", "{tmp}/file/r.npz"],
          "'{tmp}/file' is a file, not a folder"),
         (["run", "pd-0kg", "--duration", "2", "--save", "{tmp}/" + "n" * 300 + ".npz"],
@@ -340,7 +342,7 @@ _UNWRITABLE = "/proc/tacitarm-cannot-be-made"  # even root cannot make a folder 
     ],
 )  # fmt: skip
 def test_output_targets_are_checked_before_any_work(argv, message, tmp_path, monkeypatch, capsys):
-    if not Path("/proc").is_dir() and _UNWRITABLE in " ".join(argv):
+    if not Path("/proc").is_dir() and "/proc" in " ".join(argv):
         pytest.skip("no /proc here")
     _no_simulation(monkeypatch)
     (tmp_path / "file").write_text("x")
@@ -349,6 +351,78 @@ def test_output_targets_are_checked_before_any_work(argv, message, tmp_path, mon
     line = _err_line(capsys)
     assert line.startswith("tacitarm: error: ")
     assert message.format(tmp=tmp_path) in line
+
+
+@pytest.mark.parametrize(
+    ("save", "message"),
+    [
+        ("/dev/null", "--save '/dev/null': the name must end in .npz"),
+        ("{tmp}/x.txt", "--save '{tmp}/x.txt': the name must end in .npz (the result is an "
+         ".npz file), got the suffix '.txt'"),
+        ("{tmp}/result", "got no suffix"),
+        ("{tmp}/r.NPZ", "got the suffix '.NPZ'"),
+        ("{tmp}/manifest.json", "the name must end in .npz"),
+        ("{tmp}/nonexistent_dir/sub/x.npz",
+         "--save '{tmp}/nonexistent_dir/sub/x.npz': the folder '{tmp}/nonexistent_dir/sub' "
+         "does not exist; make it first"),
+        ("{tmp}/fifo.npz", "--save '{tmp}/fifo.npz' exists and is not a regular file"),
+    ],
+)  # fmt: skip
+def test_save_is_a_new_or_regular_npz_file_in_a_folder_that_exists(
+    save, message, tmp_path, monkeypatch, capsys
+):
+    # audit 21: /dev/null became /dev/null.npz, x.txt became x.txt.npz, and missing folders
+    # were made (even at the root)
+    _no_simulation(monkeypatch)
+    os.mkfifo(tmp_path / "fifo.npz")
+    argv = ["run", "pd-0kg", "--duration", "2", "--save", save.format(tmp=tmp_path)]
+    assert main(argv) == 2
+    assert message.format(tmp=tmp_path) in _err_line(capsys)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo.npz"]  # nothing made
+
+
+def test_save_replaces_an_existing_result_under_its_own_name(tmp_path, capsys):
+    save = tmp_path / "r.npz"
+    save.write_bytes(b"an older result")
+    assert main(["run", "pd-0kg", "--duration", "2", "--save", str(save)]) == 0
+    assert capsys.readouterr().out.strip().endswith(f"result saved to {save}")
+    assert SimulationResult.load(save).t.shape == (2000,)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["r.npz"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--duration", "5e6"], "--duration 5e+06 with --dt 0.001 is 5,000,000,000 steps, more "
+         "than the 1,000,000,000 a 'tacitarm run' takes (at least "),
+        (["--dt", "1e-9"], "--duration 70 with --dt 1e-09 is 70,000,000,000 steps"),
+        (["--dt", "1e-9"], "shorten --duration or raise --dt"),
+        (["--duration", "1.0001e6"], "1,000,100,000 steps"),
+    ],
+)  # fmt: skip
+def test_run_refuses_too_many_steps_naming_duration_and_dt(argv, message, monkeypatch, capsys):
+    # audit 21: 5e9 steps started without a word (some 30 min); --dt 1e-9 was refused as
+    # 'run.duration_s' only
+    _no_simulation(monkeypatch)
+    assert main(["run", "tacit-0kg", *argv]) == 2
+    line = _err_line(capsys)
+    assert message in line
+    assert re.search(r"\(at least [\d.]+ (s|min|h) at the cost model's \d+ ns a step", line)
+
+
+def test_run_file_refuses_too_many_steps_naming_its_fields(tmp_path, monkeypatch, capsys):
+    _no_simulation(monkeypatch)
+    path = tmp_path / "long.toml"
+    path.write_text("[run]\nduration_s = 2e6\n")
+    assert main(["run", str(path)]) == 2
+    line = _err_line(capsys)
+    assert f"run.duration_s 2e+06 with run.dt_s 0.001 (in {str(path)!r}) is 2,000,000,000 " in line
+    assert "shorten run.duration_s or raise run.dt_s" in line
+
+
+def test_run_help_states_the_step_limit(capsys):
+    assert main(["run", "--help"]) == 0
+    assert "at most 1e+09 steps" in " ".join(capsys.readouterr().out.split())
 
 
 @pytest.mark.skipif(os.name != "posix" or os.geteuid() == 0, reason="root writes anywhere")
@@ -464,3 +538,54 @@ def test_reproduce_all_writes_claims_json_and_report(tmp_path, capsys):
     assert verdicts["ff-compensates-interaction"] == "not reproduced"
     assert verdicts["patient-lacks-coordination"] == "reproduced"
     assert (tmp_path / "contrasts.json").exists() and (tmp_path / "cerebellar.json").exists()
+
+
+# --- a refused atlas leaves no folder (audit 21) -----------------------------------------------
+def test_a_refused_atlas_makes_no_results_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["atlas", "--quick", "--threads", "1000"]) == 2
+    line = _err_line(capsys)
+    assert "--threads must be at most" in line and "(its cores), got 1000" in line
+    assert list(tmp_path.iterdir()) == []  # no ./tacitarm-results
+
+
+def test_an_atlas_refused_by_the_library_removes_the_folder_it_made(tmp_path, monkeypatch, capsys):
+    from tacitarm._validation import ParameterError
+    from tacitarm.cli import atlas as cli_atlas
+
+    def refused(out, **kwargs):
+        out.mkdir(parents=True)
+        raise ParameterError("refused after the folder was made")
+
+    monkeypatch.setattr(cli_atlas.atlas_experiment, "run_atlas", refused)
+    assert main(["atlas", "--quick", "--out", str(tmp_path / "new")]) == 2
+    assert "refused after the folder was made" in _err_line(capsys)
+    assert list(tmp_path.iterdir()) == []
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    assert main(["atlas", "--quick", "--out", str(kept)]) == 2  # one that existed stays
+    capsys.readouterr()
+    assert kept.is_dir()
+
+
+# --- SIGTERM turned into a library's failure is still a termination (audit 21) -----------------
+def test_a_failure_that_sigterm_caused_is_reported_as_a_termination(monkeypatch, capsys):
+    # IPOPT once reported a SIGTERM as 'found no optimal control (NonIpopt_Exception_Thrown)
+    # ... try tracking='weighted'', exit 2
+    import signal
+    import time
+
+    from tacitarm.cli import run as cli_run
+    from tacitarm.optimal.periodic import OptimalControlError
+
+    def solver(args):
+        try:
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(10)
+        except KeyboardInterrupt:
+            raise OptimalControlError("IPOPT found no optimal control (...)") from None
+        raise AssertionError("SIGTERM was not handled")
+
+    monkeypatch.setattr(cli_run, "command", solver)
+    assert main(["run", "tacit-0.5kg"]) == 143
+    assert _err_line(capsys) == "tacitarm: terminated"

@@ -69,6 +69,7 @@ needs_store = pytest.mark.xfail(
 def test_run_file_prints_every_cycle_and_saves(tmp_path, capsys):
     path = _file(tmp_path, ONE_RUN)
     save = tmp_path / "out" / "r.npz"
+    save.parent.mkdir()  # --save makes no folder
     assert main(["run", str(path), "--save", str(save)]) == 0
     out = capsys.readouterr().out
     assert out.startswith("short: tacit (k 25 N/m, C 0.15 1/s); paper arm, load 0.5 kg")

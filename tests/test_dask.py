@@ -227,3 +227,40 @@ def test_cli_local_cluster_prints_no_dask_info_lines(tmp_path):
     assert out.returncode == 0, out.stderr
     assert "INFO distributed" not in out.stderr, out.stderr
     assert "2 of 2 runs stored" in out.stdout
+
+
+def test_cli_sigterm_during_a_local_cluster_sweep_prints_one_line(tmp_path):
+    # audit 21: SIGTERM during `sweep --workers 2` printed Dask's tracebacks of the cut
+    # connections (distributed.worker - ERROR, broadcast failed, a future never
+    # retrieved) around the one line
+    exp = tmp_path / "long.toml"
+    exp.write_text('[run]\nduration_s = 1500.0\n[sweep]\n"gains.k" = [10.0, 20.0, 30.0, 40.0]\n')
+    env = {k: v for k, v in os.environ.items() if not k.startswith("DASK_")}
+    cmd = [str(Path(sys.executable).with_name("tacitarm")), "sweep", str(exp)]
+    proc = subprocess.Popen(
+        [*cmd, "--out", str(tmp_path / "s"), "--workers", "2", "--chunk-size", "1"],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+    )  # fmt: skip
+    try:
+        manifest = tmp_path / "s" / "manifest.json"  # the store is made: the cluster starts
+        deadline = time.monotonic() + 120
+        while not manifest.exists() and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert manifest.exists(), proc.communicate(timeout=60)[1]
+        time.sleep(3.0)  # the cluster starts, or its workers warm up
+        assert proc.poll() is None
+        proc.send_signal(signal.SIGTERM)
+        t0 = time.monotonic()
+        _, err = proc.communicate(timeout=60)
+        waited = time.monotonic() - t0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 143, err
+    lines = [ln for ln in err.splitlines() if not ln.startswith("sweep ")]
+    assert lines == [
+        "tacitarm: terminated; the stored runs are kept; rerun the same command to resume "
+        f"into {tmp_path / 's'}"
+    ], err
+    assert waited < 20

@@ -9,6 +9,7 @@ and refuse every client that has no certificate of the cluster's CA. Only
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shutil
 import signal
@@ -16,6 +17,7 @@ import socket
 import ssl
 import subprocess
 import sys
+import threading
 import time
 import types
 import urllib.error
@@ -286,6 +288,96 @@ def test_refused_port_fails_within_seconds_in_one_line(tmp_path):
     text = str(err.value)
     assert text.startswith(f"cannot reach the Dask scheduler {address!r} within 5 s")
     assert "\n" not in text
+
+
+# --- a port where something else listens (audit 21) --------------------------------------------
+@contextlib.contextmanager
+def _server(reply: bytes | None):
+    """A TCP server on 127.0.0.1 that sends ``reply`` to each connection (None: nothing)."""
+    srv = socket.socket()
+    srv.bind((LOOPBACK, 0))
+    srv.listen(8)
+    srv.settimeout(0.2)
+    stop = threading.Event()
+    held: list[socket.socket] = []
+
+    def serve() -> None:
+        while not stop.is_set():
+            try:
+                conn, _ = srv.accept()
+            except OSError:
+                continue
+            if reply is not None:
+                with contextlib.suppress(OSError):
+                    conn.sendall(reply)
+            held.append(conn)  # kept open, as an HTTP server waiting for a request does
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        yield f"tcp://{LOOPBACK}:{srv.getsockname()[1]}"
+    finally:
+        stop.set()
+        thread.join(5)
+        for conn in held:
+            conn.close()
+        srv.close()
+
+
+def test_a_port_that_answers_http_is_refused_at_once_and_no_store_is_made(tmp_path):
+    # Dask's client read b'HTTP/1.0' as a length: MemoryError 'Unable to allocate 3.07 EiB'
+    with _server(b"HTTP/1.0 200 OK\r\n\r\nhello") as address:
+        t0 = time.monotonic()
+        with pytest.raises(RuntimeError) as err:
+            run_sweep(small_experiment(ks=(20.0,)), tmp_path / "s", scheduler=address,
+                      progress=False)  # fmt: skip
+        assert time.monotonic() - t0 < 5
+    text = str(err.value)
+    assert text.startswith(f"{address!r} does not speak Dask's protocol: its first bytes, ")
+    assert "b'HTTP/1.0'" in text and "\n" not in text
+    assert list(tmp_path.iterdir()) == []  # no empty store
+
+
+def test_a_port_that_sends_nothing_is_refused_within_the_stated_time(tmp_path, monkeypatch):
+    # `python -m http.server` waits for a request: Dask's client waited 59 s, though
+    # the message said 'within 5 s'
+    monkeypatch.setattr(dd, "CONNECT_TIMEOUT_S", 1.0)
+    with _server(None) as address:
+        t0 = time.monotonic()
+        with pytest.raises(RuntimeError) as err:
+            run_sweep(small_experiment(ks=(20.0,)), tmp_path / "s", scheduler=address,
+                      progress=False)  # fmt: skip
+        assert time.monotonic() - t0 < 3
+    assert str(err.value).startswith(
+        f"{address!r} does not speak Dask's protocol: it accepted the connection but sent "
+        "nothing within 1 s"
+    )
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_refused_scheduler_leaves_no_store_and_one_line_in_the_cli(
+    tmp_path, monkeypatch, capsys
+):
+    from tacitarm.cli import main
+
+    monkeypatch.setattr(dd, "CONNECT_TIMEOUT_S", 1.0)
+    exp = tmp_path / "small.toml"
+    exp.write_text('[run]\nduration_s = 2.0\n[sweep]\n"gains.k" = [10.0, 20.0]\n')
+    out = tmp_path / "out"
+    with _server(b"\xff" * 64) as garbage:
+        assert main(["sweep", str(exp), "--out", str(out), "--scheduler", garbage]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"tacitarm: error: {garbage!r} does not speak Dask's protocol: its first "
+                   "bytes, b'\\xff\\xff\\xff\\xff\\xff\\xff\\xff\\xff', are not the "
+                   "length of a Dask message; is it the scheduler's port (8786 by default; "
+                   "8787 is its HTTP dashboard)? (one started with TLS needs tls://)"]  # fmt: skip
+    refused = f"tcp://{LOOPBACK}:{_free_port()}"
+    assert main(["sweep", str(exp), "--out", str(out), "--scheduler", refused]) == 2
+    line = capsys.readouterr().err.strip()
+    assert line.startswith(
+        f"tacitarm: error: cannot reach the Dask scheduler {refused!r} within 1 s"
+    )
+    assert not out.exists()  # the store is made only once the scheduler answered
 
 
 # --- TLS files ---------------------------------------------------------------------------------

@@ -4,6 +4,7 @@ import json
 import math
 import os
 import signal
+import sys
 
 import numpy as np
 import pytest
@@ -202,6 +203,44 @@ def test_user_requested_stop_status_is_an_interrupt(monkeypatch):
     arm, task = small_problem()
     with pytest.raises(KeyboardInterrupt):
         solve_periodic(arm, task, OptimalControlSettings(**SMALL), q_start=(0.0, math.pi / 2))
+
+
+def test_an_interrupt_while_casadi_evaluates_is_an_interrupt(monkeypatch, capsys):
+    """Audit 21: SIGTERM (or Ctrl-C) while CasADi evaluates the problem ends IPOPT with
+    NonIpopt_Exception_Thrown and CasADi's warning on stderr: an interrupt, not a failure
+    with advice to change the tracking; the warning is not shown."""
+    status = "NonIpopt_Exception_Thrown"
+
+    def solve(self):
+        # CasADi writes its warning in pieces, as it does when an interrupt reaches it
+        for piece in ("CasADi - ", "2026", "-", "12", ' WARNING("', "KeyboardInterruptException",
+                      '") [', ".../casadi/interfaces/ipopt/ipopt_nlp.cpp:132", "]\n"):  # fmt: skip
+            sys.stderr.write(piece)
+        sys.stderr.write("another line\n")
+        raise RuntimeError(f"Error in Opti::solve: Solver failed. return_status is '{status}'")
+
+    monkeypatch.setattr(ca.Opti, "solve", solve)
+    monkeypatch.setattr(ca.Opti, "stats", lambda self: {"return_status": status, "iter_count": 4})
+    arm, task = small_problem()
+    with pytest.raises(KeyboardInterrupt):
+        solve_periodic(arm, task, OptimalControlSettings(**SMALL), q_start=(0.0, math.pi / 2))
+    assert capsys.readouterr().err == "another line\n"
+
+
+def test_another_casadi_failure_is_still_a_failure_with_its_warning(monkeypatch, capsys):
+    status = "NonIpopt_Exception_Thrown"
+
+    def solve(self):
+        sys.stderr.write("CasADi - ")
+        sys.stderr.write('WARNING("something else")\n')
+        raise RuntimeError(f"Error in Opti::solve: Solver failed. return_status is '{status}'")
+
+    monkeypatch.setattr(ca.Opti, "solve", solve)
+    monkeypatch.setattr(ca.Opti, "stats", lambda self: {"return_status": status, "iter_count": 4})
+    arm, task = small_problem()
+    with pytest.raises(OptimalControlError, match="NonIpopt_Exception_Thrown after 4"):
+        solve_periodic(arm, task, OptimalControlSettings(**SMALL), q_start=(0.0, math.pi / 2))
+    assert capsys.readouterr().err == 'CasADi - WARNING("something else")\n'
 
 
 def test_settings_are_validated():

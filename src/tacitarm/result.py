@@ -179,8 +179,9 @@ class SimulationResult:
             When the file is not a complete tacitarm result (truncated, not an
             npz, from an unknown format version, or missing a field) or holds
             arrays no run could have made (not real numbers, shapes other than
-            its rows and its arm's joints, or times, motion or target that are
-            not finite), naming the file, the field and what is wrong.
+            its rows and its arm's joints, times that are not strictly
+            increasing, or times, motion or target that are not finite),
+            naming the file, the field and what is wrong.
         """
         path = Path(path)
         if not path.exists():
@@ -301,6 +302,14 @@ def _checked_series(name: str, arrays: dict[str, np.ndarray], n: int) -> dict[st
                 f"{name!r}: the field {key!r} must hold finite numbers, got "
                 f"{float(out[key][tuple(bad)])!r} at {where}"
             )
+    steps = np.diff(t)
+    if (steps <= 0.0).any():
+        i = int(np.argmax(steps <= 0.0))
+        raise v.ParameterError(
+            f"{name!r}: the field 't' must be strictly increasing (one time [s] per row, "
+            f"in order), got {float(t[i])!r} at index {i} then {float(t[i + 1])!r} at "
+            f"index {i + 1}"
+        )
     return out
 
 

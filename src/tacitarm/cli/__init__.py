@@ -174,7 +174,14 @@ def _main(argv: list[str], terminated: list[bool]) -> int:
             # prints some 35 lines per sweep. Its config, read at import (and by the worker
             # processes, which inherit the environment), keeps them to warnings.
             os.environ.setdefault("DASK_LOGGING__DISTRIBUTED", "warning")
-        return _dispatch(args)
+        try:
+            return _dispatch(args)
+        except Exception:
+            if terminated[0]:
+                # an error that SIGTERM caused, where a library turned its interrupt into a
+                # failure of its own (IPOPT's NonIpopt_Exception_Thrown): a termination
+                raise Terminated from None
+            raise
     except SystemExit as exc:  # --help and --version
         return exc.code if isinstance(exc.code, int) else 0
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated, or an interrupt after it)

@@ -11,6 +11,7 @@ from typing import Any
 from tacitarm._progress import Progress
 from tacitarm._validation import ParameterError
 from tacitarm.cli._parser import check_out_file
+from tacitarm.cli._worker import call_interruptibly
 from tacitarm.paper import scenario
 from tacitarm.result import SimulationResult
 
@@ -85,7 +86,7 @@ def command(args: argparse.Namespace) -> int:
             res = SimulationResult.load(args.result)
         else:
             progress(f"simulating {args.scenario}")
-            res = scenario(args.scenario).run()
+            res = call_interruptibly(scenario(args.scenario).run)
         t_end = len(res.t) * res.dt
         stop = min(args.start + 10.0, t_end) if args.stop is None else args.stop
         if math.isfinite(stop) and stop > args.start:

@@ -3,7 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 from typing import Any
+
+import numba
 
 from tacitarm._validation import ParameterError
 from tacitarm.cli._parser import add_out, add_threads, check_out_folder, positive_option
@@ -61,7 +65,21 @@ def command(args: argparse.Namespace) -> int:
             "'tacitarm[sweeps,plots]'"
         )
     positive_option("--threads", args.threads)
-    # progress as the sweeps show it: a tqdm bar on a terminal, else plain periodic lines
-    result = atlas_experiment.run_atlas(out, quick=args.quick, threads=args.threads, progress=None)
+    cores = numba.config.NUMBA_NUM_THREADS
+    if args.threads is not None and args.threads > cores:
+        raise ParameterError(
+            f"--threads must be at most {cores} on this machine (its cores), got {args.threads}"
+        )
+    made = not os.path.lexists(out)
+    try:
+        # progress as the sweeps show it: a tqdm bar on a terminal, else plain periodic lines
+        result = atlas_experiment.run_atlas(
+            out, quick=args.quick, threads=args.threads, progress=None
+        )
+    except BaseException:
+        if made:  # a refusal (or an interrupt) before anything was written leaves no folder
+            with contextlib.suppress(OSError):
+                out.rmdir()  # only if empty
+        raise
     print_result(result)
     return 0

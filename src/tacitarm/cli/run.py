@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
+import stat
 import sys
 from pathlib import Path
 from typing import Any
 
-from tacitarm._progress import Progress
+from tacitarm._progress import Progress, format_duration
 from tacitarm._registry import load_plugins
 from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.cli._parser import (
@@ -23,11 +25,18 @@ from tacitarm.cli._parser import (
     parse_engine_options,
     sim_kwargs,
 )
+from tacitarm.cli._worker import call_interruptibly
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
 from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, Scenario, scenario, scenario_names
 from tacitarm.simulation import batch
 from tacitarm.simulation.simulate import simulate
 from tacitarm.spec import Experiment, RunSpec, load_experiment
+from tacitarm.spec.cost import STEP_COST_S, step_cost_factor
+
+#: The most steps (duration / dt) one ``tacitarm run`` takes: 1e6 s at the default 1 ms, some
+#: 5-10 min here (a run and its records cost about 350 ns a step, single-threaded). The
+#: library's own cap, :data:`tacitarm.simulation.batch.MAX_STEPS`, is ten times more.
+MAX_RUN_STEPS = 10**9
 
 #: Options of ``run`` for named scenarios: (attribute, option, default, key in an experiment file).
 _SCENARIO_OPTIONS = (
@@ -91,7 +100,8 @@ def add_parser(sub: Any) -> None:
         type=float,
         default=None,
         metavar="S",
-        help=f"simulated time [s] (default: the scenario's, {PAPER_DURATION:g} s)",
+        help=f"simulated time [s] (default: the scenario's, {PAPER_DURATION:g} s); with --dt "
+        f"at most {MAX_RUN_STEPS:.0e} steps ({MAX_RUN_STEPS * 1e-3:.0e} s at the default 1 ms)",
     )
     run.add_argument(
         "--format",
@@ -100,7 +110,11 @@ def add_parser(sub: Any) -> None:
         help="the per-cycle table as text (default) or CSV",
     )
     run.add_argument(
-        "--save", default=None, metavar="FILE.npz", help="write the result to this .npz file"
+        "--save",
+        default=None,
+        metavar="FILE.npz",
+        help="write the result to this file: a name ending in .npz in a folder that exists "
+        "(an existing file there is replaced)",
     )
     add_plugin_option(run)
     add_sim_options(run, plugins=True)
@@ -152,6 +166,48 @@ def _check_duration(duration: float, dt: float, period: float) -> None:
         raise ParameterError(
             f"--duration {duration!r}: must be at least one {period:g} s reaching cycle"
         )
+
+
+def check_steps(spec: RunSpec, duration: str, dt: str, where: str = "") -> None:
+    """Refuse, before any work, a run of more than :data:`MAX_RUN_STEPS` steps.
+
+    Parameters
+    ----------
+    spec : RunSpec
+        The run (its duration, dt, engine and integrator).
+    duration, dt : str
+        How the duration and the step were given (``--duration``, ``run.duration_s``).
+    where : str
+        Where they were given, for the message (``" (in 'FILE.toml')"``).
+    """
+    engine = (spec.engine, spec.integrator, spec.engine_options)
+    _check_step_count(spec.duration_s, spec.dt_s, duration, dt, *engine, where)
+
+
+def _check_step_count(
+    duration_s: float,
+    dt_s: float,
+    duration: str,
+    dt: str,
+    engine: str,
+    integrator: str,
+    options: Any = None,
+    where: str = "",
+) -> None:
+    steps = round(duration_s / dt_s)
+    if steps <= MAX_RUN_STEPS:
+        return
+    try:
+        factor = step_cost_factor(engine, integrator, options)
+    except ParameterError:
+        factor = 1.0
+    least = steps * STEP_COST_S * factor
+    raise ParameterError(
+        f"{duration} {duration_s:g} with {dt} {dt_s:g}{where} is {steps:,} steps, more than the "
+        f"{MAX_RUN_STEPS:,} a 'tacitarm run' takes (at least {format_duration(least)} at "
+        f"the cost model's {STEP_COST_S * 1e9 * factor:.0f} ns a step, several times that "
+        f"with the run's records); shorten {duration} or raise {dt}"
+    )
 
 
 def _is_experiment_file(name: str) -> bool:
@@ -232,9 +288,36 @@ def _saved(args: argparse.Namespace, path: Path) -> None:
     print(f"result saved to {path}", file=sys.stderr if args.format == "csv" else sys.stdout)
 
 
-def _make_parent(save: Path) -> None:
-    if str(save.parent):
-        save.parent.mkdir(parents=True, exist_ok=True)
+def check_save(value: str) -> Path:
+    """``--save``: a name ending in ``.npz``, in a folder that exists, not a device or a folder.
+
+    Checked before any work: the result is written as an ``.npz`` under
+    exactly this name (no suffix is added), and no folder is made for it.
+    """
+    path = Path(value)
+    if value and not os.path.isdir(path) and not value.endswith(("/", os.sep)):
+        if path.suffix != ".npz":
+            got = f"the suffix {path.suffix!r}" if path.suffix else "no suffix"
+            raise ParameterError(
+                f"--save {value!r}: the name must end in .npz (the result is an .npz file), "
+                f"got {got}"
+            )
+        parent = path.parent
+        if not os.path.lexists(parent):
+            raise ParameterError(
+                f"--save {value!r}: the folder {str(parent)!r} does not exist; make it first "
+                "or give a file in a folder that exists"
+            )
+        try:
+            mode = os.stat(path).st_mode
+        except OSError:
+            mode = None  # no such file (yet), or a name the system refuses: checked below
+        if mode is not None and not stat.S_ISREG(mode):
+            raise ParameterError(
+                f"--save {value!r} exists and is not a regular file (a device, a fifo or a "
+                "socket); --save must name a file to write"
+            )
+    return check_out_file(value, "--save")
 
 
 # --- commands ----------------------------------------------------------------------------------
@@ -258,15 +341,16 @@ def _run_spec(args: argparse.Namespace, spec: RunSpec, name: str, save: Path | N
         record = f"every:{-(-steps // KEEP_STEPS)}"
     with Progress(1) as progress:
         progress(f"simulating {name}, {spec.duration_s:g} s")
-        result = simulate(spec, record=record)
+        # in a worker thread, so that SIGTERM and Ctrl-C end a run of minutes at once
+        result = call_interruptibly(simulate, spec, record=record)
         if bounded:
-            m = batch.simulate_batch([spec], record="cycles").segment_metrics(0, args.energy)
+            sums = call_interruptibly(batch.simulate_batch, [spec], record="cycles")
+            m = sums.segment_metrics(0, args.energy)
     if not bounded:
         m = cycle_metrics(result, energy=args.energy)
     unit = "cycles" if result.task.segment_kind == "cycle" else "trials"
     _print_cycles(args, m, f"{name}: {spec.describe()}", unit)
     if save is not None:
-        _make_parent(save)
         _saved(args, result.save(save))
     return 0
 
@@ -280,7 +364,7 @@ def _run_file(args: argparse.Namespace) -> int:
             )
     save = None
     if args.save is not None:
-        save = check_out_file(args.save, "--save")
+        save = check_save(args.save)
     exp = load_experiment_file(args.scenario)
     if exp.swept_columns():
         raise ParameterError(
@@ -288,7 +372,9 @@ def _run_file(args: argparse.Namespace) -> int:
             f"{', '.join(exp.swept_columns())}); run it with 'tacitarm sweep "
             f"{args.scenario} --out DIR' ('--dry-run' to see it first)"
         )
-    return _run_spec(args, RunSpec(exp.spec(0)), exp.name, save)
+    spec = RunSpec(exp.spec(0))
+    check_steps(spec, "run.duration_s", "run.dt_s", f" (in {args.scenario!r})")
+    return _run_spec(args, spec, exp.name, save)
 
 
 def command(args: argparse.Namespace) -> int:
@@ -303,9 +389,10 @@ def command(args: argparse.Namespace) -> int:
     check_dt(args.dt)
     save = None
     if args.save is not None:
-        save = check_out_file(args.save, "--save")
+        save = check_save(args.save)
     sc = _scenario_from_args(args)
     _check_duration(sc.duration, args.dt, sc.task.period)
+    _check_step_count(sc.duration, args.dt, "--duration", "--dt", engine, args.integrator, options)
     kw = sim_kwargs(args)
     spec = RunSpec(sc.to_table(), dt_s=kw["dt"], integrator=kw["integrator"], engine=engine)
     if options:

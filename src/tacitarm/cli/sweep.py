@@ -287,6 +287,10 @@ def command(args: argparse.Namespace) -> int:
             security=security,
         )
     except KeyboardInterrupt as exc:
+        if args.workers is not None or args.scheduler is not None:
+            # the process ends now: what Dask logs of the cut connections (a future never
+            # retrieved, collected at exit) would only follow the one line
+            distributed.quiet_dask_logging()
         exc.add_note(f"the stored runs are kept; rerun the same command to resume into {out}")
         raise
     print(summary)

@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import contextlib
 import contextvars
+import io
 import logging
 import math
+import sys
 import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
@@ -87,6 +89,55 @@ class OptimalControlError(RuntimeError):
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
 #: How an interrupt (Ctrl-C) inside IPOPT comes back: re-raised as KeyboardInterrupt.
 INTERRUPTED = "User_Requested_Stop"
+#: What CasADi writes (a warning on ``sys.stderr``) when an interrupt arrives while it
+#: evaluates the problem's functions; IPOPT then stops with ``NonIpopt_Exception_Thrown``.
+_INTERRUPT_WARNING = "KeyboardInterruptException"
+
+
+class _InterruptWatch(io.TextIOBase):
+    """``sys.stderr`` during a solve: CasADi's warning of an interrupt is noted, not written.
+
+    Everything else is passed on as it comes; a line of CasADi's (written in
+    many small pieces, from ``"CasADi - "`` to the newline) is held until it
+    is whole, so that the one saying ``KeyboardInterruptException`` can be
+    dropped: the interrupt is then raised as one, not reported as a failure.
+    """
+
+    def __init__(self, stream: Any):
+        super().__init__()
+        self.stream = stream
+        self.seen = False
+        self._line = ""
+
+    def writable(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        if not self._line and not text.startswith("CasADi"):
+            return self.stream.write(text)
+        self._line += text
+        while "\n" in self._line:
+            line, self._line = self._line.split("\n", 1)
+            if _INTERRUPT_WARNING in line:
+                self.seen = True
+            else:
+                self.stream.write(line + "\n")
+            if self._line and not self._line.startswith("CasADi"):
+                self.stream.write(self._line)
+                self._line = ""
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def close_watch(self) -> None:
+        """Write what is held (a line without its newline), unless it is the interrupt's."""
+        if self._line and _INTERRUPT_WARNING not in self._line:
+            self.stream.write(self._line)
+        elif self._line:
+            self.seen = True
+        self._line = ""
+
 
 _PROGRESS: contextvars.ContextVar[Callable[[str], Any] | None] = contextvars.ContextVar(
     "tacitarm_solver_progress", default=None
@@ -369,9 +420,10 @@ def solve_periodic(
         failed (``max_iter``, ``tracking``, ``n_intervals``, ...) with its value
         and says what to try (see :func:`failure_message`).
     KeyboardInterrupt
-        When the solve is interrupted (Ctrl-C): IPOPT stops with
-        ``User_Requested_Stop``, which is re-raised as an interrupt, not
-        reported as a failure.
+        When the solve is interrupted (Ctrl-C, or a handler's interrupt on
+        SIGTERM): IPOPT stops with ``User_Requested_Stop`` (or with
+        ``NonIpopt_Exception_Thrown`` when it came while CasADi evaluated the
+        problem), which is re-raised as an interrupt, not reported as a failure.
     """
     ca = import_casadi()
 
@@ -485,8 +537,13 @@ def solve_periodic(
         opti.callback(iteration)
         report(f"starting IPOPT ({N} intervals, at most {limit} iterations)")
     t0 = time.perf_counter()
+    watch = _InterruptWatch(sys.stderr)
     try:
-        sol = opti.solve()
+        with contextlib.redirect_stderr(watch):
+            try:
+                sol = opti.solve()
+            finally:
+                watch.close_watch()
         stats = sol.stats()
         get = sol.value
     except RuntimeError:
@@ -495,7 +552,10 @@ def solve_periodic(
         except RuntimeError:  # no solver stats at all (failed before the first iteration)
             stats = {}
         status = str(stats.get("return_status", "unknown status"))
-        if status == INTERRUPTED:  # Ctrl-C inside IPOPT: an interrupt, not a failure
+        # Ctrl-C or SIGTERM inside IPOPT: an interrupt, not a failure. In IPOPT's own code
+        # it stops with User_Requested_Stop; in CasADi's evaluation of the problem, with
+        # NonIpopt_Exception_Thrown and CasADi's warning, which the watch noted
+        if status == INTERRUPTED or stopped or watch.seen:
             if stopped:  # raised in the progress callback (a SIGTERM handler's, say)
                 raise stopped[0] from None
             raise KeyboardInterrupt from None

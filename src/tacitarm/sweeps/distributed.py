@@ -72,14 +72,20 @@ which reads them.
 
 The scheduler's address is checked before any connection (only ``tcp://``
 and ``tls://``), and the first connection gives up after
-:data:`CONNECT_TIMEOUT_S`, naming the address.
+:data:`CONNECT_TIMEOUT_S`, naming the address. Before the client connects,
+:func:`check_reachable` looks once, within that time, for a scheduler's
+handshake at the address: a port where something else listens (an HTTP
+server, the dashboard) is refused in one line rather than crashing Dask's
+client or keeping it waiting.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import logging
 import os
+import signal
 import sys
 import time
 from collections.abc import Callable, Iterable, Mapping
@@ -90,6 +96,7 @@ from tacitarm._version import __version__
 from tacitarm.sweeps._cluster_security import SCHEMES as SCHEMES
 from tacitarm.sweeps._cluster_security import TLS_OPTIONS as TLS_OPTIONS
 from tacitarm.sweeps._cluster_security import TLSFiles, check_scheduler, cluster_security
+from tacitarm.sweeps._scheduler_probe import probe_scheduler
 
 if TYPE_CHECKING:
     from distributed.security import Security
@@ -97,6 +104,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CONNECT_TIMEOUT_S",
     "TLSFiles",
+    "check_reachable",
     "check_scheduler",
     "check_versions",
     "cluster_security",
@@ -255,6 +263,26 @@ def _local_cluster(distributed: Any, workers: int, security: Security | None) ->
         )
 
 
+def check_reachable(scheduler: str, security: TLSFiles | Security | None = None) -> None:
+    """Check, before anything is written, that a Dask scheduler answers at ``scheduler``.
+
+    The address and the credentials are checked (:func:`cluster_security`),
+    then one connection looks for the scheduler's handshake within
+    :data:`CONNECT_TIMEOUT_S` (see :mod:`tacitarm.sweeps._scheduler_probe`).
+
+    Raises
+    ------
+    ParameterError
+        A bad address or TLS setting.
+    RuntimeError
+        No scheduler reached in time, or a peer that does not speak Dask's
+        protocol; one line naming the address.
+    """
+    address, sec = cluster_security(scheduler, security)
+    assert address is not None
+    probe_scheduler(address, sec, CONNECT_TIMEOUT_S)
+
+
 def _connect(distributed: Any, address: str, security: Security | None) -> Any:
     """A ``Client`` of ``address``; a scheduler not reached in time is one line naming it."""
     import dask
@@ -280,6 +308,67 @@ def _connect(distributed: Any, address: str, security: Security | None) -> Any:
         ) from None
 
 
+#: Loggers (with their children) that an interrupted Dask sweep silences while it shuts down.
+_SHUTDOWN_LOGGERS = ("distributed", "tornado", "asyncio")
+
+
+def quiet_dask_logging() -> dict[str, int]:
+    """Raise Dask's (and tornado's, asyncio's) loggers in this process above CRITICAL.
+
+    For a shutdown after an interrupt: the scheduler and the nannies then
+    log every connection the stop cuts (``broadcast ... failed``, ``Future
+    exception was never retrieved``) with tracebacks. Returns the levels
+    before, for :func:`restore_logging`.
+    """
+    names = set(_SHUTDOWN_LOGGERS)
+    names.update(
+        n for n in logging.root.manager.loggerDict if n.split(".", 1)[0] in _SHUTDOWN_LOGGERS
+    )
+    levels = {}
+    for name in names:
+        logger = logging.getLogger(name)
+        levels[name] = logger.level
+        logger.setLevel(logging.CRITICAL + 1)
+    return levels
+
+
+def restore_logging(levels: Mapping[str, int]) -> None:
+    """Put back the levels :func:`quiet_dask_logging` replaced."""
+    for name, level in levels.items():
+        logging.getLogger(name).setLevel(level)
+
+
+def _spec_clusters(distributed: Any) -> set[Any]:
+    try:
+        return set(distributed.deploy.spec.SpecCluster._instances)
+    except (AttributeError, TypeError):  # pragma: no cover - another Dask
+        return set()
+
+
+def _close_after_interrupt(clusters: Iterable[Any]) -> None:
+    """Stop the ``LocalCluster`` (one still starting, too) of an interrupted sweep, silently.
+
+    Its worker processes are killed first (their chunks are lost either way
+    and are recomputed on resume), so that none of them logs the scheduler
+    going away; then the cluster is closed with this process's Dask logging
+    silenced, and left out of Dask's own close at exit (which fails for a
+    cluster interrupted while it started, with a traceback).
+    """
+    levels = quiet_dask_logging()
+    try:
+        for cluster in clusters:
+            for nanny in list(getattr(cluster, "workers", {}).values()):
+                pid = getattr(nanny, "pid", None)
+                if isinstance(pid, int) and pid > 0:
+                    with contextlib.suppress(OSError):
+                        os.kill(pid, signal.SIGKILL)
+            with contextlib.suppress(Exception):
+                cluster.close(timeout=5)
+            cluster.shutdown_on_close = False
+    finally:
+        restore_logging(levels)
+
+
 def run_chunks(
     tasks: Iterable[tuple[int, Any, list]],
     store: Callable[[Any], None],
@@ -293,6 +382,7 @@ def run_chunks(
     threads: int | None = None,
     retries: int = 2,
     key_prefix: str = "tacitarm-chunk",
+    probe: bool = True,
 ) -> tuple[str, float, float]:
     """Compute chunks on Dask workers and ``store`` each result in the client as it arrives.
 
@@ -331,6 +421,9 @@ def run_chunks(
         Resubmissions of a chunk whose task raised.
     key_prefix : str
         Dask keys are ``f"{key_prefix}-{index:05d}"``.
+    probe : bool
+        With ``scheduler``: first look for its handshake (:func:`check_reachable`);
+        ``False`` where the caller did so already.
 
     Returns
     -------
@@ -350,7 +443,8 @@ def run_chunks(
         setting (:func:`cluster_security`), before any connection.
     RuntimeError
         The scheduler was not reached within :data:`CONNECT_TIMEOUT_S` (named),
-        it has no workers, or a worker runs another tacitarm version.
+        what answers there does not speak Dask's protocol, it has no workers,
+        or a worker runs another tacitarm version.
     """
 
     t0 = time.perf_counter()
@@ -363,16 +457,19 @@ def run_chunks(
     distributed = _distributed()
     cluster = None
     t_last = None
-    if workers is not None:
-        if threads is None:
-            threads = _threads_per_process(workers)
-        cluster = _local_cluster(distributed, workers, sec)
-        where = f"LocalCluster({workers})"
-        address = cluster.scheduler_address
-    else:
-        where = str(address)
-    assert address is not None
+    before = _spec_clusters(distributed)
     try:
+        if workers is not None:
+            if threads is None:
+                threads = _threads_per_process(workers)
+            cluster = _local_cluster(distributed, workers, sec)
+            where = f"LocalCluster({workers})"
+            address = cluster.scheduler_address
+        else:
+            where = str(address)
+            if probe:
+                probe_scheduler(address, sec, CONNECT_TIMEOUT_S)
+        assert address is not None
         client = _connect(distributed, address, sec)
         with client:
             check_versions(client)
@@ -403,6 +500,13 @@ def run_chunks(
                 t_last = time.perf_counter()
             finally:
                 client.cancel([f for f in futures if not f.done()])
+    except BaseException as exc:
+        if not isinstance(exc, Exception):  # Ctrl-C, SIGTERM: stop without a traceback
+            started = {c for c in _spec_clusters(distributed) if c not in before}
+            started.discard(cluster)
+            _close_after_interrupt(([cluster] if cluster is not None else []) + list(started))
+            cluster = None
+        raise
     finally:
         if cluster is not None:
             cluster.close()

@@ -254,6 +254,9 @@ def run_sweep(
         st.check_own_paths(root)  # no link for a lock, a manifest or the chunks
         if not os.path.lexists(root / st.MANIFEST):
             _refuse_foreign(root)  # before the lock file and the clean-up touch it
+    if scheduler is not None:
+        # a scheduler that is not there (or not Dask) is refused before the store is made
+        distributed.check_reachable(scheduler, security)
     try:
         root.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
@@ -326,6 +329,7 @@ def run_sweep(
                         threads=threads,
                         retries=retries,
                         key_prefix=f"tacitarm-{manifest['digest'][:12]}",
+                        probe=False,  # checked above, before the store was made
                     )
         finally:
             bar.close()
