@@ -75,6 +75,13 @@ def test_a_run_longer_than_the_documented_limit_is_refused():
     long = tacitarm.Run(run.arm, run.controller, run.task, run.q0, duration=1e9)
     with pytest.raises(ParameterError, match=r"1e\+12 steps, more than the 1e\+10"):
         tacitarm.simulate_batch([long])
-    with pytest.raises(ParameterError, match=r"run\.duration_s: at most 1e\+10 steps"):
+    with pytest.raises(ParameterError, match=r"run\.dt_s: a run is at most 1e\+10 steps"):
         tacitarm.RunSpec(duration_s=1e9)
     assert MAX_STEPS == 10**10
+
+
+def test_too_many_steps_name_both_the_duration_and_the_step():
+    import tacitarm
+
+    with pytest.raises(ParameterError, match=r"duration_s and run\.dt_s.*70\.0 s / 1e-09 s"):
+        tacitarm.RunSpec(duration_s=70.0, dt_s=1e-9)

@@ -152,7 +152,8 @@ def _resolve(raw: Any, where: str = "run") -> dict[str, Any]:
         )
     if steps > MAX_STEPS:
         raise ParameterError(
-            f"{where}.duration_s: at most {MAX_STEPS:.0e} steps, got {steps:.3g} steps"
+            f"{where}.duration_s and {where}.dt_s: a run is at most {MAX_STEPS:.0e} steps "
+            f"(duration_s / dt_s), got {duration!r} s / {dt!r} s = {steps:.3g} steps"
         )
     if steps < per:
         raise ParameterError(
