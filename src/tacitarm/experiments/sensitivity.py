@@ -92,11 +92,7 @@ from tacitarm.experiments._sensitivity_runs import (
     parameter_space,
     spec_for,
 )
-from tacitarm.paper import (
-    CONTROLLER_NAMES,
-    PAPER_DURATION,
-    PAPER_LOADS,
-)
+from tacitarm.paper import CONTROLLER_NAMES, PAPER_DURATION, PAPER_LOADS
 
 __all__ = [
     "CHUNK_SAMPLES",

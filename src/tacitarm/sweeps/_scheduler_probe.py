@@ -21,6 +21,8 @@ import struct
 import time
 from typing import Any
 
+from tacitarm.sweeps._cluster_security import check_scheduler
+
 __all__ = ["MAX_HANDSHAKE_BYTES", "probe_scheduler"]
 
 #: The largest first message accepted from a scheduler [bytes]: its handshake is some
@@ -125,8 +127,6 @@ def probe_scheduler(address: str, security: Any, timeout: float) -> None:
         route, a failed TLS handshake), or reached but not a Dask scheduler
         (it sends nothing, closes, or sends bytes that are no Dask message).
     """
-    from tacitarm.sweeps._cluster_security import check_scheduler
-
     scheme, host, port = check_scheduler(address)
     host = host[1:-1] if host.startswith("[") else host
     deadline = time.monotonic() + timeout
