@@ -266,6 +266,7 @@ def test_bad_link_numbers_are_named():
         de_leva_arm(73.0, (0.3, 0.2, 0.1), n_links=4)
 
 
+@pytest.mark.slow  # a five-link arm: a loop of its own to compile
 def test_n_link_de_leva_arm_runs_with_tacit_learning():
     arm = de_leva_arm(73.0, n_links=5, mass_scale=0.3)
     neutral = (0.0, 0.0, np.pi / 2, 0.0, 0.0)

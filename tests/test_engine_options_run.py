@@ -163,6 +163,7 @@ def test_a_batch_records_each_runs_options():
 
 
 @needs_ode
+@pytest.mark.slow  # the only default test of an ODE session: a loop of its own to compile
 def test_a_session_builds_its_lanes_through_prepare_with_the_options():
     spec = RunSpec(engine="ode", controller="pd", duration_s=2.0, engine_options=QUICK)
     session = tacitarm.Session([spec, spec.replace(engine_options={"erp": 0.9})])

@@ -13,6 +13,7 @@ from tacitarm.paper import START_POSTURE, make_controller, paper_arm
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 
 
+@pytest.mark.slow  # centre-out with a scheduled field: a loop of its own to compile
 def test_a_schedule_of_zeros_is_no_field_and_ones_is_the_field():
     task = CentreOutTask(n_trials=3)
     arm = paper_arm(0.0)
