@@ -48,12 +48,12 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm._report import Report
 from tacitarm.analysis.torques import decompose_torques, interaction_compensation
-from tacitarm.controllers.feedback import FeedbackController, TacitLearningController
 from tacitarm.metrics.cycles import cycle_metrics, segment_rows
 from tacitarm.metrics.synergy import principal_components, synergy_metrics
-from tacitarm.paper import PAPER_DURATION, START_POSTURE, paper_arm, paper_gains, paper_task
+from tacitarm.paper import PAPER_DURATION, paper_gains, paper_task
 from tacitarm.result import SimulationResult
-from tacitarm.simulation.batch import Run, simulate_batch
+from tacitarm.simulation.batch import simulate_batch
+from tacitarm.spec import RunSpec
 
 __all__ = [
     "DEFAULT_LEVELS",
@@ -282,11 +282,12 @@ def _levels(levels: Sequence[float]) -> np.ndarray:
     return arr
 
 
-def _controller(level: float):
-    gains = paper_gains()
+def _spec(level: float, base: RunSpec) -> RunSpec:
+    """The run of one learning level: tacit learning with ``level`` times the paper's C, or PD."""
     if level == 0.0:
-        return FeedbackController(gains.replace(C=0.0)), "pd"
-    return TacitLearningController(gains.replace(C=tuple(level * c for c in gains.C))), "tacit"
+        return base.replace(controller="pd")
+    C = [level * c for c in paper_gains().C]
+    return base.replace(controller="tacit", gains={"C": C})
 
 
 def _summary(
@@ -398,22 +399,23 @@ def cerebellar(
             f"duration [s] must cover at least one whole cycle ({1.0 / task.frequency:g} s), "
             f"got {duration!r}"
         )
-    arm = paper_arm(load, com=com)
-    made = [_controller(float(s)) for s in lv]
-    runs = [
-        Run(
-            arm,
-            ctrl,
-            task,
-            START_POSTURE,
-            duration,
-            dt=dt,
-            integrator=integrator,
-            engine=engine,
-            meta={"experiment": "cerebellar", "level": float(s), "controller_name": name},
-        )
-        for s, (ctrl, name) in zip(lv, made, strict=True)
+    base = RunSpec(
+        com=com,
+        load_kg=load,
+        duration_s=duration,
+        dt_s=dt,
+        integrator=integrator,
+        engine=engine,
+        record="full",
+        labels={"experiment": "cerebellar"},
+    )
+    specs = [
+        _spec(float(s), base).replace(labels={"experiment": "cerebellar", "level": float(s)})
+        for s in lv
     ]
+    made = [(None, sp.controller) for sp in specs]
+    runs = [sp.to_run() for sp in specs]
+    arm = runs[0].arm
     if progress:
         progress(f"cerebellar: {len(runs)} levels x {duration:g} s at {load:g} kg on {engine}")
     with warnings.catch_warnings():
