@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -21,9 +22,6 @@ from tacitarm.paper import (
     PAPER_LOADS,
     PAPER_MASS_SCALE,
     PAPER_MASSES,
-    START_POSTURE,
-    make_controller,
-    paper_task,
 )
 from tacitarm.paper import published as paper
 from tacitarm.simulation.batch import Run, simulate_batch
@@ -312,18 +310,29 @@ def _check_times(times: Sequence[float]) -> tuple[float, ...]:
     return tuple(sorted(out))
 
 
-def _runs_of(X: np.ndarray, space, duration: float):
-    """Six runs per setting: (load, controller) in PAPER_LOADS x CONTROLLER_NAMES order."""
+def _runs_of(X: np.ndarray, space, duration: float) -> list[Run]:
+    """Six runs per setting: (load, controller) in PAPER_LOADS x CONTROLLER_NAMES order.
 
+    Each is the run of :func:`spec_for` (built once per load and controller, at
+    the nominal setting) with the setting's arm, which the same arm builder
+    makes from :func:`arm_table`: the bits of ``spec_for(values, load,
+    controller)`` (a test), without checking a whole run table per run.
+    """
     names = [p.name for p in space]
-    task = paper_task()
+    per_joint = any(name.startswith("damping_") for name in names)
+    nominal = nominal_values(per_joint)
+    template = {
+        (load, ctrl): spec_for(nominal, load, ctrl, duration)
+        for load in PAPER_LOADS
+        for ctrl in CONTROLLER_NAMES
+    }
     runs = []
     for row in X:
         values = dict(zip(names, (float(x) for x in row), strict=True))
         for load in PAPER_LOADS:
             arm = arm_for(values, load)
             for ctrl in CONTROLLER_NAMES:
-                runs.append(Run(arm, make_controller(ctrl), task, START_POSTURE, duration))
+                runs.append(dataclasses.replace(template[(load, ctrl)].to_run(), arm=arm))
     return runs
 
 
