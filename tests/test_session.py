@@ -244,15 +244,15 @@ def test_every_other_built_in_part_in_seven_calls_gives_the_same_bits():
         ctrl = FeedforwardReplayController(tau, 2.0, paper_gains())
         return ta.Run(arm, ctrl, task, START_POSTURE, 4.0, field=field, integrator="rk4")
 
-    fields = (  # two kinds of field, two lanes each: two sessions
-        (
-            ScheduledField(((0, 4), (-4, 0)), (0, 1, 1), 2.0),
-            ScheduledField(((0, 2), (-2, 0)), (1, 0, 1), 2.0),
-        ),
-        (VelocityField(((0.0, 2.0), (-2.0, 0.0))), VelocityField(((1.0, 0.0), (0.0, 1.0)))),
+    fields = (  # two kinds of field, two of each; one lane a session (many lanes are
+        # tested above, and a loop of one lane compiles in about half the time of two)
+        ScheduledField(((0, 4), (-4, 0)), (0, 1, 1), 2.0),
+        ScheduledField(((0, 2), (-2, 0)), (1, 0, 1), 2.0),
+        VelocityField(((0.0, 2.0), (-2.0, 0.0))),
+        VelocityField(((1.0, 0.0), (0.0, 1.0))),
     )
-    for one, two in fields:
-        _k_calls_equal_whole([replay(one), replay(two)], [replay(one), replay(two)], 4000)
+    for field in fields:
+        _k_calls_equal_whole([replay(field)], [replay(field)], 4000)
     pytest.importorskip("mujoco")
     mj = [spec(duration_s=4.0, engine="mujoco", motor_noise=0.02, seed=3)]
     _k_calls_equal_whole(mj, mj, 4000, record="cycles")
