@@ -407,13 +407,11 @@ def cerebellar(
         integrator=integrator,
         engine=engine,
         record="full",
-        labels={"experiment": "cerebellar"},
     )
     specs = [
         _spec(float(s), base).replace(labels={"experiment": "cerebellar", "level": float(s)})
         for s in lv
     ]
-    made = [(None, sp.controller) for sp in specs]
     runs = [sp.to_run() for sp in specs]
     arm = runs[0].arm
     if progress:
@@ -423,7 +421,8 @@ def cerebellar(
         batch = simulate_batch(runs, record="full")
     rows, all_series, all_arrays = [], [], []
     results = batch.results or ()
-    for s, (_, name), res, st in zip(lv, made, results, batch.status, strict=True):
+    for s, sp, res, st in zip(lv, specs, results, batch.status, strict=True):
+        name = sp.controller
         row, series, arrays = _summary(res, float(s), name, st)
         rows.append(row)
         all_series.append(series)

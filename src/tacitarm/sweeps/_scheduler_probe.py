@@ -106,6 +106,15 @@ def _handshake(sock: socket.socket, deadline: float, timeout: float) -> None:
         raise _NotDask(f"its first message ({nbytes} bytes) is not Dask's frames")
 
 
+def _unreachable(address: str, timeout: float, scheme: str, exc: BaseException) -> RuntimeError:
+    """The one line for a scheduler not reached in time (refused, no route, TLS failed)."""
+    reason = " ".join(str(exc).split()) or type(exc).__name__
+    return RuntimeError(
+        f"cannot reach the Dask scheduler {address!r} within {timeout:g} s ({reason}): "
+        f"{_hint(scheme)}"
+    )
+
+
 def probe_scheduler(address: str, security: Any, timeout: float) -> None:
     """Raise :class:`RuntimeError` unless a Dask scheduler answers at ``address`` in time.
 
@@ -133,11 +142,7 @@ def probe_scheduler(address: str, security: Any, timeout: float) -> None:
     try:
         sock = _open(host, port, deadline)
     except (OSError, TimeoutError) as exc:
-        reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise RuntimeError(
-            f"cannot reach the Dask scheduler {address!r} within {timeout:g} s ({reason}): "
-            f"{_hint(scheme)}"
-        ) from None
+        raise _unreachable(address, timeout, scheme, exc) from None
     try:
         if scheme == "tls":
             args = security.get_connection_args("client") if security is not None else {}
@@ -158,10 +163,6 @@ def probe_scheduler(address: str, security: Any, timeout: float) -> None:
             "tls://)"
         ) from None
     except (OSError, TimeoutError) as exc:  # ssl.SSLError is an OSError
-        reason = " ".join(str(exc).split()) or type(exc).__name__
-        raise RuntimeError(
-            f"cannot reach the Dask scheduler {address!r} within {timeout:g} s ({reason}): "
-            f"{_hint(scheme)}"
-        ) from None
+        raise _unreachable(address, timeout, scheme, exc) from None
     finally:
         sock.close()
