@@ -113,6 +113,7 @@ SUBPACKAGES = (
     "tacitarm.optimal",
     "tacitarm.plots",
     "tacitarm.experiments",
+    "tacitarm.reporting",
     "tacitarm.envs",
 )
 

@@ -16,9 +16,9 @@ from tacitarm.experiments.atlas import (
     confusion,
     direction_experiment,
     gain_experiment,
-    run_atlas,
 )
 from tacitarm.plots.atlas import class_map, metric_map, radius_map
+from tacitarm.reporting.atlas import run_atlas
 
 matplotlib.use("Agg")
 
@@ -106,7 +106,7 @@ def test_plot_functions_take_ax_and_return_what_they_drew():
 
 def test_floquet_findings_call_only_radii_below_one_stable():
     # a slow run beside a closed orbit of radius > 1 is not "stable but slow"
-    from tacitarm.experiments._atlas_report import _floquet_text
+    from tacitarm.reporting._atlas_html import _floquet_text
 
     t = pd.DataFrame(
         {
@@ -131,7 +131,7 @@ def test_floquet_findings_call_only_radii_below_one_stable():
 
 
 def test_direction_findings_say_never_where_nothing_converges():
-    from tacitarm.experiments._atlas_report import _direction_findings
+    from tacitarm.reporting._atlas_html import _direction_findings
 
     t = pd.DataFrame(
         {

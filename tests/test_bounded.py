@@ -26,8 +26,8 @@ from tacitarm._progress import Progress
 from tacitarm.cli import EXIT_TERMINATED, Terminated, main
 from tacitarm.cli import run as cli_run
 from tacitarm.cli import sweep as cli_sweep
-from tacitarm.experiments import reproduce
 from tacitarm.optimal.periodic import OptimalControlSettings
+from tacitarm.reporting import reproduce
 from tacitarm.spec.experiment import VALUE_CHECKS
 
 

@@ -19,6 +19,7 @@ from tacitarm.experiments.cerebellar import (
 )
 from tacitarm.paper import setup as P
 from tacitarm.plots import bastian
+from tacitarm.reporting import to_json, to_text
 
 
 @pytest.fixture(scope="module")
@@ -64,13 +65,13 @@ def test_patient_is_feedback_only(short):
 
 
 def test_json_and_text(short):
-    doc = json.loads(short.to_json())
+    doc = json.loads(to_json(short))
     assert set(doc) == {"settings", "rows", "cycles"}
     assert len(doc["rows"]) == 3 and doc["settings"]["duration_s"] == 10.0
     assert doc["cycles"]["t_end_s"] == [2.0, 4.0, 6.0, 8.0, 10.0]
     for key in ("path_deviation", "muscle_vs_interaction_corr_elbow", "ff_mean_shoulder_nm"):
         assert key in doc["rows"][0]
-    text = short.to_text()
+    text = to_text(short)
     assert "cerebellar patient" in text and text.count("\n") >= 6
 
 

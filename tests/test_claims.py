@@ -13,13 +13,13 @@ from tacitarm.experiments.claims import (
     VERDICTS,
     Claim,
     check_claims,
-    claims_to_json,
     interaction_cancelled,
-    summary,
     unchecked_claims,
 )
 from tacitarm.experiments.contrasts import contrasts
 from tacitarm.experiments.figures import run_paper
+from tacitarm.reporting import claims_summary as summary
+from tacitarm.reporting import claims_to_json
 
 #: The verdicts of today's runs (native engine, semi-implicit Euler, dt 1 ms, De Leva).
 EXPECTED = {

@@ -13,8 +13,8 @@ from tacitarm import cli
 from tacitarm._progress import Progress
 from tacitarm.cli import main
 from tacitarm.cli._parser import join_negative_values
-from tacitarm.experiments import reproduce
 from tacitarm.metrics.cycles import ENERGY_READINGS
+from tacitarm.reporting import reproduce, to_csv
 from tacitarm.result import SimulationResult
 
 
@@ -500,7 +500,7 @@ def test_table2_to_csv():
     from tacitarm.experiments.table2 import Table2
 
     tab = Table2([{"load_kg": 0.0, "energy_j": 12.5, "warm_started": False}], {}, {})
-    assert tab.to_csv() == "load_kg,energy_j,warm_started\n0.0,12.5,False\n"
+    assert to_csv(tab) == "load_kg,energy_j,warm_started\n0.0,12.5,False\n"
 
 
 @pytest.mark.slow
@@ -557,7 +557,7 @@ def test_an_atlas_refused_by_the_library_removes_the_folder_it_made(tmp_path, mo
         out.mkdir(parents=True)
         raise ParameterError("refused after the folder was made")
 
-    monkeypatch.setattr(cli_atlas.atlas_experiment, "run_atlas", refused)
+    monkeypatch.setattr(cli_atlas.atlas_report, "run_atlas", refused)
     assert main(["atlas", "--quick", "--out", str(tmp_path / "new")]) == 2
     assert "refused after the folder was made" in _err_line(capsys)
     assert list(tmp_path.iterdir()) == []

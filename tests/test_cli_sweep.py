@@ -300,9 +300,9 @@ def test_atlas_is_wired_to_run_atlas(tmp_path, capsys, monkeypatch):
             report=Path(out_dir) / "atlas.html", findings=["tacit learning stops at 1 kg."]
         )
 
-    fake = types.ModuleType("tacitarm.experiments.atlas")
+    fake = types.ModuleType("tacitarm.reporting.atlas")
     fake.run_atlas = run_atlas
-    monkeypatch.setattr(cli_atlas, "atlas_experiment", fake)
+    monkeypatch.setattr(cli_atlas, "atlas_report", fake)
     assert main(["atlas", "--out", str(tmp_path / "a"), "--quick", "--threads", "1"]) == 0
     assert seen == {"out": tmp_path / "a", "quick": True, "threads": 1, "progress": None}
     out = capsys.readouterr().out
@@ -313,7 +313,7 @@ def test_atlas_is_wired_to_run_atlas(tmp_path, capsys, monkeypatch):
 
 
 def test_atlas_missing_or_bad_out(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli_atlas, "atlas_experiment", None)  # as without pyarrow or matplotlib
+    monkeypatch.setattr(cli_atlas, "atlas_report", None)  # as without pyarrow or matplotlib
     monkeypatch.setattr(cli_atlas, "ATLAS_MISSING", "No module named 'pyarrow' (test)")
     assert main(["atlas", "--out", str(tmp_path)]) == 2
     assert "the atlas is not available" in _err_line(capsys)

@@ -21,6 +21,7 @@ from tacitarm.plots.contrasts import (
     plot_contrast_error,
     plot_contrast_fb_share,
 )
+from tacitarm.reporting import to_json, to_text
 
 #: The keys of Table 1's JSON (tacitarm.experiments.table1.tabulate).
 TABLE1_KEYS = {
@@ -44,7 +45,7 @@ def test_short_run_rows_and_json_keys(short):
     assert [(r["controller"], r["load_kg"]) for r in short.rows] == [
         (c, ld) for ld in (0.0, 0.5) for c in ("pd", "tacit", "fel_ik")
     ]
-    data = json.loads(short.to_json())
+    data = json.loads(to_json(short))
     assert len(data) == 6
     for obj in data:
         assert set(obj) >= TABLE1_KEYS
@@ -61,7 +62,7 @@ def test_short_run_rows_and_json_keys(short):
 
 
 def test_text_table(short):
-    text = short.to_text()
+    text = to_text(short)
     for label in ("PD (eq. 1)", "tacit learning (eq. 2)", "FEL (a)", "0.5 kg", "null-space"):
         assert label in text
 
@@ -71,7 +72,7 @@ def test_fel_b_is_skipped_with_a_note_without_casadi(monkeypatch):
     out = contrasts(loads=(0.5,), duration=2.0, controllers=("pd", "fel_optimal"))
     assert out.controllers == ("pd",)
     assert any("casadi" in n for n in out.notes)
-    assert "casadi" in out.to_text()
+    assert "casadi" in to_text(out)
 
 
 def test_learning_cycles():

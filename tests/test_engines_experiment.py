@@ -16,6 +16,7 @@ from tacitarm.cli import main
 from tacitarm.engines.ode import _lib
 from tacitarm.experiments import engines as ex
 from tacitarm.experiments.table1 import Table1
+from tacitarm.reporting import to_json, to_text
 
 try:
     _lib.load()
@@ -72,10 +73,10 @@ def test_rows_tables_and_outputs(quick):
     # Table 1's own tabulation of each complete setting
     assert set(quick.tables) == set(quick.labels())
     assert all(isinstance(t, Table1) for t in quick.tables.values())
-    doc = json.loads(quick.to_json())
+    doc = json.loads(to_json(quick))
     assert doc["paper_setting"] == ex.PAPER_SETTING and len(doc["rows"]) == len(quick.rows)
     assert set(doc["worst_deviation"]) == set(quick.labels())
-    text = quick.to_text()
+    text = to_text(quick)
     assert "paper (Table 1)" in text and "26.32" in text and "19.51 (0.74)" in text
     assert "largest deviation from the paper's energies is 25.88 %" in text
     assert "'ode world 1 ms' against 'native 1 ms': largest difference 0.02 %" in text
@@ -90,7 +91,7 @@ def test_a_missing_library_is_skipped_with_its_reason(monkeypatch, tmp_path):
     assert {r["status"] for r in out.rows} == {"skipped"} and len(out.rows) == 6
     assert "apt install libode8" in out.rows[0]["reason"]
     assert out.rows[0]["energy_j"] is None and out.rows[0]["paper_energy_j"] == 15.06
-    text = out.to_text()
+    text = to_text(out)
     assert "ode world 1 ms: skipped: engine 'ode' needs the Open Dynamics Engine" in text
     assert math.isinf(out.worst_deviation(ex.PAPER_SETTING))
 
@@ -110,7 +111,7 @@ def test_a_diverged_run_is_marked_not_printed(monkeypatch):
     row = out.setting_rows("native 1 ms")[1]
     assert row["status"] == "diverged" and row["energy_j"] is None and row["t_stop_s"] == 12.5
     assert "native 1 ms" not in out.tables  # Table 1 needs all six
-    text = out.to_text()
+    text = to_text(out)
     assert "diverged 12.5 s" in text and "tacit 0 kg: diverged at 12.5 s (its speed" in text
     line = next(x for x in text.splitlines() if x.startswith("native 1 ms"))
     assert line.split()[-1] == "-"  # no worst deviation with a run missing
@@ -123,7 +124,7 @@ def test_a_refused_step_is_marked_refused(monkeypatch):
     monkeypatch.setattr(ex, "simulate_batch", refuse)
     out = ex.engines([ex.FULL_GRID[2]])
     assert {r["status"] for r in out.rows} == {"refused"}
-    assert "native 10 ms: refused: runs[0]: dt 0.01 s is unstable (test)" in out.to_text()
+    assert "native 10 ms: refused: runs[0]: dt 0.01 s is unstable (test)" in to_text(out)
 
 
 def test_grid_labels_are_unique():

@@ -9,6 +9,7 @@ from tacitarm import CentreOutTask, VelocityField, simulate
 from tacitarm.engines.fields import ScheduledField
 from tacitarm.experiments.forcefield import forcefield, path_deviation
 from tacitarm.paper import START_POSTURE, make_controller, paper_arm
+from tacitarm.reporting import to_json, to_text
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 
@@ -60,9 +61,9 @@ def test_short_protocol_end_to_end(tmp_path):
         assert np.all(np.isfinite(c["field_effect_m"]))
     s = r.summary()["tacit"]
     assert set(s) >= {"early_field_abs_deviation_m", "after_effect_mean_deviation_m"}
-    data = json.loads(r.to_json())
+    data = json.loads(to_json(r))
     assert data["settings"]["learning"] == 8 and len(data["phases"]) == 24
-    assert "pd" in r.to_text()
+    assert "pd" in to_text(r)
     pytest.importorskip("matplotlib")
     from tacitarm.plots.forcefield import make_forcefield_figures
 

@@ -13,6 +13,7 @@ from tacitarm.optimal.modelfree import (
     optimise_gains,
     optimise_torque_profile,
 )
+from tacitarm.reporting import to_json, to_text
 
 cma = pytest.importorskip("cma")
 
@@ -90,11 +91,11 @@ def test_full_comparison():
     from tacitarm.experiments.modelfree import modelfree
 
     rep = modelfree(seed=1)
-    doc = json.loads(rep.to_json())
+    doc = json.loads(to_json(rep))
     assert len(doc["rows"]) == 8
     assert "reaches" in rep.claim["statement"]
     for r in rep.rows:
         if r["method"] in ("cma_gains", "cma_torque"):
             assert r["cost_j"] <= r["start_cost_j"]
-    text = rep.to_text()
+    text = to_text(rep)
     assert "Claim:" in text

@@ -5,7 +5,8 @@ import json
 import pytest
 
 from tacitarm._validation import ParameterError
-from tacitarm.experiments import contrasts, figures, reproduce
+from tacitarm.experiments import contrasts, figures
+from tacitarm.reporting import reproduce, to_csv
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 
@@ -83,7 +84,7 @@ def test_reproduce_table1_writes_its_csv(tmp_path):
     steps: list[str] = []
     done = reproduce.reproduce_table1(tmp_path / "t", dt=2e-3, progress=steps.append)
     assert list(done.files) == ["table1.csv"]
-    assert done.files["table1.csv"].read_text() == done.result.to_csv()
+    assert done.files["table1.csv"].read_text() == to_csv(done.result)
     assert len(steps) == reproduce.TABLE1_STEPS
 
 

@@ -23,6 +23,7 @@ from tacitarm.paper import (
     PAPER_MASSES,
     paper_arm,
 )
+from tacitarm.reporting import to_csv, to_json, to_text
 
 SEGS = ("upper_arm", "forearm", "hand")
 #: A quick analysis: 4 s runs, the 4 s cells of Table 1.
@@ -142,16 +143,16 @@ def test_tiny_sobol_end_to_end():
     assert res.indices["pd 0kg 4s energy_j"]["load_radius"]["ST"] == 0.0
     assert res.best is not None and res.kept.all()
     assert res.scores()[res.best] == res.scores().min()
-    data = json.loads(res.to_json())
+    data = json.loads(to_json(res))
     assert data["method"] == "sobol" and data["evaluations"] == res.X.shape[0]
     assert data["best"]["values"] == res.best_values()
     assert data["best"]["closes_gap"] is res.closes_gap
     assert [c["key"] for c in data["cells"]] == [c.key for c in res.cells]
-    rows = list(csv.DictReader(io.StringIO(res.to_csv())))
+    rows = list(csv.DictReader(io.StringIO(to_csv(res))))
     assert len(rows) == res.X.shape[0]
     assert float(rows[1]["damping"]) == res.X[1, 5]
     assert float(rows[1]["pd_0.5kg_4s_energy_j"]) == res.Y[1, 9]
-    text = res.to_text()
+    text = to_text(res)
     assert "total-order Sobol index" in text and "best of the kept samples" in text
     assert "closes the gap" in text or "does NOT close the gap" in text
 
@@ -163,7 +164,7 @@ def test_tiny_morris_per_joint():
     idx = res.indices["tacit 0.5kg 4s energy_j"]["damping_elbow"]
     assert set(idx) == {"mu", "mu_star", "mu_star_conf", "sigma", "rank_corr"}
     assert idx["mu_star"] > 0.0
-    assert "Morris mu*" in res.to_text()
+    assert "Morris mu*" in to_text(res)
 
 
 def test_unsettled_runs_are_flagged_kept_and_left_out():
@@ -174,8 +175,8 @@ def test_unsettled_runs_are_flagged_kept_and_left_out():
     assert all(n == 2 for n in res.excluded.values())
     assert all(math.isnan(d["ST"]) for d in res.indices["tacit 0kg 4s energy_j"].values())
     assert res.best is None and not res.closes_gap
-    assert "108 unsettled" in res.to_text()
-    assert json.loads(res.to_json())["best"] is None
+    assert "108 unsettled" in to_text(res)
+    assert json.loads(to_json(res))["best"] is None
 
 
 def test_a_flagged_block_is_left_out_whole():

@@ -5,6 +5,7 @@ import json
 import pytest
 
 from tacitarm.experiments.sensorimotor import sensorimotor
+from tacitarm.reporting import to_json, to_text
 
 
 def test_short_scales_classify_every_run():
@@ -15,8 +16,8 @@ def test_short_scales_classify_every_run():
     # zero noise with any seed equals no noise
     zero = [row for row in r.rows if row["kind"] == "noise" and row["level"] == 0.0]
     assert zero[0]["energy_j"] == zero[1]["energy_j"] == r.rows[0]["energy_j"]
-    data = json.loads(r.to_json())
-    assert "first_failing_delay_s" in data and "delay 30 ms" in r.to_text()
+    data = json.loads(to_json(r))
+    assert "first_failing_delay_s" in data and "delay 30 ms" in to_text(r)
 
 
 @pytest.mark.slow

@@ -8,6 +8,7 @@ import pytest
 from tacitarm.cli import main
 from tacitarm.experiments.table1 import table1
 from tacitarm.paper import published as paper
+from tacitarm.reporting import to_text
 
 
 @pytest.fixture(scope="module")
@@ -93,7 +94,7 @@ def test_tabulate_matches_table1(tab):
     runs = run_paper()
     again = tabulate(runs.metrics, tab.settings)
     assert again.rows == tab.rows
-    assert again.to_text() == tab.to_text()
+    assert to_text(again) == to_text(tab)
 
 
 def test_tabulate_names_missing_runs(tab):

@@ -26,6 +26,7 @@ from tacitarm.experiments.table2 import evaluate_solution, table2
 from tacitarm.metrics.cycles import cycle_metrics
 from tacitarm.optimal.periodic import solve_periodic
 from tacitarm.paper import paper_arm, paper_task
+from tacitarm.reporting import to_text
 
 #: ``reproduce table2 --format json`` with the replays on the Python loop (solve times left out).
 BEFORE = [
@@ -80,7 +81,7 @@ def test_table2_reads_as_before(tab):
                 assert row[key] == value, (load, key)
         for key, fmt in PRINTED.items():
             assert fmt.format(row[key]) == fmt.format(old[key]), (load, key)
-    assert "[s]" in tab.to_text()
+    assert "[s]" in to_text(tab)
 
 
 @pytest.mark.slow

@@ -146,11 +146,11 @@ class ClaimsDirective(SphinxDirective):
     option_spec: ClassVar[dict] = {"summary-only": directives.flag}
 
     def run(self):
-        from tacitarm.experiments.claims import summary
+        from tacitarm.reporting import claims_summary
 
         claims, left = _timed("claims", compute_claims)
         para = nodes.paragraph()
-        para += nodes.strong(text=summary(claims, name_failing=False) + ".")
+        para += nodes.strong(text=claims_summary(claims, name_failing=False) + ".")
         if left:
             n = len(left)
             where = "" if "summary-only" in self.options else "; they are listed below the table"
@@ -196,9 +196,10 @@ class Table1Directive(SphinxDirective):
 
     def run(self):
         from tacitarm.experiments.table1 import table1
+        from tacitarm.reporting import to_text
 
         t = _timed("table 1", table1)
-        return [_literal(t.to_text())]
+        return [_literal(to_text(t))]
 
 
 class EnergyReadingsDirective(SphinxDirective):

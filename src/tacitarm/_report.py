@@ -1,24 +1,22 @@
-"""One base for what an experiment returns: its JSON and CSV, written one way.
+"""One base for what an experiment returns: its data as records and a document.
 
-An experiment's result class computes and holds data; :class:`Report` turns
-it into text files: :meth:`Report.to_json` writes :meth:`Report.document`
-(NaN and infinities as ``null``, numpy values as plain numbers, so the file
-is strict JSON) and :meth:`Report.to_csv` writes :meth:`Report.records`, one
-line per record. The human-readable ``to_text`` layout stays with each class.
+An experiment's result class computes and holds data; :class:`Report` gives it
+two views of that data, :meth:`Report.records` (one plain dict per row) and
+:meth:`Report.document` (everything a JSON file should hold). Turning them into
+text, JSON, CSV and HTML is the work of :mod:`tacitarm.reporting`, one floor up;
+:func:`clean` (numbers as plain Python, non-finite as ``None``) is the one rule
+for what a document may hold.
 """
 
 from __future__ import annotations
 
-import csv
-import io
-import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
 
-__all__ = ["Report", "clean", "csv_text", "json_text"]
+__all__ = ["Report", "clean"]
 
 
 def clean(x: Any) -> Any:
@@ -38,41 +36,16 @@ def clean(x: Any) -> Any:
     return x
 
 
-def json_text(doc: Any) -> str:
-    """``doc`` as strict JSON (see :func:`clean`), indented by one space."""
-    return json.dumps(clean(doc), indent=1, allow_nan=False)
-
-
-def csv_text(rows: Sequence[Mapping[str, Any]]) -> str:
-    """CSV with a header of the first row's keys, one line per row; ``None`` as empty."""
-    if not rows:
-        return ""
-    buf = io.StringIO()
-    writer = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
-    writer.writeheader()
-    for r in rows:
-        writer.writerow({k: ("" if v is None else v) for k, v in r.items()})
-    return buf.getvalue()
-
-
 class Report:
-    """The base of experiment results: JSON from :meth:`document`, CSV from :meth:`records`."""
+    """The base of experiment results: their rows (:meth:`records`) and their document."""
 
     def records(self) -> list[dict[str, Any]]:
-        """One plain dict per row of the result (what :meth:`to_csv` writes)."""
+        """One plain dict per row of the result (what :func:`tacitarm.reporting.to_csv` writes)."""
         rows = getattr(self, "rows", None)
         if rows is None:
             raise NotImplementedError(f"{type(self).__name__} has no records")
         return [dict(r) for r in rows]
 
     def document(self) -> Any:
-        """What :meth:`to_json` writes (default: :meth:`records`)."""
+        """What :func:`tacitarm.reporting.to_json` writes (default: :meth:`records`)."""
         return self.records()
-
-    def to_json(self) -> str:
-        """:meth:`document` as strict JSON (NaN becomes null)."""
-        return json_text(self.document())
-
-    def to_csv(self) -> str:
-        """:meth:`records` as CSV, one line per record."""
-        return csv_text(self.records())

@@ -8,9 +8,9 @@ terminated`` and status 143 (128 + SIGTERM). Every file is written under a
 temporary name beside its final one and renamed when complete
 (:mod:`tacitarm._io`), so an interrupted command leaves no truncated file.
 
-The work itself is the library's: :mod:`tacitarm.experiments.reproduce` for
+The work itself is the library's: :mod:`tacitarm.reporting.reproduce` for
 ``reproduce``, :mod:`tacitarm.sweeps` for ``sweep``,
-:mod:`tacitarm.experiments.atlas` for ``atlas``. One module here per command
+:mod:`tacitarm.reporting.atlas` for ``atlas``. One module here per command
 (:mod:`.run`, :mod:`.sweep`, :mod:`.reproduce` with :mod:`.studies`,
 :mod:`.atlas`, :mod:`.animate`, :mod:`.scenarios`) adds its parser and runs
 it; :mod:`._parser` holds what they share.

@@ -21,10 +21,10 @@ from typing import Any
 from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.controllers import CONTROLLERS
 from tacitarm.engines import ENGINES, engine_names, engine_options
-from tacitarm.experiments import reproduce
 from tacitarm.metrics.cycles import ENERGY_READINGS
 from tacitarm.optimal.periodic import COSTS, TRACKING
 from tacitarm.paper import COM_CHOICES, PAPER_DURATION, paper_task
+from tacitarm.reporting import reproduce
 from tacitarm.simulation.batch import INTEGRATORS
 
 #: The paper's reaching cycle [s] (eq. 3), from its task: a step or a run length divides it.

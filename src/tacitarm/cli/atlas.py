@@ -13,9 +13,9 @@ from tacitarm._validation import ParameterError
 from tacitarm.cli._parser import add_out, add_threads, check_out_folder, positive_option
 
 try:  # the sweeps and plots extras (pyarrow, matplotlib)
-    from tacitarm.experiments import atlas as atlas_experiment
+    from tacitarm.reporting import atlas as atlas_report
 except ImportError as exc:  # pragma: no cover - installed in the test setup
-    atlas_experiment = None  # type: ignore[assignment]
+    atlas_report = None  # type: ignore[assignment]
     ATLAS_MISSING: str | None = str(exc)
 else:
     ATLAS_MISSING = None
@@ -59,7 +59,7 @@ def print_result(result: Any) -> None:
 def command(args: argparse.Namespace) -> int:
     """Run ``atlas``."""
     out = check_out_folder(args.out)
-    if atlas_experiment is None:
+    if atlas_report is None:
         raise ParameterError(
             f"the atlas is not available ({ATLAS_MISSING}); it needs pip install "
             "'tacitarm[sweeps,plots]'"
@@ -73,9 +73,7 @@ def command(args: argparse.Namespace) -> int:
     made = not os.path.lexists(out)
     try:
         # progress as the sweeps show it: a tqdm bar on a terminal, else plain periodic lines
-        result = atlas_experiment.run_atlas(
-            out, quick=args.quick, threads=args.threads, progress=None
-        )
+        result = atlas_report.run_atlas(out, quick=args.quick, threads=args.threads, progress=None)
     except BaseException:
         if made:  # a refusal (or an interrupt) before anything was written leaves no folder
             with contextlib.suppress(OSError):

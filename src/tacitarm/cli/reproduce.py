@@ -1,7 +1,7 @@
 """``tacitarm reproduce``: the paper's tables, figures and report, and the studies beyond it.
 
 Each subcommand checks its options, calls one function of
-:mod:`tacitarm.experiments.reproduce` (which computes and writes the files)
+:mod:`tacitarm.reporting.reproduce` (which computes and writes the files)
 and prints what it returned; ``engines`` calls
 :func:`tacitarm.experiments.engines.engines` and prints its table.
 ``sensitivity``, ``forcefield``, ``contrasts``, ``cerebellar`` and
@@ -32,9 +32,9 @@ from tacitarm.cli._parser import (
 )
 from tacitarm.experiments import engines as engines_experiment
 from tacitarm.experiments import modelfree as modelfree_experiment
-from tacitarm.experiments import reproduce
-from tacitarm.experiments.claims import summary
 from tacitarm.optimal.periodic import OptimalControlSettings
+from tacitarm.reporting import reproduce
+from tacitarm.reporting.text import claims_summary, to_csv, to_json, to_text
 
 
 def add_parser(sub: Any) -> None:
@@ -118,11 +118,11 @@ def command(args: argparse.Namespace) -> int:
 
 def _print_table(tab: Any, fmt: str, written: str) -> None:
     if fmt == "json":
-        print(tab.to_json())
+        print(to_json(tab))
     elif fmt == "csv":
-        print(tab.to_csv(), end="")
+        print(to_csv(tab), end="")
     else:
-        print(tab.to_text())
+        print(to_text(tab))
         print(written)
 
 
@@ -147,7 +147,7 @@ def engines(args: argparse.Namespace) -> int:
         result = engines_experiment.engines(
             quick=args.quick, threads=args.threads, progress=progress
         )
-    print(result.to_json() if args.format == "json" else result.to_text())
+    print(to_json(result) if args.format == "json" else to_text(result))
     return 0
 
 
@@ -157,7 +157,7 @@ def modelfree(args: argparse.Namespace) -> int:
     result = modelfree_experiment.modelfree(
         quick=args.quick, seed=args.seed, budget=args.budget, threads=args.threads
     )
-    print(result.to_json() if args.format == "json" else result.to_text())
+    print(to_json(result) if args.format == "json" else to_text(result))
     return 0
 
 
@@ -242,11 +242,11 @@ def everything(args: argparse.Namespace) -> int:
             solver_progress=progress.note,
             **sim_kwargs(args),
         )
-    print(done.table1.to_text())
+    print(to_text(done.table1))
     if done.table2 is not None:
-        print(done.table2.to_text())
+        print(to_text(done.table2))
     print()
-    print(summary(done.claims))
+    print(claims_summary(done.claims))
     for c in done.claims:
         print(f"[{c.verdict}] {c.text}: {c.ours}")
     for u in done.unchecked:

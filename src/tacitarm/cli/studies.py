@@ -1,7 +1,7 @@
 """``tacitarm reproduce`` beyond the paper: sensitivity, force field, contrasts, patient, noise.
 
 Each command checks its options, calls its ``reproduce_*`` function of
-:mod:`tacitarm.experiments.reproduce` and prints the result.
+:mod:`tacitarm.reporting.reproduce` and prints the result.
 """
 
 from __future__ import annotations
@@ -30,12 +30,13 @@ from tacitarm.cli._parser import (
     positive_option,
     sim_kwargs,
 )
-from tacitarm.experiments import reproduce
 from tacitarm.experiments import sensitivity as sens
 from tacitarm.experiments.cerebellar import DEFAULT_LEVELS
 from tacitarm.experiments.forcefield import FORCEFIELD_CONTROLLERS
 from tacitarm.paper import PAPER_DURATION
 from tacitarm.paper.published import TABLE1_TIMES
+from tacitarm.reporting import reproduce
+from tacitarm.reporting.text import to_csv, to_json, to_text
 
 
 def add_parsers(what: Any) -> None:
@@ -221,10 +222,10 @@ def _parse_times(text: str) -> tuple[float, ...]:
 def _print_result(args: argparse.Namespace, done: reproduce.Written, name: str) -> int:
     """Print a study's result (text or JSON) and, as text, where its files went."""
     if args.format == "json":
-        print(done.result.to_json())
+        print(to_json(done.result))
     else:
         n = done.n_figure_files
-        print(done.result.to_text())
+        print(to_text(done.result))
         print(
             f"JSON written to {done.files[name + '.json']}" + (f"; {n} figure files" if n else "")
         )
@@ -266,11 +267,11 @@ def sensitivity(args: argparse.Namespace) -> int:
         )
     result = done.result
     if args.format == "json":
-        print(result.to_json())
+        print(to_json(result))
     elif args.format == "csv":
-        print(result.to_csv(), end="")
+        print(to_csv(result), end="")
     else:
-        print(result.to_text(), end="")
+        print(to_text(result), end="")
         print(
             f"JSON written to {done.files['sensitivity.json']}, CSV (one line per setting) to "
             f"{done.files['sensitivity.csv']}"

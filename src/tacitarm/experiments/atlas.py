@@ -1,7 +1,8 @@
-"""The stability atlas of tacit learning: where it converges, and what the Floquet theory says.
+"""The stability atlas of tacit learning: its grids, runs and classes, and the Floquet check.
 
-:func:`run_atlas` runs two sweeps into ``out_dir`` (each a resumable store of
-:mod:`tacitarm.sweeps`, written by :func:`tacitarm.sweeps.runner.run_sweep`):
+:func:`tacitarm.reporting.atlas.run_atlas` runs two sweeps into ``out_dir``
+(each a resumable store of :mod:`tacitarm.sweeps`, written by
+:func:`tacitarm.sweeps.runner.run_sweep`):
 
 ``gain/``
     The gain atlas: k from 5 to 80 N/m (:data:`GAIN_K`, 26 values, step
@@ -38,48 +39,22 @@ atomically.
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import json
+import logging
 import math
-import time
-from pathlib import Path
+from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from tacitarm import _validation as v
-from tacitarm.experiments._atlas_grid import (
-    DIRECTION_LOADS,
-    DIRECTION_TILTS,
-    DURATION_S,
-    FLOQUET_STRIDE,
-    GAIN_C,
-    GAIN_K,
-    GAIN_LOADS,
-    ORBIT_TOL,
-    PAPER_POINT,
-    TWIN_DQ,
-    AtlasExperiment,
-    _atlas_table,
-    _floquet_on,
-    atlas_run_spec,
-    build_atlas_run,
-    confusion,
-    direction_experiment,
-    gain_experiment,
-    log,
-)
-from tacitarm.experiments._atlas_report import (
-    _direction_findings,
-    _figure,
-    _floquet_text,
-    _gain_findings,
-    _img,
-    _ordinal,
-    _report,
-    _save,
-    _ul,
-    _write_parquet,
-)
-from tacitarm.sweeps import classify as cl
-from tacitarm.sweeps.runner import run_sweep
-from tacitarm.sweeps.store import load as load_store
+from tacitarm.analysis.floquet import LoopSystem, floquet_batch, warmup_states
+from tacitarm.paper import PAPER_DURATION, START_POSTURE, paper_gains
+from tacitarm.spec import RunSpec
+from tacitarm.sweeps.classify import classify_run, run_class_inputs
+
+log = logging.getLogger(__name__)
 
 __all__ = [
     "DIRECTION_LOADS",
@@ -89,197 +64,362 @@ __all__ = [
     "GAIN_C",
     "GAIN_K",
     "GAIN_LOADS",
+    "ORBIT_TOL",
     "PAPER_POINT",
     "TWIN_DQ",
     "AtlasExperiment",
-    "AtlasSummary",
     "atlas_run_spec",
+    "atlas_table",
     "build_atlas_run",
     "confusion",
     "direction_experiment",
+    "floquet_on",
     "gain_experiment",
-    "run_atlas",
 ]
 
+#: Task-space stiffness k of the gain atlas [N/m]: 5 to 80 in steps of 3 (k = 20 included).
+GAIN_K = tuple(float(x) for x in np.linspace(5.0, 80.0, 26))
+#: Integration gain C of the gain atlas [1/s]: 0.02 to 0.6, 26 log-spaced values.
+GAIN_C = tuple(float(x) for x in np.geomspace(0.02, 0.6, 26))
+#: Hand loads of the gain atlas [kg] (as the paper states them; the arm carries 0.3 times).
+GAIN_LOADS = (0.0, 0.5, 1.0)
+#: Hand loads of the direction atlas [kg].
+DIRECTION_LOADS = tuple(round(0.1 * i, 10) for i in range(16))
+#: Tilts of the line of the direction atlas [degrees], a half turn.
+DIRECTION_TILTS = tuple(float(t) for t in range(-90, 91, 10))
+#: Length of each run [s] (the paper's).
+DURATION_S = PAPER_DURATION
+#: Shoulder offset of each run's twin [rad].
+TWIN_DQ = 1e-9
+#: Floquet sub-grid: every this-many-th value of both axes.
+FLOQUET_STRIDE = 2
+#: Scaled closure below which an orbit counts as found in the atlas [-].
+ORBIT_TOL = 1e-6
+#: The paper's operating point (k [N/m], C [1/s]).
+PAPER_POINT = (paper_gains().k, paper_gains().C[0])
 
-# --- findings --------------------------------------------------------------------------------
+_QUICK_GAIN = dict(k=(10.0, 20.0, 40.0), C=(0.05, 0.15, 0.4), loads=(0.5,))
+_QUICK_DIRECTION = dict(loads=(0.0, 1.0), tilts=(0.0, 60.0))
+_QUICK_DURATION_S = 20.0
+
+
+# --- the experiments -------------------------------------------------------------------------
 @dataclasses.dataclass(frozen=True)
-class AtlasSummary:
-    """What :func:`run_atlas` returns.
-
-    Attributes
-    ----------
-    out_dir : pathlib.Path
-        The atlas folder.
-    report : pathlib.Path
-        ``atlas.html``.
-    tables : dict of str to pathlib.Path
-        ``gain`` and ``direction`` atlas tables (Parquet).
-    figures : list of pathlib.Path
-        The heat maps.
-    classes : dict
-        Counts by class per atlas (and per load for the gain atlas).
-    confusion : dict
-        Per atlas, :func:`confusion`.
-    findings : list of str
-        The report's findings, one sentence each.
-    timings : dict of str to float
-        Wall time of each stage [s].
-    """
-
-    out_dir: Path
-    report: Path
-    tables: dict[str, Path]
-    figures: list[Path]
-    classes: dict[str, Any]
-    confusion: dict[str, Any]
-    findings: list[str]
-    timings: dict[str, float]
-
-
-def run_atlas(
-    out_dir: str | Path,
-    *,
-    quick: bool = False,
-    threads: int | None = None,
-    progress: Any = None,
-    floquet: bool = True,
-) -> AtlasSummary:
-    """Run the gain and the load-by-direction atlases, classify, analyse, draw and report.
+class AtlasExperiment:
+    """A grid sweep of the tacit-learning run, in the form :func:`run_sweep` takes.
 
     Parameters
     ----------
-    out_dir : str or path-like
-        The atlas folder (created; rerunning resumes the two sweeps, which
-        are stored in ``gain/`` and ``direction/``).
-    quick : bool
-        A small grid of 20 s runs (3 x 3 gains at 0.5 kg, 2 loads x 2 tilts), for tests.
-    threads : int, optional
-        numba threads (default: all cores).
-    progress : None, bool, str or callable
-        As for :func:`tacitarm.sweeps.runner.run_sweep`.
-    floquet : bool
-        Compute the Floquet multipliers on the sub-grid (default).
-
-    Returns
-    -------
-    AtlasSummary
+    name : str
+        The experiment's name.
+    grid : mapping of str to sequence
+        Swept keys and their values, combined as a Cartesian product (the
+        last key varies fastest): ``"gains.k"`` [N/m], ``"gains.C"`` [1/s],
+        ``"load_kg"`` [kg], ``"task.tilt_deg"`` [degrees], ``"twin"`` (0 or 1).
+    base : mapping
+        The values of the keys not swept (same names).
+    duration_s : float
+        Length of each run [s].
     """
 
-    if quick not in (True, False):
-        raise v.ParameterError(f"quick must be True or False, got {quick!r}")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise v.ParameterError(f"out_dir {str(out)!r} exists and is not a folder")
-    out.mkdir(parents=True, exist_ok=True)
-    timings: dict[str, float] = {}
-    stride = 1 if quick else FLOQUET_STRIDE
-    specs = {
-        "gain": (gain_experiment(quick), ("gains.k", "gains.C")),
-        "direction": (direction_experiment(quick), ("task.tilt_deg", "load_kg")),
-    }
-    tables = {}
-    paths: dict[str, Path] = {}
-    for name, (exp, axes) in specs.items():
-        t0 = time.perf_counter()
-        run_sweep(exp, out / name, threads=threads, progress=progress)
-        timings[f"{name} sweep"] = time.perf_counter() - t0
-        t0 = time.perf_counter()
-        runs, cycles = load_store(out / name)
-        table = _atlas_table(exp, runs, cycles)
-        timings[f"{name} classify"] = time.perf_counter() - t0
-        if floquet:
-            t0 = time.perf_counter()
-            _floquet_on(table, axes, stride, exp.duration_s, threads)
-            timings[f"{name} Floquet"] = time.perf_counter() - t0
-        else:
-            for col in ("rho", "rho_check", "closure", "closure_warmup", "h_agreement", "newton"):
-                table[col] = math.nan
-            table["orbit"] = False
-            table["floquet"] = False
-        tables[name] = table
-        paths[name] = _write_parquet(table, out / f"{name}.parquet")
-    t0 = time.perf_counter()
-    figures = []
-    g = tables["gain"]
-    for load_kg in sorted(g["load_kg"].unique()):
-        fig = _figure(
-            g[g["load_kg"] == load_kg],
-            "gains.k",
-            "gains.C",
-            title=f"Gain atlas, load {load_kg:g} kg ({len(g[g['load_kg'] == load_kg])} runs "
-            "of the paper's line)",
-            log_y=True,
-            xlabel="k [N/m]",
-            ylabel="C [1/s]",
-            mark=PAPER_POINT,
-            mark_label="paper (k 20, C 0.15)",
-        )
-        figures.append(_save(fig, out / f"gain_load{load_kg:g}kg.png"))
-    d = tables["direction"]
-    fig = _figure(
-        d,
-        "task.tilt_deg",
-        "load_kg",
-        title="Load by direction at the paper's gains (k 20, C 0.15)",
-        log_y=False,
-        xlabel="tilt of the line [deg]",
-        ylabel="load [kg]",
-        mark=(0.0, 0.5),
-        mark_label="paper (vertical, 0.5 kg)",
-    )
-    figures.append(_save(fig, out / "direction.png"))
-    timings["figures"] = time.perf_counter() - t0
-    classes = {
-        "gain": {
-            f"{ld:g} kg": g[g["load_kg"] == ld]["class"].value_counts().to_dict()
-            for ld in sorted(g["load_kg"].unique())
-        },
-        "direction": d["class"].value_counts().to_dict(),
-    }
-    conf = {"gain": confusion(g), "direction": confusion(d)}
-    findings = _gain_findings(g)
-    dir_lines = _direction_findings(d)
-    fl_g, fl_g_html = _floquet_text("gain atlas", g, ("gains.k", "gains.C", "load_kg"))
-    fl_d, fl_d_html = _floquet_text("direction atlas", d, ("task.tilt_deg", "load_kg"))
-    findings += dir_lines + fl_g + fl_d
+    name: str
+    grid: Mapping[str, tuple]
+    base: Mapping[str, Any]
+    duration_s: float = DURATION_S
 
-    d_s = specs["gain"][0].duration_s
-    every = "every" if stride == 1 else f"every {_ordinal(stride)}"
-    rules = (
-        f"<p>Classes (tacitarm.sweeps.classify, in this order): <b>diverged</b> (the engine "
-        f"stopped the run); <b>out_of_reach</b> (target beyond the arm's reach, or the last "
-        f"cycle's RMS error above the line's length); <b>unsettled</b> if the twin started "
-        f"{TWIN_DQ:g} rad away differs by more than {cl.PART_TOL:g} (relative) in the last "
-        f"{cl.WINDOW} cycles (chaotic); <b>converged</b> (error and energy change by less than "
-        f"{100 * cl.CONVERGED_TOL:g} % per cycle over the last {cl.WINDOW} cycles); <b>slow</b> "
-        "(not converged, error falling in each of those cycles); <b>unsettled</b> otherwise.</p>"
-        f"<p>Floquet: the return map over one period (2 s) of (q, qd, learned integral), by "
-        f"central differences (h = 1e-6, checked against 1e-5) about the periodic orbit found "
-        f"by a {d_s:g} s run and Newton shooting (an orbit counts as found when the scaled "
-        f"closure is below {ORBIT_TOL:g}); on {every} grid value of both axes.</p>"
-    )
-    if quick:
-        rules = (
-            f"<p><b>Quick atlas</b> (<code>--quick</code>): a coarse grid of {len(g)} gain and "
-            f"{len(d)} direction cells, runs of {d_s:g} s instead of {DURATION_S:g} s, so runs "
-            f"that converge in {DURATION_S:g} s may read slow or unsettled here; for the "
-            "findings, run the full atlas.</p>" + rules
+    KEYS = ("gains.k", "gains.C", "load_kg", "task.tilt_deg", "twin")
+
+    def __post_init__(self) -> None:
+        unknown = sorted(set(self.grid) - set(self.KEYS)) + sorted(set(self.base) - set(self.KEYS))
+        if unknown:
+            raise v.ParameterError(f"atlas keys must be among {list(self.KEYS)}, got {unknown}")
+        for key, values in self.grid.items():
+            if len(values) == 0:
+                raise v.ParameterError(f"grid[{key!r}] must hold at least one value, got none")
+        v.real("duration_s", self.duration_s, positive=True)
+
+    @property
+    def run(self) -> dict[str, Any]:
+        """The base run (the values not swept)."""
+        return {**dict(self.base), "duration_s": self.duration_s}
+
+    @property
+    def sweep(self) -> dict[str, list]:
+        """The swept keys and their values."""
+        return {k: list(vals) for k, vals in self.grid.items()}
+
+    def to_dict(self) -> dict[str, Any]:
+        """The experiment as a JSON-ready document (stored in the sweep's manifest)."""
+        return {"name": self.name, "kind": "tacitarm-atlas", "run": self.run, "sweep": self.sweep}
+
+    def digest(self) -> str:
+        """sha256 of :meth:`to_dict` (canonical JSON)."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def swept_columns(self) -> list[str]:
+        """The swept keys, in grid order."""
+        return list(self.grid)
+
+    def specs(self) -> list[dict[str, Any]]:
+        """Every run's full parameter set, in sweep order."""
+        keys = list(self.grid)
+        axes = [list(self.grid[k]) for k in keys]
+        out = []
+        for combo in np.ndindex(*[len(a) for a in axes]):
+            spec = {**dict(self.base)}
+            for key, axis, i in zip(keys, axes, combo, strict=True):
+                spec[key] = axis[i]
+            spec["duration_s"] = self.duration_s
+            out.append(spec)
+        return out
+
+    def swept_values(self, i: int) -> dict[str, Any]:
+        """The swept values of run ``i``."""
+        keys = list(self.grid)
+        shape = [len(self.grid[k]) for k in keys]
+        combo = np.unravel_index(int(i), shape)
+        return {k: self.grid[k][int(j)] for k, j in zip(keys, combo, strict=True)}
+
+    def build_run(self, spec: Mapping[str, Any]):
+        """The :class:`tacitarm.Run` of ``spec`` (tacit learning on the paper's arm and line)."""
+        return build_atlas_run(spec)
+
+    def describe_changes(self, other: AtlasExperiment) -> list[str]:
+        """What changed from ``other`` to this experiment, one line per key."""
+        a, b = other.to_dict(), self.to_dict()
+        lines = []
+        for part in ("run", "sweep"):
+            for key in sorted(set(a[part]) | set(b[part])):
+                if a[part].get(key) != b[part].get(key):
+                    lines.append(f"{part}.{key}: {a[part].get(key)!r} -> {b[part].get(key)!r}")
+        return lines
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any]) -> AtlasExperiment:
+        """Rebuild from :meth:`to_dict` output."""
+        run = dict(doc["run"])
+        duration = run.pop("duration_s")
+        return cls(
+            doc["name"], {k: tuple(vals) for k, vals in doc["sweep"].items()}, run, duration
         )
-    sections = [
-        ("How to read this", rules),
-        (
-            "Where tacit learning stops working: gains",
-            _ul(findings[: len(_gain_findings(g))]) + "".join(_img(p) for p in figures[:-1]),
-        ),
-        (
-            "Where tacit learning stops working: load and direction",
-            _ul(dir_lines) + _img(figures[-1]),
-        ),
-        ("Does the spectral radius crossing 1 predict the boundary? Gain atlas", fl_g_html),
-        ("Does the spectral radius crossing 1 predict the boundary? Direction atlas", fl_d_html),
-        ("Timings", _ul([f"{k}: {val:.1f} s" for k, val in timings.items()])),
+
+
+def atlas_run_spec(spec: Mapping[str, Any]) -> RunSpec:
+    """The :class:`tacitarm.RunSpec` of one atlas spec: tacit learning on the paper's arm,
+    gains, line and start, with its ``gains.k`` [N/m], ``gains.C`` [1/s], ``load_kg``
+    [kg], ``task.tilt_deg`` [degrees], and for a twin the shoulder offset by
+    :data:`TWIN_DQ` [rad]."""
+    q0 = list(START_POSTURE)
+    if int(spec.get("twin", 0)):
+        q0[0] += TWIN_DQ
+    return RunSpec(
+        controller="tacit",
+        gains={"k": float(spec["gains.k"]), "C": float(spec["gains.C"])},
+        load_kg=float(spec["load_kg"]),
+        task={"kind": "line", "tilt_deg": float(spec.get("task.tilt_deg", 0.0))},
+        q0_deg=[math.degrees(x) for x in q0],
+        duration_s=float(spec["duration_s"]),
+    )
+
+
+def build_atlas_run(spec: Mapping[str, Any]):
+    """The :class:`tacitarm.Run` of one atlas spec (:func:`atlas_run_spec`)."""
+    return atlas_run_spec(spec).to_run()
+
+
+def gain_experiment(quick: bool = False) -> AtlasExperiment:
+    """The gain atlas (k by C by load, each with its twin)."""
+    k, C, loads = (
+        (_QUICK_GAIN["k"], _QUICK_GAIN["C"], _QUICK_GAIN["loads"])
+        if quick
+        else (GAIN_K, GAIN_C, GAIN_LOADS)
+    )
+    return AtlasExperiment(
+        "gain-atlas-quick" if quick else "gain-atlas",
+        {"load_kg": tuple(loads), "gains.C": tuple(C), "gains.k": tuple(k), "twin": (0, 1)},
+        {"task.tilt_deg": 0.0},
+        _QUICK_DURATION_S if quick else DURATION_S,
+    )
+
+
+def direction_experiment(quick: bool = False) -> AtlasExperiment:
+    """The load-by-direction atlas at the paper's gains (each run with its twin)."""
+    loads, tilts = (
+        (_QUICK_DIRECTION["loads"], _QUICK_DIRECTION["tilts"])
+        if quick
+        else (DIRECTION_LOADS, DIRECTION_TILTS)
+    )
+    return AtlasExperiment(
+        "direction-atlas-quick" if quick else "direction-atlas",
+        {"load_kg": tuple(loads), "task.tilt_deg": tuple(tilts), "twin": (0, 1)},
+        {"gains.k": PAPER_POINT[0], "gains.C": PAPER_POINT[1]},
+        _QUICK_DURATION_S if quick else DURATION_S,
+    )
+
+
+# --- classification with twins ---------------------------------------------------------------
+_PARAMS = ("gains.k", "gains.C", "load_kg", "task.tilt_deg")
+
+
+def atlas_table(experiment: AtlasExperiment, runs, cycles):
+    """One row per primary run: its parameters, class with the twin, last-cycle metrics.
+
+    Parameters
+    ----------
+    experiment : AtlasExperiment
+        The atlas's grid.
+    runs, cycles : pandas.DataFrame
+        The sweep store's run and cycle tables.
+    """
+    import pandas as pd
+
+    specs = experiment.specs()
+    by_run = dict(iter(cycles.groupby("run", sort=False))) if len(cycles) else {}
+    empty = cycles.iloc[0:0]
+    index: dict[tuple, int] = {}
+    for i, s in enumerate(specs):
+        index[(*(s.get(p) for p in _PARAMS), int(s.get("twin", 0)))] = i
+    rows = []
+    for i, s in enumerate(specs):
+        if int(s.get("twin", 0)):
+            continue
+        key = tuple(s.get(p) for p in _PARAMS)
+        j = index.get((*key, 1))
+        r = runs.loc[i]
+        row = {p: s.get(p) for p in _PARAMS}
+        row["run"] = i
+        row["twin_run"] = j
+        row["status"] = r["status"]
+        row["class_no_twin"] = r["class"]
+        if r["status"] == "invalid":
+            row["class"], row["reason"] = "invalid", r["reason"]
+        else:
+            status = {
+                "status": r["status"],
+                "t_stop_s": r["t_stop_s"],
+                "reason": r["status_reason"],
+            }
+            twin = None if j is None else by_run.get(j, empty)
+            geo = run_class_inputs(build_atlas_run(s))
+            row["class"], row["reason"] = classify_run(
+                by_run.get(i, empty), status, twin=twin, **geo
+            )
+        for c in ("error_rms_m", "energy_j", "share_fb", "share_ff", "n_cycles"):
+            row[c] = r[c] if c in r.index else math.nan
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+# --- Floquet on the sub-grid -----------------------------------------------------------------
+def floquet_on(
+    table, axes: tuple[str, str], stride: int, warmup: float, threads: int | None
+) -> None:
+    """Add Floquet columns to ``table`` (in place) on the sub-grid of ``axes``.
+
+    Parameters
+    ----------
+    table : pandas.DataFrame
+        An atlas table (:func:`atlas_table`).
+    axes : tuple of str
+        The two swept columns of the grid.
+    stride : int
+        Every ``stride``-th value of each axis is on the sub-grid.
+    warmup : float
+        Time [s] each loop runs before the shooting.
+    threads : int or None
+        Threads of the batch.
+    """
+
+    for col in ("rho", "rho_check", "closure", "closure_warmup", "h_agreement", "newton"):
+        table[col] = math.nan
+    table["orbit"] = False
+    table["floquet"] = False
+    a_vals = sorted(table[axes[0]].unique())
+    b_vals = sorted(table[axes[1]].unique())
+    a_sub = set(a_vals[::stride])
+    b_sub = set(b_vals[::stride])
+    sel = table[
+        table[axes[0]].isin(a_sub) & table[axes[1]].isin(b_sub) & (table["class"] != "invalid")
     ]
-    report = _report(out, sections)
-    log.info("atlas written to %s", report)
-    return AtlasSummary(out, report, paths, figures, classes, conf, findings, timings)
+    if sel.empty:
+        return
+    systems = []
+    for _, r in sel.iterrows():
+        run = build_atlas_run({**r.to_dict(), "duration_s": warmup, "twin": 0})
+        systems.append(LoopSystem(run.arm, run.controller.gains, run.task))
+    x0 = warmup_states(systems, START_POSTURE, warmup, threads=threads)
+    ok = np.all(np.isfinite(x0), axis=1)
+    results: list[Any] = [None] * len(systems)
+    idx = np.flatnonzero(ok)
+    if idx.size:
+        res = floquet_batch([systems[i] for i in idx], x0[idx], threads=threads)
+        for i, r in zip(idx, res, strict=True):
+            results[i] = r
+    # second pass: loops without an orbit start from a neighbour's closed orbit
+    pos = {
+        (
+            a_vals.index(r[axes[0]]),
+            b_vals.index(r[axes[1]]),
+            r["load_kg"] if "load_kg" not in axes else 0,
+        ): n
+        for n, (_, r) in enumerate(sel.iterrows())
+    }
+    retry, seeds = [], []
+    for (ia, ib, extra), n in pos.items():
+        if results[n] is not None and results[n].closure <= ORBIT_TOL:
+            continue
+        best = None
+        for da, db in ((-stride, 0), (stride, 0), (0, -stride), (0, stride)):
+            m = pos.get((ia + da, ib + db, extra))
+            if m is not None and results[m] is not None and results[m].closure <= ORBIT_TOL:
+                best = m
+                break
+        if best is not None:
+            retry.append(n)
+            seeds.append(results[best].state)
+    if retry:
+        res2 = floquet_batch([systems[n] for n in retry], np.array(seeds), threads=threads)
+        for n, r in zip(retry, res2, strict=True):
+            if results[n] is None or r.closure < results[n].closure:
+                results[n] = dataclasses.replace(
+                    r,
+                    closure_warmup=(
+                        results[n].closure_warmup if results[n] is not None else math.nan
+                    ),
+                )
+    for (label, _), r in zip(sel.iterrows(), results, strict=True):
+        table.loc[label, "floquet"] = True
+        if r is None:
+            continue
+        table.loc[label, "rho"] = r.spectral_radius
+        table.loc[label, "rho_check"] = r.radius_check
+        table.loc[label, "closure"] = r.closure
+        table.loc[label, "closure_warmup"] = r.closure_warmup
+        table.loc[label, "h_agreement"] = r.h_agreement
+        table.loc[label, "newton"] = r.newton_iterations
+        table.loc[label, "orbit"] = bool(r.closure <= ORBIT_TOL)
+
+
+def prediction(table):
+    """Floquet's prediction per row: ``"stable orbit"``, ``"unstable orbit"`` or ``"no orbit"``."""
+    out = np.where(
+        table["orbit"] & (table["rho"] < 1.0),
+        "stable orbit",
+        np.where(table["orbit"], "unstable orbit", "no orbit"),
+    )
+    return out
+
+
+def confusion(table) -> dict[str, dict[str, int]]:
+    """Counts of class (rows) by Floquet prediction (columns) over the Floquet sub-grid."""
+    sub = table[table["floquet"]]
+    pred = prediction(sub)
+    classes = ["converged", "slow", "unsettled", "out_of_reach", "diverged", "invalid"]
+    cols = ["stable orbit", "unstable orbit", "no orbit"]
+    out: dict[str, dict[str, int]] = {}
+    for c in classes:
+        mask = (sub["class"] == c).to_numpy()
+        if mask.any():
+            out[c] = {p: int(np.sum(pred[mask] == p)) for p in cols}
+    return out

@@ -37,7 +37,6 @@ Torque decomposition
 
 from __future__ import annotations
 
-import math
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -207,65 +206,6 @@ class CerebellarResult(Report):
         cycles = {"t_end_s": self.t_end.tolist()}
         cycles |= {k: a.tolist() for k, a in self.cycles.items()}
         return {"settings": self.settings, "rows": self.records(), "cycles": cycles}
-
-    def to_text(self) -> str:
-        """A table across the impairment scale, last cycle of each level."""
-        st = self.settings
-        lines = [
-            "The cerebellar patient: tacit learning with C scaled from the paper's "
-            f"{st['C_paper_per_s']:g} 1/s (level 1) down to 0 (feedback only); load "
-            f"{st['load_kg']:g} kg, {st['duration_s']:g} s on {st['engine']} "
-            f"({st['integrator']}); last whole cycle of each run.",
-            f"{'level':>5} {'C[1/s]':>6} | {'err[mm]':>7} {'E[J]':>6} {'FF%':>4} | "
-            f"{'dev%':>5} {'len':>5} {'str':>5} | {'r_se':>5} {'PC1se':>5} {'PC1q':>5} "
-            f"{'PC1tau':>6} | {'Irms sh':>7} {'el':>5} | {'mus~-I sh':>9} {'el':>5} | "
-            f"{'FFosc/I sh':>10} {'el':>5} | {'FFmean/g sh':>11} {'el':>5} | status",
-        ]
-
-        def f(x, spec):
-            return (
-                "nan" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
-            )
-
-        def ratio(a, b):
-            return float("nan") if a is None or b in (None, 0.0) else a / b
-
-        sh, el = BASTIAN_JOINTS
-        for r in self.rows:
-            osc = {
-                j: ratio(r[f"ff_oscillation_rms_{j}_nm"], r[f"interaction_rms_{j}_nm"])
-                for j in BASTIAN_JOINTS
-            }
-            hold = {
-                j: ratio(r[f"ff_mean_{j}_nm"], r[f"gravity_hold_{j}_nm"]) for j in BASTIAN_JOINTS
-            }
-            lines.append(
-                f"{r['level']:>5.2f} {r['C_per_s']:>6.3f} | {f(1e3 * r['error_rms_m'], '7.1f')} "
-                f"{f(r['energy_j'], '6.2f')} {f(100 * r['share_ff'], '4.0f')} | "
-                f"{f(100 * r['path_deviation'], '5.1f')} {f(r['path_length_ratio'], '5.2f')} "
-                f"{f(r['path_straightness'], '5.3f')} | {f(r['correlation'], '5.2f')} "
-                f"{f(r['se_angle_explained'], '5.3f')} {f(r['angle_explained'], '5.3f')} "
-                f"{f(r['torque_explained'], '6.3f')} | "
-                f"{f(r[f'interaction_rms_{sh}_nm'], '7.3f')} "
-                f"{f(r[f'interaction_rms_{el}_nm'], '5.3f')} | "
-                f"{f(r[f'muscle_vs_interaction_corr_{sh}'], '9.2f')} "
-                f"{f(r[f'muscle_vs_interaction_corr_{el}'], '5.2f')} | "
-                f"{f(osc[sh], '10.3f')} {f(osc[el], '5.3f')} | "
-                f"{f(hold[sh], '11.3f')} {f(hold[el], '5.3f')} | "
-                f"{r['status']}"
-            )
-        lines += [
-            "dev: largest distance of the hand from the target line / line length; len: hand path "
-            "length / target path length; str: hand path variance along its own first axis.",
-            "r_se: shoulder-elbow angle correlation; PC1se / PC1q / PC1tau: variance fraction of "
-            "the first principal component of the shoulder-elbow angles (standardised), all joint "
-            "angles and all joint torques.",
-            "Irms: RMS of the interaction torque [N m]; mus~-I: correlation of the muscle torque "
-            "with -interaction (1: it opposes it in proportion); FFosc/I: within-cycle RMS of the "
-            "feedforward over that of the interaction torque (1 would be enough to cancel it); "
-            "FFmean/g: mean feedforward over the mean torque that holds the arm against gravity.",
-        ]
-        return "\n".join(lines)
 
 
 def _levels(levels: Sequence[float]) -> np.ndarray:

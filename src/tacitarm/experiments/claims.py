@@ -28,10 +28,6 @@ claims are listed by :func:`unchecked_claims`.
 
 from __future__ import annotations
 
-import json
-from collections.abc import Iterable
-
-from tacitarm._report import clean
 from tacitarm.experiments._claim_rules import (
     _ENGINE_TEXT,
     _OPTIMUM_TEXT,
@@ -84,9 +80,7 @@ __all__ = [
     "Claim",
     "Unchecked",
     "check_claims",
-    "claims_to_json",
     "interaction_cancelled",
-    "summary",
     "unchecked_claims",
 ]
 
@@ -222,25 +216,3 @@ def unchecked_claims(
         )
     order = {cid: i for i, cid in enumerate(CLAIM_IDS)}
     return sorted(out, key=lambda u: order[u.id])
-
-
-def summary(claims: Iterable[Claim], *, name_failing: bool = True) -> str:
-    """One line: "N of M claims reproduced, K marginal, J not reproduced".
-
-    With ``name_failing`` the claims not reproduced follow, after a colon.
-    """
-    claims = list(claims)
-    n = {v: [c for c in claims if c.verdict == v] for v in VERDICTS}
-    line = (
-        f"{len(n['reproduced'])} of {len(claims)} claims reproduced, {len(n['marginal'])} "
-        f"marginal, {len(n['not reproduced'])} not reproduced"
-    )
-    if name_failing and n["not reproduced"]:
-        line += ": " + "; ".join(c.text for c in n["not reproduced"])
-    return line
-
-
-def claims_to_json(claims: Iterable[Claim]) -> str:
-    """``claims.json``: a list of objects with id, claim, paper, ours, verdict and rule."""
-    doc = clean([c.to_dict() for c in claims])  # strict JSON: a NaN figure becomes null
-    return json.dumps(doc, indent=1, ensure_ascii=False, allow_nan=False) + "\n"

@@ -43,7 +43,6 @@ from tacitarm.optimal.periodic import OptimalControlError, OptimalControlSetting
 from tacitarm.paper import (
     PAPER_DURATION,
     PAPER_LOADS,
-    PAPER_MASS_SCALE,
     START_POSTURE,
     make_controller,
     paper_arm,
@@ -169,44 +168,6 @@ class Contrasts(Report):
     def records(self) -> list[dict[str, Any]]:
         """Rows as plain dicts (the ``--format json`` output)."""
         return [dict(r) for r in self.rows]
-
-    def to_text(self) -> str:
-        """Per load, one line per controller: error, energy, FB share, learning speed."""
-        st = self.settings
-        lines = [
-            f"Contrasts: PD, tacit learning and feedback-error learning over {st['duration']:g} s "
-            f"(engine {st['engine']}, {st['integrator']}, dt {st['dt']:g} s, energy "
-            f"{st['energy']}).",
-            "err/E: per-cycle RMS error [m] and energy [J], first and last cycle; FB: feedback "
-            "share of the energy in the last cycle;",
-            f"learn: cycles until the error stays within {LEARN_FRACTION:.0%} of the way from "
-            f"the first to the final value; 10%: until it stays within {LEARN_FRACTION:.0%} of "
-            "the final value.",
-            "",
-        ]
-        head = (
-            f"  {'controller':31} {'err 1':>7} {'err end':>8} {'E 1':>7} {'E end':>7} "
-            f"{'FB':>6} {'learn':>6} {'10%':>5}"
-        )
-        for load in self.loads:
-            lines += [f"{load:g} kg (as stated; simulated {PAPER_MASS_SCALE * load:g} kg)", head]
-            for c in self.controllers:
-                r = self.row(c, load)
-                lines.append(
-                    f"  {CONTROLLER_LABELS[c]:31} {r['error_first_m']:7.4f} "
-                    f"{r['error_rms_m']:8.4f} {r['energy_first_j']:7.2f} {r['energy_j']:7.2f} "
-                    f"{100 * r['share_fb']:5.1f}% {_n(r['cycles_to_learn']):>6} "
-                    f"{_n(r['cycles_within_10pct']):>5}"
-                )
-            lines.append("")
-        for key, d in sorted(self.settings.get("desired", {}).items()):
-            lines.append(f"desired trajectory {key}: {d}")
-        lines += [f"note: {n}" for n in self.notes]
-        return "\n".join(lines).rstrip() + "\n"
-
-
-def _n(x) -> str:
-    return "-" if x is None else str(x)
 
 
 def _row(controller: str, load: float, m: CycleMetrics, health: dict[str, str]) -> dict:

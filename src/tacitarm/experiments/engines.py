@@ -57,6 +57,8 @@ __all__ = [
     "EngineSetting",
     "EnginesResult",
     "engines",
+    "paper_value",
+    "table1_cells",
 ]
 
 #: ERP and CFM of the loose and the stiff ODE settings. ERP 0.02 corrects a fiftieth
@@ -134,15 +136,13 @@ QUICK_GRID: tuple[EngineSetting, ...] = (
     FULL_GRID[9],
 )
 
-_SHORT = {"pd": "PD", "tacit": "tacit", "high_gain_pd": "HG"}
 
-
-def _cells() -> list[tuple[str, float]]:
+def table1_cells() -> list[tuple[str, float]]:
     """Table 1's six runs, (controller, load as stated [kg]), in the order of :func:`table1`."""
     return [(ctrl, load) for load in PAPER_LOADS for ctrl in CONTROLLER_NAMES]
 
 
-def _paper_value(ctrl: str, load: float) -> tuple[float, float]:
+def paper_value(ctrl: str, load: float) -> tuple[float, float]:
     """The paper's 70 s (error [m], energy [J]) of one cell of Table 1."""
     ref = paper.TABLE1[load][PAPER_DURATION][ctrl]
     return (ref[0][0], ref[1][0]) if ctrl == "tacit" else (ref[0], ref[1])
@@ -222,76 +222,11 @@ class EnginesResult(Report):
             "rows": self.rows,
         }
 
-    def to_text(self) -> str:
-        """One line per setting: the six energies, each with its ratio to the paper's."""
-        cells = _cells()
-        width = 16
-        head = (
-            f"{'setting':<34}"
-            + "".join(f"{_SHORT[c] + f' {ld:g} kg':>{width}}" for c, ld in cells)
-            + f"{'worst':>9}"
-        )
-        lines = [
-            "Table 1's six runs on each engine: last-cycle energy [J] at "
-            f"{PAPER_DURATION:g} s (ours / paper's in parentheses), energy reading "
-            f"{self.settings['energy']}, centres of mass {self.settings['com']}.",
-            f"'{PAPER_SETTING}' is ODE's world stepper at ODE's defaults (ERP 0.2, CFM 1e-10) "
-            "and the paper's step: the paper's engine with the paper's parameters. 'worst' is "
-            "the largest |ours / paper's - 1|.",
-            "",
-            head,
-            f"{'paper (Table 1)':<34}"
-            + "".join(f"{_paper_value(c, ld)[1]:>{width}.2f}" for c, ld in cells),
-        ]
-        notes = []
-        for label in self.labels():
-            rows = self.setting_rows(label)
-            first = rows[0]
-            if first["status"] in ("skipped", "refused"):
-                lines.append(f"{label:<34}  {first['status']} (see below)")
-                notes.append(f"{label}: {first['status']}: {first['reason']}")
-                continue
-            text = []
-            for r in rows:
-                if r["status"] == "ok":
-                    text.append(f"{r['energy_j']:.2f} ({r['energy_ratio']:.2f})")
-                else:
-                    text.append(f"diverged {r['t_stop_s']:g} s")
-                    notes.append(
-                        f"{label}, {r['controller']} {r['load_kg']:g} kg: diverged at "
-                        f"{r['t_stop_s']:g} s ({r['reason']})"
-                    )
-            worst = self._phrase(self.worst_deviation, label, "-")
-            lines.append(f"{label:<34}" + "".join(f"{t:>{width}}" for t in text) + f"{worst:>9}")
-        lines.append("")
-        if PAPER_SETTING in self.labels():
-            paper_dev = self._phrase(self.worst_deviation, PAPER_SETTING)
-            lines.append(
-                f"At '{PAPER_SETTING}' the largest deviation from the paper's energies is "
-                f"{paper_dev}."
-            )
-        if FULL_GRID[0].label in self.labels() and PAPER_SETTING in self.labels():
-            agree = self._phrase(self.agreement, PAPER_SETTING)
-            lines.append(
-                f"'{PAPER_SETTING}' against '{FULL_GRID[0].label}': largest difference {agree}."
-            )
-        lines += notes
-        return "\n".join(lines)
-
-    def _phrase(
-        self,
-        fn: Callable[[str], float],
-        label: str,
-        missing: str = "not computed (a run is missing)",
-    ) -> str:
-        x = fn(label)
-        return missing if not math.isfinite(x) else f"{100 * x:.2f} %"
-
 
 def _row(
     setting: EngineSetting, ctrl: str, load: float, status: str, reason: str = ""
 ) -> dict[str, Any]:
-    pe, pE = _paper_value(ctrl, load)
+    pe, pE = paper_value(ctrl, load)
     info = {"engine": setting.engine, "dt_s": setting.dt, **dict(setting.options)}
     if status != "skipped":
         info = setting.describe()
@@ -314,7 +249,7 @@ def _row(
 def _runs(setting: EngineSetting, com: str) -> list[Run]:
     """Table 1's six 70 s runs (its scenarios, as run descriptions) on ``setting``."""
     out = []
-    for ctrl, load in _cells():
+    for ctrl, load in table1_cells():
         sc = scenario(f"{ctrl}-{load:g}kg", com=com)
         table = sc.to_table()
         table["labels"] = {"scenario": sc.name, "setting": setting.label}
@@ -369,7 +304,7 @@ def engines(
     for s in grid:
         why = missing[s.engine]
         if why is not None:
-            rows[s.label] = [_row(s, c, ld, "skipped", why) for c, ld in _cells()]
+            rows[s.label] = [_row(s, c, ld, "skipped", why) for c, ld in table1_cells()]
         else:
             todo.setdefault(float(s.dt), []).append(s)
     for dt, settings in todo.items():
@@ -383,12 +318,12 @@ def engines(
             batch = simulate_batch(runs, record="cycles", threads=threads)
         except ParameterError as exc:  # the step check refuses the step for every engine
             for s in settings:
-                rows[s.label] = [_row(s, c, ld, "refused", str(exc)) for c, ld in _cells()]
+                rows[s.label] = [_row(s, c, ld, "refused", str(exc)) for c, ld in table1_cells()]
             continue
         for k, s in enumerate(settings):
             got, rows[s.label] = {}, []
-            for j, (ctrl, load) in enumerate(_cells()):
-                i = k * len(_cells()) + j
+            for j, (ctrl, load) in enumerate(table1_cells()):
+                i = k * len(table1_cells()) + j
                 st = batch.status[i]
                 row = _row(s, ctrl, load, st["status"], st["reason"])
                 row["t_stop_s"] = float(st["t_stop_s"])
@@ -399,7 +334,7 @@ def engines(
                     row["error_rms_m"] = float(m.error_rms[m.at(PAPER_DURATION)])
                     row["energy_ratio"] = row["energy_j"] / row["paper_energy_j"]
                 rows[s.label].append(row)
-            if len(got) == len(_cells()):
+            if len(got) == len(table1_cells()):
                 metrics[s.label] = got
     tables = {
         s.label: tabulate(

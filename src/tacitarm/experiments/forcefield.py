@@ -148,29 +148,6 @@ class ForceFieldResult(Report):
             "summary": self.summary(),
         }
 
-    def to_text(self) -> str:
-        """The summary as a table [mm]."""
-        cols = (
-            ("baseline_abs_deviation_m", "baseline |dev|"),
-            ("early_field_abs_deviation_m", "early field |dev|"),
-            ("late_field_abs_deviation_m", "late field |dev|"),
-            ("after_effect_mean_deviation_m", "after-effect dev"),
-            ("late_washout_abs_deviation_m", "late washout |dev|"),
-        )
-        lines = [
-            f"Force-field adaptation: curl b = {self.settings['b']:g} N s/m, "
-            f"{self.settings['load_kg']:g} kg; change of the reach's path deviation from "
-            "baseline [mm]",
-            f"{'controller':<10}" + "".join(f"{h:>20}" for _, h in cols) + f"{'status':>12}",
-        ]
-        for name, row in self.summary().items():
-            lines.append(
-                f"{name:<10}"
-                + "".join(f"{1000 * row[k]:>20.1f}" for k, _ in cols)
-                + f"{self.curves[name]['status']:>12}"
-            )
-        return "\n".join(lines)
-
 
 def forcefield(
     controllers: Sequence[str] = ("pd", "tacit", "fel_a"),

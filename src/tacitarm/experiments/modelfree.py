@@ -39,8 +39,8 @@ from typing import Any
 
 from tacitarm._report import Report
 from tacitarm._validation import ParameterError, integer
-from tacitarm.experiments.reproduce import casadi_missing
 from tacitarm.experiments.table2 import table2
+from tacitarm.optimal.casadi_dynamics import casadi_missing
 from tacitarm.optimal.modelfree import (
     ModelFreeResult,
     ModelFreeSettings,
@@ -117,40 +117,6 @@ class ModelFreeReport(Report):
             "searches": self.searches,
             "settings": self.settings,
         }
-
-    def to_text(self) -> str:
-        """The table, then the claim."""
-        st = self.settings
-        lines = [
-            "Model-free baselines with a cost (CMA-ES, plant in the loop) beside tacit learning "
-            "and the model-based optimum: last-cycle endpoint RMS error [m] and energy [J], "
-            f"seed {st['seed']}, cost = mean energy + {st['error_weight']:g} J/m x mean error "
-            f"over the last {st['last_cycles']} cycles{' (quick)' if st['quick'] else ''}.",
-            f"{'load':>6} {'method':<11} | {'error [m]':>9} {'energy [J]':>10} | "
-            f"{'evaluations':>11} {'wall [s]':>8} | status",
-        ]
-        for r in self.rows:
-            evals = "-" if r["evaluations"] is None else str(r["evaluations"])
-            if r["method"] == "optimum" and r.get("iterations") is not None:
-                evals = f"({r['iterations']} it)"
-            lines.append(
-                f"{r['load_kg']:>4g}kg {r['method']:<11} | {_num(r['error_rms_m'], 9, 4)} "
-                f"{_num(r['energy_j'], 10, 2)} | {evals:>11} {_num(r['wall_time_s'], 8, 1)} | "
-                f"{r['status']}"
-            )
-        lines.append(
-            "The optimum's evaluations: none on the plant (IPOPT iterations on the model); "
-            "its wall time is the solve. Wall times are of this machine."
-        )
-        lines.append("")
-        lines.append("Claim: " + self.claim["statement"])
-        return "\n".join(lines)
-
-
-def _num(x: Any, width: int, digits: int) -> str:
-    if x is None or x != x:
-        return f"{'-':>{width}}"
-    return f"{x:>{width}.{digits}f}"
 
 
 def _tacit(load: float, threads: int | None) -> dict[str, Any]:

@@ -60,9 +60,7 @@ setting considers only samples with no flagged run.
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import math
 import time
 import warnings
@@ -267,155 +265,35 @@ class SensitivityResult(Report):
         }
 
     def document(self) -> dict[str, Any]:
-        """The summary (what :meth:`to_json` writes; NaN and infinity become null)."""
+        """The summary: what :func:`tacitarm.reporting.to_json` writes (NaN as null)."""
         return self.summary()
 
-    def to_csv(self) -> str:
-        """One line per sampled setting: its values, run flags, criterion score and cells."""
-        buf = io.StringIO()
-        w = csv.writer(buf, lineterminator="\n")
-        runs = [f"flag_{c}_{ld:g}kg" for ld in PAPER_LOADS for c in CONTROLLER_NAMES]
-        w.writerow(
-            ["sample", *(p.name for p in self.parameters), *runs, "score"]
-            + [c.key.replace(" ", "_") for c in self.cells]
-        )
-        sc = self.scores()
-        for s in range(self.X.shape[0]):
-            w.writerow(
-                [s, *(repr(float(x)) for x in self.X[s]), *self.flags[s], _csv(sc[s])]
-                + [_csv(y) for y in self.Y[s]]
-            )
-        return buf.getvalue()
+    def records(self) -> list[dict[str, Any]]:
+        """One row per sampled setting: its values, run flags, criterion score and cells.
 
-    def to_text(self) -> str:
-        """What moves which cell, the range each cell can reach, and the best setting."""
-        st = self.settings
-        n_eval = self.X.shape[0]
-        lines = [
-            f"Sensitivity of Table 1 to the unstated parameters: {self.method}, "
-            f"{self.samples} {'base samples' if self.method == 'sobol' else 'trajectories'}, "
-            f"{n_eval} settings x 6 runs of {st['duration_s']:g} s, seed {self.seed} "
-            f"({st['elapsed_s']:.0f} s).",
-            "",
-            "Parameters (uniform on the range; nominal = our Table 1):",
-        ]
-        for p in self.parameters:
-            lines.append(
-                f"  {p.name:<18} {p.low:<9.4g} to {p.high:<9.4g} [{p.unit}]  nominal "
-                f"{p.nominal:g}: {p.description}"
-            )
-        flags, counts = np.unique(self.flags.astype(str), return_counts=True)
-        lines.append(
-            "Runs: "
-            + ", ".join(f"{n} {f}" for f, n in zip(flags, counts, strict=True))
-            + f"; {int(self.kept.sum())} of {n_eval} settings have no flagged run "
-            "(flagged runs are left out of their cells' indices by Saltelli block or "
-            "Morris trajectory)."
-        )
-        lines.append("")
-        key = "ST" if self.method == "sobol" else "mu*"
-        what = (
-            "total-order Sobol index ST (first-order S1 in parentheses)"
-            if self.method == "sobol"
-            else "Morris mu* in the cell's unit (sigma in parentheses)"
-        )
-        lines.append(f"What moves which cell: {what}; sign = direction (rank correlation).")
-        short = [_short(p.name) for p in self.parameters]
-        wc = max(len(c.key) for c in self.cells) + 1
-        wi = 14 if self.method == "sobol" else 18
-        head = f"{'cell':<{wc}}" + "".join(f"{s:>{wi}}" for s in short)
-        lines.append(head)
-        for c in self.cells:
-            idx = self.indices[c.key]
-            parts = []
-            for p in self.parameters:
-                d = idx[p.name]
-                sign = "-" if d["rank_corr"] < 0 else "+"
-                if self.method == "sobol":
-                    parts.append(f"{sign}{_f2(d['ST'])} ({_f2(d['S1'])})")
-                else:
-                    parts.append(f"{sign}{_g3(d['mu_star'])} ({_g3(d['sigma'])})")
-            excl = self.excluded[c.key]
-            note = f"  [{excl} left out]" if excl else ""
-            lines.append(f"{c.key:<{wc}}" + "".join(f"{x:>{wi}}" for x in parts) + note)
-        lines.append(f"(largest {key} per cell: " + "; ".join(
-            f"{c.controller} {c.load_kg:g}kg {c.time_s:g}s {_qshort(c.quantity)}: "
-            f"{_short(self.dominant(c)[0])}"
-            for c in self.cells if c.tolerance is not None
-        ) + ")")  # fmt: skip
-        lines.append("")
-        rng = self.ranges()
-        best = self.best
-        lines.append(
-            "Cells beside the paper's: nominal (our Table 1), the range over the kept samples, "
-            "and the best setting"
-        )
-        lines.append(
-            f"{'cell':<{wc}}{'paper':>9}{'nominal':>9}{'ratio':>7}{'min':>9}{'max':>9}"
-            f"{'reach?':>7}{'best':>9}{'ratio':>7}"
-        )
-        for j, c in enumerate(self.cells):
-            nom = self.nominal[j]
-            inside = "yes" if rng[j, 0] <= c.paper <= rng[j, 1] else "no"
-            bj = self.Y[best, j] if best is not None else math.nan
-            tol = "" if c.tolerance is None else f"  (tol {100 * c.tolerance:.0f} %)"
-            lines.append(
-                f"{c.key:<{wc}}{c.paper:>9.4g}{nom:>9.4g}{nom / c.paper:>7.3f}{rng[j, 0]:>9.4g}"
-                f"{rng[j, 1]:>9.4g}{inside:>7}{bj:>9.4g}{bj / c.paper:>7.3f}{tol}"
-            )
-        nominal_score = float(self.scores(self.nominal[None, :])[0])
-        lines.append("")
-        lines.append(
-            "Criterion: the largest |ours / paper - 1| / tolerance over the error (5 %) and "
-            "total-energy (10 %) cells; <= 1 brings every cell within tolerance."
-        )
-        lines.append(f"  nominal: {nominal_score:.3f}")
-        if best is None:
-            lines.append("  no sampled setting ran without a flagged run")
-        else:
-            vals = self.best_values() or {}
-            lines.append(
-                f"  best of the kept samples (sample {best}): {self.scores()[best]:.3f}, "
-                + ("closes the gap" if self.closes_gap else "does NOT close the gap")
-            )
-            lines.append("  its setting: " + ", ".join(f"{k} = {x:.4g}" for k, x in vals.items()))
-        return "\n".join(lines) + "\n"
+        Parameter values in their units (see :attr:`parameters`), the six runs'
+        flags, the criterion score and the cells' values (``None`` where not
+        finite): what :func:`tacitarm.reporting.to_csv` writes.
+        """
+        runs = [f"flag_{c}_{ld:g}kg" for ld in PAPER_LOADS for c in CONTROLLER_NAMES]
+        sc = self.scores()
+        out = []
+        for s in range(self.X.shape[0]):
+            row: dict[str, Any] = {"sample": s}
+            row |= {p.name: float(x) for p, x in zip(self.parameters, self.X[s], strict=True)}
+            row |= {k: str(f) for k, f in zip(runs, self.flags[s], strict=True)}
+            row["score"] = _num(sc[s])
+            row |= {
+                c.key.replace(" ", "_"): _num(y)
+                for c, y in zip(self.cells, self.Y[s], strict=True)
+            }
+            out.append(row)
+        return out
 
 
 def _num(x: float) -> float | None:
     x = float(x)
     return x if math.isfinite(x) else None
-
-
-def _csv(x: float) -> str:
-    x = float(x)
-    return repr(x) if math.isfinite(x) else ""
-
-
-def _f2(x: float) -> str:
-    return "nan" if not math.isfinite(x) else f"{x:.2f}"
-
-
-def _g3(x: float) -> str:
-    return "nan" if not math.isfinite(x) else f"{x:.2g}"
-
-
-def _short(name: str) -> str:
-    return (
-        name.replace("com_upper_arm", "com_upper")
-        .replace("com_forearm", "com_fore")
-        .replace("inertia_scale", "inertia")
-        .replace("load_radius", "load_r")
-        .replace("damping", "damp")
-        .replace("armature", "arm")
-        .replace("_shoulder", "_sh")
-        .replace("_elbow", "_el")
-        .replace("_wrist", "_wr")
-    )
-
-
-def _qshort(q: str) -> str:
-    return {"error_rms_m": "err", "energy_j": "E", "energy_ff_j": "FF", "energy_fb_j": "FB"}[q]
 
 
 def _rank_corr(x: np.ndarray, y: np.ndarray) -> float:

@@ -50,31 +50,6 @@ class SensorimotorResult(Report):
             "first_failing_delay_s": self.first_failing_delay(),
         }
 
-    def to_text(self) -> str:
-        """A table of the runs."""
-        lines = [
-            f"tacit learning at {self.settings['load_kg']:g} kg, "
-            f"{self.settings['duration_s']:g} s, paper's gains; last cycle",
-            f"{'perturbation':<22}{'seed':>5}{'error [m]':>11}{'energy [J]':>12}"
-            f"{'FB share':>10}  class",
-        ]
-        for r in self.rows:
-            label = (
-                f"delay {1000 * r['level']:.0f} ms"
-                if r["kind"] == "delay"
-                else f"noise {100 * r['level']:.0f} %"
-            )
-            lines.append(
-                f"{label:<22}{r['seed']:>5}{r['error_rms_m']:>11.4f}"
-                f"{r['energy_j']:>12.2f}{100 * r['share_fb']:>9.1f}%  {r['class']}"
-            )
-        d = self.first_failing_delay()
-        lines.append(
-            "first delay that does not converge: "
-            + ("none up to the largest tried" if d is None else f"{1000 * d:.0f} ms")
-        )
-        return "\n".join(lines)
-
 
 def sensorimotor(
     delays: Sequence[float] = DEFAULT_DELAYS,

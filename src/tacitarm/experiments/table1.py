@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -12,9 +11,7 @@ from tacitarm._validation import ParameterError
 from tacitarm.metrics.cycles import CycleMetrics, cycle_metrics
 from tacitarm.paper import (
     CONTROLLER_NAMES,
-    PAPER_DURATION,
     PAPER_LOADS,
-    PAPER_MASS_SCALE,
     scenario,
 )
 from tacitarm.paper import published as paper
@@ -43,76 +40,6 @@ class Table1(Report):
     def records(self) -> list[dict[str, Any]]:
         """Rows as plain dicts (the ``--format json`` output)."""
         return [dict(r) for r in self.rows]
-
-    def to_text(self) -> str:
-        """The paper's layout: per load, per time, our values, the paper's and their ratio."""
-        st = self.settings
-        lines = [
-            "Table 1: endpoint RMS error [m] and energy [J] in one cycle of reaching "
-            f"(engine {st['engine']}, {st['integrator']}, dt {st['dt']:g} s, "
-            f"centres of mass {st['com']}, energy reading {st['energy']}).",
-            "Variabilities |x_k - x_(k-1)| in parentheses; 'ratio' is ours / paper's.",
-            "",
-        ]
-        header = f"{'t [s]':>6} {'':6} " + " ".join(
-            f"{title:>{width}}" + (" |" if bar else "")
-            for _, _, _, _, width, title, bar in _COLUMNS
-        )
-        by = {(r["load_kg"], r["time_s"], r["controller"]): r for r in self.rows}
-        for load in PAPER_LOADS:
-            lines += [f"{load:g} kg (as stated; simulated {load * PAPER_MASS_SCALE:g} kg)", header]
-            for t in paper.TABLE1_TIMES:
-                for kind in ("ours", "paper", "ratio"):
-                    cells = []
-                    for ctrl, key, var, fmt, width, _, bar in _COLUMNS:
-                        r = by[(load, t, ctrl)]
-                        cells.append(
-                            f"{_cell(r, kind, key, var, fmt):>{width}}" + (" |" if bar else "")
-                        )
-                    lines.append(
-                        f"{(f'{t:g}' if kind == 'ours' else ''):>6} {kind:6} " + " ".join(cells)
-                    )
-            tc70 = by[(load, PAPER_DURATION, "tacit")]
-            ref = paper.FINAL_SHARES[load]
-            lines.append(
-                f"  tacit at 70 s: FF share {100 * tc70['share_ff']:.1f} % (paper "
-                f"{100 * ref['ff']:.0f} %), FB share {100 * tc70['share_fb']:.1f} % "
-                f"(paper {100 * ref['fb']:.0f} %)"
-            )
-            lines.append("")
-        return "\n".join(lines)
-
-
-#: (controller, value key, variability key, format, width, title, bar after)
-_COLUMNS = (
-    ("pd", "error_rms_m", None, ".3f", 8, "PD err", False),
-    ("pd", "energy_j", None, ".2f", 7, "PD E", True),
-    ("tacit", "error_rms_m", "error_var_m", ".3f", 17, "Tacit err", False),
-    ("tacit", "energy_j", "energy_var_j", ".2f", 15, "Tacit E", False),
-    ("tacit", "energy_ff_j", "energy_ff_var_j", ".2f", 14, "FF", False),
-    ("tacit", "energy_fb_j", "energy_fb_var_j", ".2f", 14, "FB", True),
-    ("high_gain_pd", "error_rms_m", None, ".3f", 7, "HG err", False),
-    ("high_gain_pd", "energy_j", None, ".2f", 7, "HG E", False),
-)
-
-
-def _missing(x) -> bool:
-    return x is None or (isinstance(x, float) and math.isnan(x))
-
-
-def _cell(row: dict, kind: str, key: str, var: str | None, fmt: str) -> str:
-    """One cell: our value, the paper's (with variabilities) or their ratio."""
-    if kind == "ratio":
-        a, b = row[key], row[f"paper_{key}"]
-        return "-" if _missing(a) or _missing(b) or b == 0 else f"{a / b:.2f}"
-    prefix = "" if kind == "ours" else "paper_"
-    x = row[prefix + key]
-    text = "-" if _missing(x) else format(x, fmt)
-    if var is not None:
-        vx = row[prefix + var]
-        vfmt = ".4f" if key == "error_rms_m" else ".2f"
-        text += f" ({'-' if _missing(vx) else format(vx, vfmt)})"
-    return text
 
 
 def _f(x) -> float | None:

@@ -73,35 +73,6 @@ class Table2(Report):
     solutions: dict[float, OptimalSolution]
     settings: dict[str, Any]
 
-    def to_text(self) -> str:
-        """A short table in the paper's layout, with ours beside theirs."""
-        st = self.settings
-        lines = [
-            "Table 2: endpoint error [m] and energy [J] of model-based minimum-energy control "
-            f"({st['n_intervals']} intervals, cost {st['cost']}, tracking {st['tracking']}; "
-            "optimal torques replayed as feedforward with the paper's gains as feedback about the "
-            f"optimal orbit, last of {st['cycles']} cycles).",
-            f"{'load':>6} | {'error ours':>10} {'paper':>6} | {'energy ours':>11} {'paper':>6} "
-            f"{'ratio':>6} | {'optimum':>8} {'tacit 70 s':>10} | {'eq.1 err':>8} {'eq.1 E':>8} | "
-            f"{'solve [s]':>9} {'iter':>5}",
-        ]
-        for r in self.rows:
-            lines.append(
-                f"{r['load_kg']:>4g}kg | {r['error_rms_m']:>10.4f} "
-                f"{r['paper_error_rms_m']:>6.3f} | "
-                f"{r['energy_j']:>11.2f} {r['paper_energy_j']:>6.2f} "
-                f"{r['energy_j'] / r['paper_energy_j']:>6.2f} | {r['optimum_energy_j']:>8.2f} "
-                f"{r['tacit_energy_j']:>10.2f} | {r['neutral_feedback_error_rms_m']:>8.4f} "
-                f"{r['neutral_feedback_energy_j']:>8.2f} | {r['solve_time_s']:>9.2f} "
-                f"{r['iterations']:>5d}"
-            )
-        lines.append(
-            "'optimum' is the energy of the optimal motion itself; 'energy ours' that of the "
-            "replay, feedback included; 'eq.1' the replay with eq. 1 about the neutral posture "
-            "(as for PD), which does not hold the arm on the orbit."
-        )
-        return "\n".join(lines)
-
 
 def _quiet(run: Callable[..., Any], *args: Any, **kwargs: Any):
     """Run a simulation whose health is reported in the table, not as warnings.

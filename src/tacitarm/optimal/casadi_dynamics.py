@@ -13,7 +13,7 @@ from typing import Any
 from tacitarm.arm.model import ArmParams
 from tacitarm.model import lumped
 
-__all__ = ["endpoint_function", "import_casadi", "inverse_dynamics_function"]
+__all__ = ["casadi_missing", "endpoint_function", "import_casadi", "inverse_dynamics_function"]
 
 
 def import_casadi() -> Any:
@@ -26,6 +26,22 @@ def import_casadi() -> Any:
             "pip install 'tacitarm[optimal]' (or pip install casadi)"
         ) from exc
     return casadi
+
+
+def casadi_missing() -> str | None:
+    """Why model-based optimal control cannot run here: casadi's import error, or ``None``.
+
+    Returns
+    -------
+    str or None
+        The message of the ``ImportError`` of ``import casadi``; ``None`` when
+        casadi is installed.
+    """
+    try:
+        import casadi  # noqa: F401
+    except ImportError as exc:
+        return str(exc)
+    return None
 
 
 def _absolute(x) -> list:

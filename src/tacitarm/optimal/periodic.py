@@ -409,7 +409,7 @@ def solve_periodic(
         at each IPOPT iteration (its number, the limit ``max_iter`` and the
         time so far [s]); default: the callback of an enclosing
         :func:`solver_progress`, else nothing. A solve of many intervals
-        takes minutes (see ``MAX_INTERVALS`` in :mod:`tacitarm.experiments.reproduce`).
+        takes minutes (see ``MAX_INTERVALS`` in :mod:`tacitarm.reporting.reproduce`).
 
     Raises
     ------

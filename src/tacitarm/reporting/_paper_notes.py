@@ -1,6 +1,6 @@
 """The one-line note of each figure of the report: what matches the paper's figure, and what not.
 
-Part of :mod:`tacitarm.experiments.report`, which re-exports :func:`figure_notes`.
+Part of :mod:`tacitarm.reporting.paper`, which re-exports :func:`figure_notes`.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from tacitarm.experiments.claims import VERDICTS, Claim
 from tacitarm.paper import PAPER_DURATION, START_POSTURE
 from tacitarm.paper import published as paper
 
-log = logging.getLogger("tacitarm.experiments.report")
+log = logging.getLogger("tacitarm.reporting.paper")
 
 
 def _last_cycle(res) -> slice:

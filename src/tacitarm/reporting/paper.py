@@ -21,8 +21,14 @@ from typing import Any
 
 from tacitarm._io import write_text
 from tacitarm._version import __version__
-from tacitarm.experiments._report_notes import figure_notes
-from tacitarm.experiments._report_tables import (
+from tacitarm.experiments.claims import (
+    CEREBELLAR_CLAIM_IDS,
+    CONTRAST_CLAIM_IDS,
+    VERDICTS,
+    Claim,
+    Unchecked,
+)
+from tacitarm.reporting._paper_html import (
     _cerebellar_html,
     _contrasts_html,
     _e,
@@ -30,14 +36,8 @@ from tacitarm.experiments._report_tables import (
     _table2_html,
     _verdict_html,
 )
-from tacitarm.experiments.claims import (
-    CEREBELLAR_CLAIM_IDS,
-    CONTRAST_CLAIM_IDS,
-    VERDICTS,
-    Claim,
-    Unchecked,
-    summary,
-)
+from tacitarm.reporting._paper_notes import figure_notes
+from tacitarm.reporting.text import claims_summary
 
 __all__ = ["figure_notes", "git_commit", "provenance", "write_report"]
 
@@ -193,7 +193,7 @@ def write_report(
         "<title>tacitarm: reproduction of Hayashibe &amp; Shimoda (2014)</title>",
         f"<style>{_STYLE}</style></head><body>",
         "<h1>Reproduction of Hayashibe &amp; Shimoda (2014) with tacitarm</h1>",
-        f"<p class='summary'>{_e(summary(claims, name_failing=False))}.",
+        f"<p class='summary'>{_e(claims_summary(claims, name_failing=False))}.",
     ]
     if failing:
         parts.append(

@@ -1,6 +1,6 @@
 """The report's tables as HTML: Tables 1 and 2 beside the paper's, the contrasts, the patients.
 
-Part of :mod:`tacitarm.experiments.report` (:func:`~tacitarm.experiments.report.write_report`).
+Part of :mod:`tacitarm.reporting.paper` (:func:`~tacitarm.reporting.paper.write_report`).
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ renamed when complete (:mod:`tacitarm._io`).
 
 Examples
 --------
->>> from tacitarm.experiments.reproduce import reproduce_all
+>>> from tacitarm.reporting.reproduce import reproduce_all
 >>> done = reproduce_all("results", formats=("png",), progress=print)  # doctest: +SKIP
 >>> done.report  # doctest: +SKIP
 PosixPath('results/report.html')
@@ -33,11 +33,15 @@ from tacitarm.experiments import cerebellar as cerebellar_experiment
 from tacitarm.experiments import claims as claims_module
 from tacitarm.experiments import contrasts as contrasts_experiment
 from tacitarm.experiments import engines as engines_experiment
-from tacitarm.experiments import report as report_module
 from tacitarm.experiments import sensitivity as sensitivity_experiment
 from tacitarm.experiments import table1 as table1_experiment
 from tacitarm.experiments import table2 as table2_experiment
-from tacitarm.experiments._reproduce_base import (
+from tacitarm.optimal.casadi_dynamics import casadi_missing
+from tacitarm.optimal.periodic import OptimalControlSettings
+from tacitarm.optimal.periodic import solver_progress as _solver_progress
+from tacitarm.paper import scenario_names
+from tacitarm.reporting import paper as report_module
+from tacitarm.reporting._reproduce_base import (
     _STALE,
     ALL_PARTS,
     CEREBELLAR_LEVELS,
@@ -56,8 +60,8 @@ from tacitarm.experiments._reproduce_base import (
     _sim,
     check_intervals,
 )
-from tacitarm.experiments._reproduce_base import figures as figures
-from tacitarm.experiments._reproduce_parts import (
+from tacitarm.reporting._reproduce_base import figures as figures
+from tacitarm.reporting._reproduce_parts import (
     reproduce_cerebellar,
     reproduce_contrasts,
     reproduce_figures,
@@ -67,9 +71,7 @@ from tacitarm.experiments._reproduce_parts import (
     reproduce_table1,
     reproduce_table2,
 )
-from tacitarm.optimal.periodic import OptimalControlSettings
-from tacitarm.optimal.periodic import solver_progress as _solver_progress
-from tacitarm.paper import scenario_names
+from tacitarm.reporting.text import claims_to_json, to_csv, to_json
 
 __all__ = [
     "ALL_PARTS",
@@ -103,22 +105,6 @@ log = logging.getLogger("tacitarm")
 
 
 # --- what is there, and how long it takes ------------------------------------------------------
-def casadi_missing() -> str | None:
-    """Why Table 2 cannot be computed here: casadi's import error, or ``None`` if it can.
-
-    Returns
-    -------
-    str or None
-        The message of the ``ImportError`` of ``import casadi``; ``None`` when
-        casadi is installed.
-    """
-    try:
-        import casadi  # noqa: F401
-    except ImportError as exc:
-        return str(exc)
-    return None
-
-
 def paper_run_steps() -> int:
     """Progress steps of :func:`tacitarm.experiments.figures.run_paper`: one per run.
 
@@ -281,15 +267,15 @@ def reproduce_all(
     try:
         runs = fig.run_paper(com=com, energy=energy, progress=progress, **sim)
         tab1 = table1_experiment.tabulate(runs.metrics, settings)
-        files["table1.csv"] = write_text(path / "table1.csv", tab1.to_csv())
+        files["table1.csv"] = write_text(path / "table1.csv", to_csv(tab1))
         tab2 = None
         if table2:
             with _solver_progress(solver_progress):
                 tab2 = table2_experiment.table2(
                     optimal, com=com, energy=energy, progress=progress, **sim
                 )
-            files["table2.json"] = write_text(path / "table2.json", tab2.to_json())
-            files["table2.csv"] = write_text(path / "table2.csv", tab2.to_csv())
+            files["table2.json"] = write_text(path / "table2.json", to_json(tab2))
+            files["table2.csv"] = write_text(path / "table2.csv", to_csv(tab2))
         elif missing_casadi is not None:
             log.warning("casadi is not installed: Table 2 is left out of the report")
         figure_paths = fig.make_figures(runs, path / "figures", formats=formats, progress=progress)
@@ -297,18 +283,18 @@ def reproduce_all(
         if progress:
             progress("contrasts: PD, tacit learning and feedback-error learning")
         con = contrasts_experiment.contrasts(com=com, energy=energy, **sim)
-        files["contrasts.json"] = write_text(path / "contrasts.json", con.to_json())
+        files["contrasts.json"] = write_text(path / "contrasts.json", to_json(con))
         if progress:
             progress("the cerebellar patient")
         cb = cerebellar_experiment.cerebellar(levels=CEREBELLAR_LEVELS, com=com, **sim)
-        files["cerebellar.json"] = write_text(path / "cerebellar.json", cb.to_json())
+        files["cerebellar.json"] = write_text(path / "cerebellar.json", to_json(cb))
         if progress:
             progress("the paper's engine: Table 1 on ODE at the paper's settings")
         paper_engine = [
             s for s in engines_experiment.FULL_GRID if s.label == engines_experiment.PAPER_SETTING
         ]
         eng = engines_experiment.engines(paper_engine, com=com, energy=energy)
-        files["engines.json"] = write_text(path / "engines.json", eng.to_json())
+        files["engines.json"] = write_text(path / "engines.json", to_json(eng))
         skipped = [r["reason"] for r in eng.rows if r["status"] == "skipped"]
         eng_reason = f"needs the ODE library ({skipped[0]})" if skipped else None
         if progress:
@@ -317,9 +303,7 @@ def reproduce_all(
         unchecked = claims_module.unchecked_claims(
             tab2, why_not, contrasts=con, cerebellar=cb, engines=eng, engines_reason=eng_reason
         )
-        files["claims.json"] = write_text(
-            path / "claims.json", claims_module.claims_to_json(claims)
-        )
+        files["claims.json"] = write_text(path / "claims.json", claims_to_json(claims))
         report = report_module.write_report(
             path / "report.html",
             table1=tab1,

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from tacitarm._io import atomic_path, write_text
-from tacitarm.experiments._atlas_grid import (
+from tacitarm.experiments.atlas import (
     PAPER_POINT,
     confusion,
     prediction,

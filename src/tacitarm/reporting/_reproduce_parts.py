@@ -1,9 +1,9 @@
 """One experiment each: Tables 1 and 2, Figs. 3-9, and the studies beyond the paper.
 
-Part of :mod:`tacitarm.experiments.reproduce` (which re-exports every
+Part of :mod:`tacitarm.reporting.reproduce` (which re-exports every
 ``reproduce_*`` function here): each runs one experiment, writes its files
 into ``out`` and returns what it computed and wrote
-(:class:`~tacitarm.experiments.reproduce.Written`).
+(:class:`~tacitarm.reporting.reproduce.Written`).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from tacitarm.experiments import table1 as table1_experiment
 from tacitarm.experiments import table2 as table2_experiment
 from tacitarm.optimal.periodic import OptimalControlSettings
 from tacitarm.optimal.periodic import solver_progress as _solver_progress
+from tacitarm.reporting.text import to_csv, to_json
 
 try:  # the plots extra: matplotlib
     from tacitarm.experiments import figures
@@ -40,7 +41,7 @@ except ImportError:  # pragma: no cover - their JSON is written without them
     _bastian_plots = _contrast_plots = _forcefield_plots = None  # type: ignore[assignment]
 
 
-from tacitarm.experiments._reproduce_base import (
+from tacitarm.reporting._reproduce_base import (
     Progress,
     Written,
     _bastian_plots,
@@ -93,7 +94,7 @@ def reproduce_table1(
         com=com, energy=energy, progress=progress, **_sim(engine, integrator, dt)
     )
     path.mkdir(parents=True, exist_ok=True)
-    return Written(tab, {"table1.csv": write_text(path / "table1.csv", tab.to_csv())})
+    return Written(tab, {"table1.csv": write_text(path / "table1.csv", to_csv(tab))})
 
 
 def reproduce_table2(
@@ -144,8 +145,8 @@ def reproduce_table2(
         )
     path.mkdir(parents=True, exist_ok=True)
     files = {
-        "table2.json": write_text(path / "table2.json", tab.to_json()),
-        "table2.csv": write_text(path / "table2.csv", tab.to_csv()),
+        "table2.json": write_text(path / "table2.json", to_json(tab)),
+        "table2.csv": write_text(path / "table2.csv", to_csv(tab)),
     }
     return Written(tab, files)
 

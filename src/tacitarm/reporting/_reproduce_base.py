@@ -1,6 +1,6 @@
 """What every ``reproduce_*`` function shares: its constants, what it returns, its checks.
 
-Part of :mod:`tacitarm.experiments.reproduce` (which re-exports its public
+Part of :mod:`tacitarm.reporting.reproduce` (which re-exports its public
 names): the parts of ``reproduce all`` and their progress steps, the bounds
 of Table 2's optimiser, :class:`Written` and :class:`Reproduction`, and the
 checks and writing of a folder, its figure formats and its files.
@@ -16,9 +16,9 @@ from typing import Any
 
 from tacitarm._io import write_text
 from tacitarm._validation import ParameterError
-from tacitarm.experiments import claims as claims_module
 from tacitarm.optimal.periodic import OptimalControlSettings
 from tacitarm.paper import CONTROLLER_NAMES, PAPER_LOADS
+from tacitarm.reporting.text import claims_summary, to_csv, to_json
 
 try:  # the plots extra: matplotlib
     from tacitarm.experiments import figures
@@ -138,7 +138,7 @@ class Reproduction:
 
     def summary(self) -> str:
         """One line: how many claims were reproduced, partly reproduced and not."""
-        return claims_module.summary(self.claims)
+        return claims_summary(self.claims)
 
 
 def check_intervals(optimal: OptimalControlSettings) -> OptimalControlSettings:
@@ -215,9 +215,9 @@ def _save(
 ) -> Written:
     """Write ``out/NAME.json`` (and ``.csv``) and, where matplotlib is there, the figures."""
     out.mkdir(parents=True, exist_ok=True)
-    files = {f"{name}.json": write_text(out / f"{name}.json", result.to_json())}
+    files = {f"{name}.json": write_text(out / f"{name}.json", to_json(result))}
     if csv:
-        files[f"{name}.csv"] = write_text(out / f"{name}.csv", result.to_csv())
+        files[f"{name}.csv"] = write_text(out / f"{name}.csv", to_csv(result))
     made: Any = figures_of(result, out) if figures_of is not None else {}
     drawn = made if isinstance(made, dict) else {name: list(made)}
     return Written(result, files, {k: list(v) for k, v in drawn.items() if v})
