@@ -274,3 +274,37 @@ def test_the_dry_run_cost_reads_the_stepper():
     many = {"stepper": "quick", "quick_iterations": 200}
     assert step_cost_factor("ode", "semi_implicit_euler", many) > quick
     assert step_cost_factor("native", "semi_implicit_euler", {}) == 1.0
+
+
+@needs_ode
+def test_the_quick_stepper_gives_the_same_bits_again_and_on_many_threads():
+    """ODE's quick stepper reorders its constraints from ODE's one global generator.
+
+    Before the seed was set at each step, the second of two identical runs in
+    one process ended about 1e-10 rad from the first; several lanes on several
+    threads would share the generator. Now the run gives the same bits again, on
+    any number of lanes and threads (they step one after another), and on the
+    plain-Python path's engine step as in the compiled loop's.
+    """
+    spec = RunSpec.from_dict(
+        {
+            "controller": "tacit",
+            "duration_s": 4.0,
+            "dt_s": 0.01,
+            "engine": "ode",
+            "engine_options": {"stepper": "quick"},
+        }
+    )
+    first = tacitarm.simulate_batch([spec], record="cycles").final_q[0]
+    again = tacitarm.simulate_batch([spec, spec, spec], record="cycles", threads=2).final_q
+    for lane in again:
+        np.testing.assert_array_equal(lane, first)
+    eng = engine_class("ode")(paper_arm(), 0.01, stepper="quick")
+    assert not eng.thread_safe and engine_class("ode")(paper_arm(), 0.01).thread_safe
+    ends = []
+    for _ in range(2):
+        eng.reset(np.array([0.3, 0.5, 0.2]), np.zeros(3))
+        for _ in range(200):
+            eng.step(np.array([0.5, -0.2, 0.1]))
+        ends.append(eng.q.copy())
+    np.testing.assert_array_equal(ends[0], ends[1])

@@ -42,6 +42,10 @@ class Engine(ABC):
 
     name: ClassVar[str]
     integrators: ClassVar[tuple[str, ...]]
+    #: Whether runs of this engine may step on several threads at once; an engine
+    #: whose step uses state global to its library says False, and its runs then
+    #: step one after another (see the ODE engine's quick stepper).
+    thread_safe: bool = True
 
     def __init__(self, arm: ArmParams, dt: float, integrator: str) -> None:
         if not isinstance(arm, ArmParams):

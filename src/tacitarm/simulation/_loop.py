@@ -285,7 +285,8 @@ def execute(prepared: list[_Prepared], record: str, threads: int | None) -> None
     numba.set_num_threads(want)
     try:
         for group in groups.values():
-            _run_group(group, mode, stride, parallel=want > 1)
+            parallel = want > 1 and all(p.engine.thread_safe for p in group)
+            _run_group(group, mode, stride, parallel=parallel)
     finally:
         numba.set_num_threads(old)
     for p in prepared:

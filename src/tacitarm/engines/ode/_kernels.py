@@ -22,6 +22,12 @@ from tacitarm.engines.ode import _lib
 
 _TWO_PI = 2.0 * math.pi
 
+#: The seed of ODE's global random generator before each quick step: the quick
+#: stepper reorders its constraints at random, so without it a run's last digits
+#: depend on how many quick steps the process took before (measured: 1e-10 rad
+#: after 10 s); with it, the same run gives the same bits.
+QUICK_SEED = 0
+
 
 @functools.cache
 def available() -> bool:
@@ -40,6 +46,7 @@ _v = types.voidptr
 _add_torque = types.ExternalFunction("dJointAddHingeTorque", types.void(_v, types.float64))
 _world_step = types.ExternalFunction("dWorldStep", types.int32(_v, types.float64))
 _quick_step = types.ExternalFunction("dWorldQuickStep", types.int32(_v, types.float64))
+_rand_set_seed = types.ExternalFunction("dRandSetSeed", types.void(types.uint64))
 _angle = types.ExternalFunction("dJointGetHingeAngle", types.float64(_v))
 _rate = types.ExternalFunction("dJointGetHingeAngleRate", types.float64(_v))
 
@@ -50,7 +57,9 @@ def ode_step(n, dt, q, qd, tau, s, c, params, scratch):
 
     ``world`` is the ``dWorldID`` and ``joints`` the address of the engine's
     ``n`` hinge ``dJointID``; ``damping`` [N m s/rad] per joint; ``quick``
-    selects ``dWorldQuickStep``. ``q`` is unwrapped to the turn nearest its
+    selects ``dWorldQuickStep``, whose random constraint order is drawn from
+    ODE's one global generator, seeded to :data:`QUICK_SEED` before each step.
+    ``q`` is unwrapped to the turn nearest its
     previous value, ``qd`` read from the hinges.
     """  # pragma: no cover - compiled
     world, joints, damping, quick = params
@@ -58,6 +67,7 @@ def ode_step(n, dt, q, qd, tau, s, c, params, scratch):
     for i in range(n):
         _add_torque(voidptr(pj[i]), tau[i] - damping[i] * qd[i])
     if quick:
+        _rand_set_seed(QUICK_SEED)  # the stepper's constraint order: the same every step
         _quick_step(voidptr(world), dt)
     else:
         _world_step(voidptr(world), dt)

@@ -19,7 +19,7 @@ import ctypes.util
 import os
 import sys
 import threading
-from ctypes import POINTER, c_char_p, c_double, c_int, c_uint, c_void_p
+from ctypes import POINTER, c_char_p, c_double, c_int, c_uint, c_ulong, c_void_p
 
 from tacitarm import _validation as v
 
@@ -59,6 +59,7 @@ _SIGNATURES: dict[str, tuple[object, list[object]]] = {
     "dWorldSetCFM": (None, [c_void_p, dReal]),
     "dWorldStep": (c_int, [c_void_p, dReal]),
     "dWorldQuickStep": (c_int, [c_void_p, dReal]),
+    "dRandSetSeed": (None, [c_ulong]),
     "dWorldSetQuickStepNumIterations": (None, [c_void_p, c_int]),
     "dWorldGetERP": (dReal, [c_void_p]),
     "dWorldGetCFM": (dReal, [c_void_p]),

@@ -328,8 +328,15 @@ class OdeEngine(Engine):
         torque = (tau - self._damping * self._qd).tolist()
         for joint, t in zip(self._joints, torque, strict=True):
             add(joint, t)
+        if self.stepper == "quick":
+            self._lib.dRandSetSeed(_kernels.QUICK_SEED)  # as the compiled kernel does
         self._step_fn(self._world, self.dt)
         self._read()
+
+    @property
+    def thread_safe(self) -> bool:
+        """False for the quick stepper: it draws from ODE's one global random generator."""
+        return self.stepper == "world"
 
     def kernel(self) -> Kernel | None:
         """ODE's step in the compiled loop (see :mod:`tacitarm.engines.ode._kernels`).
