@@ -299,17 +299,23 @@ def test_progress_lines_and_callback(tmp_path):
     exp = small_experiment(ks=(20.0,))
     run_sweep(exp, tmp_path / "a", chunk_size=2, progress=lambda d, t: seen.append((d, t)))
     assert seen == [(2, 6), (4, 6), (6, 6)]
-    from tacitarm.sweeps.runner import _Progress
+    from tacitarm._progress import Progress
+    from tacitarm.sweeps.runner import sweep_progress
 
     buf = io.StringIO()
-    p = _Progress(None, 10, 0, "sweep x", stream=buf, interval=0.0)
-    assert p.mode == "lines"
+    p = sweep_progress(None, 10, 0, "sweep x", stream=buf, interval=0.0)
+    assert isinstance(p, Progress) and p.mode == "lines"  # the one reporter of the package
     p.update(5)
-    p.close()
+    p.close(summary=True)
     text = buf.getvalue()
     assert "sweep x: 5/10 runs (50 %)" in text and "runs/s" in text and "left" in text
-    with pytest.raises(tacitarm.ParameterError, match="progress must be"):
-        _Progress("loud", 1, 0, "x")
+    assert text.splitlines()[-1].startswith("sweep x: 5/10 runs (50 %)")  # the closing line
+    buf = io.StringIO()
+    resumed = sweep_progress("lines", 10, 4, "sweep y", stream=buf)
+    resumed.start()
+    assert buf.getvalue() == "sweep y: resuming: 4 of 10 runs already done\n"
+    with pytest.raises(tacitarm.ParameterError, match=r"progress must be .*got 'loud'"):
+        sweep_progress("loud", 1, 0, "x")
 
 
 def test_bad_arguments_name_what_was_given(tmp_path):

@@ -35,6 +35,7 @@ from typing import Any
 import numba
 
 from tacitarm import _validation as v
+from tacitarm._progress import Progress
 from tacitarm._validation import ParameterError
 from tacitarm._version import __version__
 from tacitarm.spec import check_sweep
@@ -47,13 +48,49 @@ from tacitarm.sweeps._sweep_folder import (
     _open,
     _refuse_foreign,
 )
-from tacitarm.sweeps._sweep_progress import LINE_INTERVAL_S as LINE_INTERVAL_S
-from tacitarm.sweeps._sweep_progress import _Progress
 from tacitarm.sweeps.chunk import ChunkResult, PluginBuilder, _SweptColumns, compute_chunk
 
 __all__ = ["ChunkResult", "PluginBuilder", "SweepSummary", "compute_chunk", "run_sweep"]
 
 log = logging.getLogger(__name__)
+
+#: Seconds between two plain progress lines when stderr is not a terminal.
+LINE_INTERVAL_S = 5.0
+
+
+def sweep_progress(progress: Any, total: int, initial: int, label: str, **kwargs: Any) -> Progress:
+    """The one progress reporter of the package (``Progress``), counting a sweep's runs.
+
+    Parameters
+    ----------
+    progress : None, bool, str or callable
+        As for :func:`run_sweep`.
+    total, initial : int
+        Runs in all, and runs already stored (a resumed sweep).
+    label : str
+        The prefix of its lines (``"sweep NAME"``).
+    **kwargs
+        Passed on (``stream``, ``interval``; a line at most every
+        :data:`LINE_INTERVAL_S` by default).
+
+    Raises
+    ------
+    tacitarm.ParameterError
+        For a ``progress`` that is none of the above, naming it.
+    """
+    kwargs.setdefault("interval", LINE_INTERVAL_S)
+    try:
+        return Progress(
+            total,
+            mode=progress,
+            unit="run",
+            label=label,
+            initial=initial,
+            closed_ok=True,
+            **kwargs,
+        )
+    except ValueError as exc:  # the reporter's own message names the value and what is allowed
+        raise ParameterError(str(exc)) from None
 
 
 # --- the sweep -------------------------------------------------------------------------------
@@ -278,7 +315,8 @@ def run_sweep(
         where = "local"
         sim_s = compute_s = write_s = setup_s = teardown_s = 0.0
         ran = 0
-        bar = _Progress(progress, total, runs_before, f"sweep {experiment.name}")
+        bar = sweep_progress(progress, total, runs_before, f"sweep {experiment.name}")
+        bar.start()
         try:
 
             def tasks() -> Iterable[tuple[int, range, list]]:
@@ -332,7 +370,7 @@ def run_sweep(
                         probe=False,  # checked above, before the store was made
                     )
         finally:
-            bar.close()
+            bar.close(summary=True)
         if not manifest.get("complete"):
             if st.recorded_chunks(manifest) != set(range(n_chunks)):
                 raise RuntimeError(f"not every chunk of {str(root)!r} was stored")  # a bug
