@@ -243,3 +243,25 @@ def test_the_walk_sees_every_form_of_import(source, expected):
     tree = ast.parse(source)
     found = [t for node in ast.walk(tree) for t in _targets("tacitarm.x", ROOT / "x.py", node)]
     assert found == expected
+
+
+def test_no_room_reaches_into_another_rooms_private_names():
+    """A private name (``_x``) is imported only within its own subpackage.
+
+    The CLI once read a private constant of the sensitivity study; what one
+    room needs from another is public there (the ground floor's private modules,
+    ``tacitarm._validation`` and the like, are the house's shared utilities).
+    """
+    bad = []
+    for name, path in MODULES.items():
+        room = name.split(".")[1] if name.count(".") else ""
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            module = node.module if isinstance(node, ast.ImportFrom) else None
+            if not (module or "").startswith("tacitarm."):
+                continue
+            target = node.module.split(".")[1]
+            if target == room or target.startswith("_"):
+                continue
+            bad += [f"{name}:{node.lineno} imports {node.module}.{a.name}" for a in node.names
+                    if a.name.startswith("_")]  # fmt: skip
+    assert not bad, "private names reached from another room:\n" + "\n".join(bad)
