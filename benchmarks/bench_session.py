@@ -1,46 +1,60 @@
-"""Benchmark of the step-wise session and the Gymnasium environments, beside Reacher-v5.
+"""Benchmark of the step-wise session and the Gymnasium environments, beside Reacher-v5 (issue 23).
 
-    python benchmarks/bench_session.py [--threads 2] [--lanes 1024] [--repeat 3]
+    python benchmarks/bench_session.py [--threads 2] [--lanes 1024] [--rounds 3] [--old SRC]
 
-Prints a table of measured figures (the best of ``--repeat`` timings each,
-after a warm-up that compiles):
+Each round runs one measuring process per tree (this one, then ``--old``'s
+``src`` folder if given, e.g. a ``git worktree`` of an older commit),
+alternating, so that both see the same load; each figure is the best over
+the rounds of the best of a few timings in each. Figures:
 
-* ``Session.advance`` of one lane: a call of 0 steps (the overhead of a call)
-  and of one control interval (10 steps of 1 ms), and the overhead above the
-  physics (the interval's time minus 10 steps of a whole run);
-* the native vector env (:class:`tacitarm.envs.ReachVectorEnv`) of N lanes at
-  a 10 ms control interval: microseconds per env-step (a call divided by N);
-* a single ``tacitarm/LineReach-v0`` step (a Python env, 10 physics steps);
+* ``Session.advance`` of one lane: a call of 0 steps (the cost of a call),
+  of one control interval (10 steps of 1 ms), with ``copy=False`` where the
+  tree has it, and the overhead above the physics (the interval's time minus
+  10 steps of a whole 70 s run);
+* the native vector env (:class:`tacitarm.envs.ReachVectorEnv`) of N lanes
+  at a 10 ms control interval, no lane resetting: microseconds per env-step
+  (wall time of a call on ``--threads`` threads, divided by N), and the CPU
+  time of a call on one thread divided by N and by ``--threads`` (what as
+  many free cores would give at perfect scaling: on a loaded machine the
+  wall time waits for a core);
+* a single ``tacitarm/LineReach-v0`` step (a Python env, 10 physics steps,
+  through ``gymnasium.make``'s wrappers);
 * Gymnasium's own ``Reacher-v5`` (MuJoCo, 2 physics steps an env-step): a
   single ``env.step`` and a step of ``make_vec(..., num_envs=64,
   vectorization_mode="sync")`` per env-step, where ``gymnasium[mujoco]`` is
-  installed (the ``bench`` extra), and the ratios the issue asks for.
+  installed, measured in the same processes.
+
+The table gives each goal of the issue beside its figure and says whether
+the new figure meets it.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 
-import tacitarm as ta
 
-
-def best(fn, count: int, repeat: int) -> float:
+def best(fn, count: int, repeat: int = 5, clock=time.perf_counter) -> float:
     """Seconds per call of ``fn``, the best of ``repeat`` runs of ``count`` calls."""
     times = []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = clock()
         for _ in range(count):
             fn()
-        times.append((time.perf_counter() - t0) / count)
+        times.append((clock() - t0) / count)
     return min(times)
 
 
-def reacher(repeat: int) -> tuple[float | None, float | None, str]:
+def reacher() -> dict[str, float]:
+    """Reacher-v5's single step and its sync vector of 64 per env-step [s], where installed."""
     try:
         import gymnasium as gym
 
@@ -49,9 +63,9 @@ def reacher(repeat: int) -> tuple[float | None, float | None, str]:
             env = gym.make("Reacher-v5")
             venv = gym.make_vec("Reacher-v5", num_envs=64, vectorization_mode="sync")
     except Exception as exc:  # any missing piece of gymnasium[mujoco]
-        return None, None, f"Reacher-v5 not available ({type(exc).__name__}: {exc})"
+        return {"reacher_missing": f"{type(exc).__name__}: {exc}"}
     env.reset(seed=0)
-    act = env.action_space.sample() * 0.0
+    act = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
 
     def single():
         _, _, te, tr, _ = env.step(act)
@@ -60,73 +74,205 @@ def reacher(repeat: int) -> tuple[float | None, float | None, str]:
 
     venv.reset(seed=0)
     vact = np.zeros(venv.action_space.shape, dtype=venv.action_space.dtype)
-    single_s = best(single, 2000, repeat)
-    vec_s = best(lambda: venv.step(vact), 200, repeat) / 64
-    return single_s, vec_s, ""
+    single()
+    venv.step(vact)
+    return {
+        "reacher_single": best(single, 2000),
+        "reacher_vec64": best(lambda: venv.step(vact), 100) / 64,
+    }
+
+
+def measure(threads: int, lanes: int) -> dict[str, float]:
+    """Every figure of the table for the tacitarm this process imports [s]."""
+    import gymnasium as gym
+
+    import tacitarm as ta
+    import tacitarm.envs
+
+    out: dict[str, float] = {}
+    spec = ta.RunSpec.from_dict({"controller": "tacit", "duration_s": 70.0})
+    one = ta.Session(spec, threads=1)
+    one.advance(10)
+    out["call0"] = best(lambda: one.advance(0), 20000)
+    out["call10"] = best(lambda: one.advance(10), 20000)
+    try:
+        one.advance(10, copy=False)
+        out["call10_nocopy"] = best(lambda: one.advance(10, copy=False), 20000)
+    except TypeError:  # a tree without copy=False
+        pass
+    ta.simulate_batch([spec], threads=1)  # warm
+    whole = best(lambda: ta.simulate_batch([spec], threads=1), 1, repeat=5)
+    out["physics10"] = 10 * whole / 70000
+
+    # no lane ends within the timings: an error of 10 m is never reached, 1000 s never
+    opts = {"max_error_m": 10.0, "episode_s": 1000.0}
+    zeros = np.zeros((lanes, 3))
+    venv = tacitarm.envs.ReachVectorEnv(num_envs=lanes, threads=threads, **opts)
+    venv.reset(seed=0)
+    venv.step(zeros)
+    out["vector_wall"] = best(lambda: venv.step(zeros), 50) / lanes
+    serial = tacitarm.envs.ReachVectorEnv(num_envs=lanes, threads=1, **opts)
+    serial.reset(seed=0)
+    serial.step(zeros)
+    out["vector_cpu"] = best(lambda: serial.step(zeros), 50, clock=time.thread_time) / lanes
+    out["vector_cpu"] /= threads
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make("tacitarm/LineReach-v0", **opts)
+    env.reset(seed=0)
+    act = np.zeros(3)
+    env.step(act)
+    out["single"] = best(lambda: env.step(act), 5000)
+    out |= reacher()
+    return out
+
+
+def run_tree(src: Path | None, args) -> dict[str, float]:
+    """:func:`measure` in a fresh process importing tacitarm from ``src`` (None: as installed)."""
+    env = dict(os.environ)
+    if src is not None:
+        env["PYTHONPATH"] = str(src)
+        # the same loops compile to the same files: share this tree's compiled cache
+        here = (
+            Path(__file__).resolve().parents[1] / "src" / "tacitarm" / "simulation" / "_generated"
+        )
+        if here.is_dir():
+            env.setdefault("TACITARM_CACHE_DIR", str(here))
+    cmd = [sys.executable, __file__, "--measure", "--threads", str(args.threads)]
+    cmd += ["--lanes", str(args.lanes)]
+    done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def merge(into: dict, new: dict) -> None:
+    for key, value in new.items():
+        into[key] = min(into[key], value) if isinstance(value, float) and key in into else value
+
+
+def table(new: dict, old: dict | None, args) -> list[tuple[str, ...]]:
+    """The rows: measure, old, new, goal, met."""
+    us = 1e6
+
+    def fig(d, key, scale=us, fmt="{:.2f} us"):
+        return fmt.format(d[key] * scale) if d and key in d else "-"
+
+    def over(d, key):
+        return None if not d or key not in d else d[key] - d["physics10"]
+
+    rows = [
+        ("Session.advance(0), one lane", fig(old, "call0"), fig(new, "call0"), "", ""),
+        ("Session.advance(10), one lane", fig(old, "call10"), fig(new, "call10"), "", ""),
+        (
+            "Session.advance(10, copy=False), one lane",
+            fig(old, "call10_nocopy"),
+            fig(new, "call10_nocopy"),
+            "",
+            "",
+        ),
+        ("10 steps of a whole 70 s run", fig(old, "physics10"), fig(new, "physics10"), "", ""),
+    ]
+    for key, label in (("call10", ""), ("call10_nocopy", ", copy=False")):
+        o, n = over(old, key), over(new, key)
+        rows.append(
+            (
+                f"advance overhead above the physics{label}",
+                "-" if o is None else f"{o * us:.2f} us",
+                f"{n * us:.2f} us",
+                "<= 10 us",
+                "met" if n <= 10e-6 else "NOT met",
+            )
+        )
+    label = f"vector env, {args.lanes} lanes, {args.threads} threads, per env-step"
+    met = "met" if new["vector_wall"] <= 0.4e-6 else "NOT met"
+    rows.append(
+        (
+            label + " (wall)",
+            fig(old, "vector_wall", fmt="{:.3f} us"),
+            fig(new, "vector_wall", fmt="{:.3f} us"),
+            "<= 0.4 us",
+            met,
+        )
+    )
+    met = "met" if new["vector_cpu"] <= 0.4e-6 else "NOT met"
+    rows.append(
+        (
+            f"  same, CPU of 1 thread / {args.threads}",
+            fig(old, "vector_cpu", fmt="{:.3f} us"),
+            fig(new, "vector_cpu", fmt="{:.3f} us"),
+            "<= 0.4 us",
+            met,
+        )
+    )
+    rows.append(("LineReach-v0 single env.step", fig(old, "single"), fig(new, "single"), "", ""))
+    if "reacher_single" not in new:
+        rows.append(
+            ("Reacher-v5", "-", "not measured: " + new.get("reacher_missing", "?"), "", "")
+        )
+        return rows
+    rows += [
+        (
+            "Reacher-v5 single env.step",
+            fig(old, "reacher_single"),
+            fig(new, "reacher_single"),
+            "",
+            "",
+        ),
+        (
+            "Reacher-v5 sync vector of 64, per env-step",
+            fig(old, "reacher_vec64"),
+            fig(new, "reacher_vec64"),
+            "",
+            "",
+        ),
+    ]
+    for key, name in (("vector_wall", "wall"), ("vector_cpu", "CPU / threads")):
+        ratio = new["reacher_vec64"] / new[key]
+        rows.append(
+            (
+                f"Reacher sync 64 / tacitarm vector ({name}), x fewer us",
+                f"{old['reacher_vec64'] / old[key]:.0f}" if old else "-",
+                f"{ratio:.0f}",
+                ">= 100",
+                "met" if ratio >= 100 else "NOT met",
+            )
+        )
+    ratio = new["single"] / new["reacher_single"]
+    rows.append(
+        (
+            "LineReach single / Reacher single",
+            f"{old['single'] / old['reacher_single']:.2f}" if old else "-",
+            f"{ratio:.2f}",
+            "<= 1",
+            "met" if ratio <= 1 else "NOT met",
+        )
+    )
+    return rows
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--lanes", type=int, default=1024)
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--old", type=Path, help="the src folder of an older tree, for old figures")
+    ap.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
-    import gymnasium as gym
-
-    import tacitarm.envs  # registers the ids
-
-    spec = ta.RunSpec.from_dict({"controller": "tacit", "duration_s": 70.0})
-    one = ta.Session(spec, threads=1)
-    one.advance(10)
-    call0 = best(lambda: one.advance(0), 20000, args.repeat)
-    call10 = best(lambda: one.advance(10), 20000, args.repeat)
-    whole = ta.simulate_batch([spec], threads=1)  # warm
-    t0 = time.perf_counter()
-    for _ in range(args.repeat):
-        whole = ta.simulate_batch([spec], threads=1)
-    per_step = (time.perf_counter() - t0) / args.repeat / 70000
-    del whole
-
-    venv = tacitarm.envs.ReachVectorEnv(num_envs=args.lanes, threads=args.threads)
-    venv.reset(seed=0)
-    zeros = np.zeros((args.lanes, 3))
-    venv.step(zeros)
-    vec = best(lambda: venv.step(zeros), 200, args.repeat) / args.lanes
-
-    env = gym.make("tacitarm/LineReach-v0")
-    env.reset(seed=0)
-    act = np.zeros(3)
-
-    def single():
-        _, _, te, tr, _ = env.step(act)
-        if te or tr:
-            env.reset()
-
-    single_s = best(single, 5000, args.repeat)
-    r_single, r_vec, why = reacher(args.repeat)
-
-    rows = [
-        ("machine", f"{os.cpu_count()} CPUs, {args.threads} threads"),
-        ("Session.advance(0), one lane", f"{call0 * 1e6:.2f} us"),
-        ("Session.advance(10), one lane", f"{call10 * 1e6:.2f} us"),
-        ("10 steps of a whole 70 s run", f"{10 * per_step * 1e6:.2f} us"),
-        ("overhead of a control interval", f"{(call10 - 10 * per_step) * 1e6:.2f} us"),
-        (f"vector env, {args.lanes} lanes, per env-step", f"{vec * 1e6:.3f} us"),
-        ("LineReach-v0 single env.step", f"{single_s * 1e6:.2f} us"),
-    ]
-    if r_single is None:
-        rows.append(("Reacher-v5", why))
-    else:
-        rows += [
-            ("Reacher-v5 single env.step", f"{r_single * 1e6:.2f} us"),
-            ("Reacher-v5 sync vector of 64, per env-step", f"{r_vec * 1e6:.2f} us"),
-            ("Reacher sync 64 / tacitarm vector (x fewer us)", f"{r_vec / vec:.0f}"),
-            ("LineReach single / Reacher single", f"{single_s / r_single:.2f}"),
-        ]
-    width = max(len(a) for a, _ in rows)
-    print(f"{'measure':<{width}}  value")
-    for a, b in rows:
-        print(f"{a:<{width}}  {b}")
+    if args.measure:
+        print(json.dumps(measure(args.threads, args.lanes)))
+        return
+    new: dict = {}
+    old: dict | None = {} if args.old else None
+    for _ in range(args.rounds):
+        merge(new, run_tree(None, args))
+        if args.old:
+            merge(old, run_tree(args.old.resolve(), args))
+    load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"machine: {os.cpu_count()} cores, load average {load}; {args.rounds} rounds")
+    rows = [("measure", "old" if old else "", "new", "goal", ""), *table(new, old, args)]
+    widths = [max(len(r[i]) for r in rows) for i in range(5)]
+    for r in rows:
+        print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())
 
 
 if __name__ == "__main__":

@@ -195,3 +195,51 @@ def test_a_lane_being_reset_ignores_its_action_and_info_has_masks():
     obs, reward, terminated, _, info = venv.step(0.1 * obs[:, :3])
     assert info["autoreset"].tolist() == [True, False] and reward[0] == 0.0
     assert np.all(np.isfinite(obs))
+
+
+def test_the_info_of_a_vector_lane_is_the_info_of_a_single_env():
+    """Every number the single env reports (on Python floats) is the vector lane's (compiled)."""
+    lanes, count = 2, 60
+    opts = {"episode_s": 2.0, "motor_noise": 0.02, "max_torque": [1.0, 2.0, 0.5]}
+    venv = ReachVectorEnv(num_envs=lanes, **opts)
+    venv.reset(seed=4)
+    acts = actions(2, count, lanes, scale=3.0)
+    vinfo = [venv.step(a)[4] for a in acts]
+    assert any(i["action_clipped"].any() for i in vinfo)
+    for lane in range(lanes):
+        env = ReachEnv(**opts)
+        env.reset(seed=4 + lane)
+        for k, a in enumerate(acts):
+            _, _, terminated, truncated, info = env.step(a[lane])
+            for key, value in info.items():
+                if key == "action_applied":
+                    assert isinstance(value, np.ndarray) and value.dtype == np.float64
+                    continue
+                assert type(value) in (float, bool), key
+                assert value == vinfo[k][key][lane], (lane, k, key)
+            if terminated or truncated:  # the vector lane resets at the next step
+                break
+
+
+def test_huge_finite_actions_are_clipped_not_refused():
+    env = ReachEnv(max_torque=2.0)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.array([1e308, 1e308, -1e308]))
+    assert info["action_clipped"] and info["action_applied"].tolist() == [2.0, 2.0, -2.0]
+    venv = ReachVectorEnv(num_envs=2, max_torque=2.0)
+    venv.reset(seed=0)
+    _, _, _, _, info = venv.step(np.full((2, 3), 1e308))
+    assert info["action_clipped"].tolist() == [True, True]
+
+
+def test_a_vector_action_that_is_not_finite_names_its_lane():
+    venv = ReachVectorEnv(num_envs=3)
+    venv.reset(seed=0)
+    bad = np.zeros((3, 3))
+    bad[2, 1] = np.inf
+    with pytest.raises(ParameterError, match=r"finite torques .* lane 2, joint 1"):
+        venv.step(bad)
+    with pytest.raises(ParameterError, match="real joint torques"):
+        venv.step(np.full((3, 3), "a"))
+    obs, *_ = venv.step(np.zeros((3, 3)).tolist())  # a list of lists is taken
+    assert obs.shape == (3, 12) and obs.flags.writeable

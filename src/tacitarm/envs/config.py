@@ -10,6 +10,7 @@ the same bits).
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -17,10 +18,27 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
+from tacitarm.envs import _kernels
 from tacitarm.simulation.session import Session, SessionStep
 from tacitarm.spec.runspec import RunSpec
 
 __all__ = ["ACTION_MODES", "CENTRE_OUT_TASK", "ReachConfig", "ReachCore"]
+
+_F64 = np.dtype(np.float64)
+
+#: The info's float entries, in order (rows of :data:`tacitarm.envs._kernels.FLOAT_ROWS`).
+_INFO_FLOATS = (
+    "t_s",
+    "error_rms_m",
+    "error_sq_integral_m2s",
+    "energy_j",
+    "energy_fb_j",
+    "energy_ff_j",
+    "energy_agent_j",
+)
+
+#: The status code of a running lane (:attr:`tacitarm.SessionStep.status`).
+_RUNNING = 0
 
 ACTION_MODES = ("torque", "residual")
 
@@ -209,6 +227,12 @@ class ReachCore:
             )
         self.max_torque = bound.copy()
         self.obs_size = 2 * self.n + 6
+        self._low = -self.max_torque
+        self._high = self.max_torque.tolist()
+        self._bound = min(self._high)
+        self._one = (self.n,)
+        self._last_step = self.max_actions * self.steps_per_action
+        self._no_lanes = np.zeros(self.session.n_lanes, dtype=bool)
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds of one observation: none (angles are not wrapped; speeds stop at max_speed)."""
@@ -216,61 +240,131 @@ class ReachCore:
         return -high, high
 
     def check_actions(
-        self, action: Any, shape: tuple[int, ...], ignore: np.ndarray | None = None
+        self, action: Any, ignore: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """The action as float64 of ``shape``, clipped to the bounds, and where it was clipped.
+        """The actions of every lane, (N, n) float64 clipped to the bounds, and where clipped.
 
         Rows in ``ignore`` (lanes being reset, whose action is not used) are
-        taken as zero before the checks.
+        taken as zero before the checks. One compiled pass
+        (:func:`tacitarm.envs._kernels.clip_actions`).
         """
-        try:
-            raw = np.asarray(action)
-            if raw.dtype.kind not in "fiu":
-                raise TypeError(raw.dtype)
-            arr = raw.astype(np.float64)
-        except (TypeError, ValueError):
+        shape = (self.session.n_lanes, self.n)
+        arr = np.ascontiguousarray(self._as_float(action, shape))
+        torque = np.empty(shape)
+        clipped = np.empty(shape[0], dtype=bool)
+        skip = ignore is not None and bool(ignore.any())
+        where = ignore if skip else self._no_lanes
+        bad = _kernels.clip_actions(arr, where, skip, self.max_torque, torque, clipped)
+        if bad >= 0:
+            lane, joint = divmod(int(bad), self.n)
             raise v.ParameterError(
-                f"action must be real joint torques [N m] of shape {shape}, got {action!r:.80}"
-            ) from None
+                f"action must be finite torques [N m], got {arr[lane, joint]!r} for lane "
+                f"{lane}, joint {joint}"
+            )
+        return torque, clipped
+
+    def _as_float(self, action: Any, shape: tuple[int, ...]) -> np.ndarray:
+        """The action as float64 of ``shape``, not yet checked or clipped (itself if it is)."""
+        arr = action
+        if type(arr) is not np.ndarray or arr.dtype != _F64:
+            try:
+                raw = np.asarray(action)
+                if raw.dtype.kind not in "fiu":
+                    raise TypeError(raw.dtype)
+                arr = raw.astype(np.float64)
+            except (TypeError, ValueError):
+                raise v.ParameterError(
+                    f"action must be real joint torques [N m] of shape {shape}, got {action!r:.80}"
+                ) from None
         if arr.shape != shape:
             raise v.ParameterError(
                 f"action must be joint torques [N m] of shape {shape}, got shape {arr.shape}"
             )
-        if ignore is not None and ignore.any():
-            arr[ignore] = 0.0
-        if not np.all(np.isfinite(arr)):
-            raise v.ParameterError(
-                f"action must be finite torques [N m], got {arr.tolist()!r:.120}"
-            )
-        clipped = np.clip(arr, -self.max_torque, self.max_torque)
-        where = np.any(clipped != arr, axis=-1)
-        return clipped, where
+        return arr
 
-    def reward(self, step: SessionStep) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """Rewards and the info of one interval (arrays over the lanes)."""
-        w = step.window
-        wdt = w * self.dt  # the interval's integrals: error [m^2 s], energies [J]
-        reward = -(self.config.error_weight * wdt[:, 1] + self.config.energy_weight * wdt[:, 2])
+    def one_action(self, action: Any) -> tuple[np.ndarray, bool]:
+        """One lane's action: checked, clipped (a new float64 array), and whether it was clipped.
+
+        The same checks and numbers as :meth:`check_actions`, on Python floats
+        (a few joints: a call to numpy or numba would cost more than these).
+        """
+        if type(action) is np.ndarray and action.dtype == _F64 and action.shape == self._one:
+            vals = action.tolist()
+        else:
+            vals = self._as_float(action, self._one).tolist()  # raises on bad input
+        if not math.isfinite(sum(vals)) and not all(map(math.isfinite, vals)):
+            raise v.ParameterError(f"action must be finite torques [N m], got {vals!r:.120}")
+        clipped = False
+        for i, (x, hi) in enumerate(zip(vals, self._high, strict=True)):
+            if x > hi:
+                vals[i], clipped = hi, True
+            elif x < -hi:
+                vals[i], clipped = -hi, True
+        return np.array(vals), clipped
+
+    def step_one(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        """One control interval of a single environment (lane 0): Gymnasium's step tuple.
+
+        The numbers of :meth:`interval` for one lane, as Python floats (the
+        same operations in the same order: the same bits). Termination: the
+        run diverged, or its RMS error over the interval is not at most
+        ``max_error_m`` (NaN included); truncation: the episode's length.
+        """
+        applied, clipped = self.one_action(action)
+        step = self.session.advance(self.steps_per_action, applied, copy=False)
+        cnt, err, work, work_fb, work_ff, work_ext = step.window[0].tolist()
+        code, steps, _joint = step.status[0].tolist()
+        dt, cfg = self.dt, self.config
+        err_dt, work_dt = err * dt, work * dt
+        rms = math.sqrt(err / max(cnt, 1.0))
+        ok = code == _RUNNING
+        terminated = not ok or not rms <= cfg.max_error_m
+        truncated = not terminated and steps >= self._last_step
         info = {
-            "t_s": step.t,
-            "error_rms_m": np.sqrt(w[:, 1] / np.maximum(w[:, 0], 1.0)),
-            "error_sq_integral_m2s": wdt[:, 1],
-            "energy_j": wdt[:, 2],
-            "energy_fb_j": wdt[:, 3],
-            "energy_ff_j": wdt[:, 4],
-            "energy_agent_j": wdt[:, 5],
-            "ok": step.ok,
+            "t_s": steps * dt,
+            "error_rms_m": rms,
+            "error_sq_integral_m2s": err_dt,
+            "energy_j": work_dt,
+            "energy_fb_j": work_fb * dt,
+            "energy_ff_j": work_ff * dt,
+            "energy_agent_j": work_ext * dt,
+            "ok": ok,
+            "action_clipped": clipped,
+            "action_applied": applied,
         }
-        return reward, info
+        reward = -(cfg.error_weight * err_dt + cfg.energy_weight * work_dt)
+        return step.observation[0].copy(), reward, terminated, truncated, info
 
-    def ended(
-        self, step: SessionStep, info: Mapping[str, np.ndarray]
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(terminated, truncated) per lane after an interval."""
-        rms = info["error_rms_m"]
-        terminated = ~step.ok | ~np.isfinite(rms) | (rms > self.config.max_error_m)
-        truncated = ~terminated & (self.session.steps >= self.max_actions * self.steps_per_action)
-        return terminated, truncated
+    def interval(
+        self, step: SessionStep, was_reset: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool, dict[str, np.ndarray]]:
+        """Every lane's numbers after an interval, in one compiled pass.
+
+        Returns the rewards, terminated, truncated, ended (either), whether any
+        lane ended, and the info's arrays: the numbers of :meth:`step_one` for
+        each lane (:func:`tacitarm.envs._kernels.interval`). A lane in
+        ``was_reset`` was reset at this step: reward 0, not ended.
+        """
+        lanes = self.session.n_lanes
+        floats = np.empty((len(_kernels.FLOAT_ROWS), lanes))
+        flags = np.empty((4, lanes), dtype=bool)
+        cfg = self.config
+        any_end = _kernels.interval(
+            step.window,
+            step.status,
+            self.dt,
+            float(cfg.error_weight),
+            float(cfg.energy_weight),
+            float(cfg.max_error_m),
+            self._last_step,
+            was_reset,
+            floats,
+            flags,
+        )
+        rows = dict(zip(_kernels.FLOAT_ROWS, floats, strict=True))
+        info = {key: rows[key] for key in _INFO_FLOATS}
+        info["ok"] = flags[0]
+        return rows["reward"], flags[1], flags[2], flags[3], bool(any_end), info
 
     @staticmethod
     def noise_seed(rng: np.random.Generator) -> int:

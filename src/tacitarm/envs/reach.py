@@ -78,23 +78,10 @@ class ReachEnv(gym.Env):
             raise ClosedEnvironmentError("step on a closed environment")
         if self._needs_reset:
             raise ResetNeeded("call reset() before step() (and after an episode ends)")
-        core = self._core
-        torque, clipped = core.check_actions(action, (core.n,))
-        step = core.session.advance(core.steps_per_action, torque)
-        reward, info = core.reward(step)
-        terminated, truncated = core.ended(step, info)
-        out: dict[str, Any] = {k: a[0].item() for k, a in info.items()}
-        out["action_clipped"] = bool(clipped)
-        out["action_applied"] = torque.copy()
-        if terminated[0] or truncated[0]:
+        out = self._core.step_one(action)
+        if out[2] or out[3]:
             self._needs_reset = True
-        return (
-            step.observation[0],
-            float(reward[0]),
-            bool(terminated[0]),
-            bool(truncated[0]),
-            out,
-        )
+        return out
 
     def close(self) -> None:
         """Release the session; a later reset or step raises."""

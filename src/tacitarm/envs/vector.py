@@ -56,6 +56,7 @@ class ReachVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self._rngs: list[np.random.Generator] = [seeding.np_random()[0] for _ in range(num_envs)]
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._again = False  # whether any lane is reset at the next step
         self._started = False
         self._closed = False
 
@@ -76,7 +77,8 @@ class ReachVectorEnv(VectorEnv):
             self._rngs = [seeding.np_random(int(s))[0] for s in seeds]
         noise = [self._core.noise_seed(r) for r in self._rngs]
         obs = self._core.session.reset(seed=noise)
-        self._autoreset[:] = False
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._again = False
         self._started = True
         return obs, {"t_s": np.zeros(self.num_envs)}
 
@@ -86,30 +88,25 @@ class ReachVectorEnv(VectorEnv):
             raise ClosedEnvironmentError("step on a closed environment")
         if not self._started:
             raise ResetNeeded("call reset() before step()")
-        core = self._core
+        core, again, was_reset = self._core, self._again, self._autoreset
         # a lane being reset ignores its action (it may be built from a diverged observation)
-        torque, clipped = core.check_actions(
-            actions, (self.num_envs, core.n), ignore=self._autoreset
-        )
-        again = np.flatnonzero(self._autoreset)
-        if again.size:
-            core.session.reset(again, seed=[core.noise_seed(self._rngs[i]) for i in again])
-            going = np.flatnonzero(~self._autoreset)
-            step = core.session.advance(core.steps_per_action, torque, lanes=going)
+        torque, clipped = core.check_actions(actions, ignore=was_reset if again else None)
+        if again:
+            lanes = np.flatnonzero(was_reset)
+            seeds = [core.noise_seed(self._rngs[i]) for i in lanes]
+            # the advance of the others computes their observation (one compiled call, not two)
+            core.session.reset(lanes, seed=seeds, observe=False)
+            going = np.flatnonzero(~was_reset)
+            step = core.session.advance(core.steps_per_action, torque, lanes=going, copy=False)
         else:
-            step = core.session.advance(core.steps_per_action, torque)
-        reward, info = core.reward(step)
-        terminated, truncated = core.ended(step, info)
-        if again.size:
-            reward[again] = 0.0
-            terminated[again] = False
-            truncated[again] = False
-        self._autoreset = terminated | truncated
+            step = core.session.advance(core.steps_per_action, torque, copy=False)
+        reward, terminated, truncated, ended, self._again, info = core.interval(step, was_reset)
+        self._autoreset = ended
         info["action_clipped"] = clipped
-        info["autoreset"] = np.isin(np.arange(self.num_envs), again)
+        info["autoreset"] = was_reset
         every = np.ones(self.num_envs, dtype=bool)  # Gymnasium's masks: each key for every lane
         info |= {f"_{key}": every for key in list(info)}
-        return step.observation, reward, terminated, truncated, info
+        return step.observation.copy(), reward, terminated, truncated, info
 
     def close_extras(self, **kwargs: Any) -> None:
         """Release the session; a later reset or step raises."""

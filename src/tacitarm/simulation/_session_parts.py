@@ -7,10 +7,12 @@ given.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from numba import njit
 
 from tacitarm import _validation as v
 from tacitarm.simulation import _loopparts
@@ -24,6 +26,8 @@ OBSERVATION_FIELDS = (
     ("target", 2, "m"),
     ("target_velocity", 2, "m/s"),
 )
+
+_F64 = np.dtype(np.float64)
 
 #: The status code of a lane that sits out one call of :meth:`Session.advance`.
 _HELD = 99
@@ -93,6 +97,71 @@ class SessionStep:
 
     def __repr__(self) -> str:
         return f"SessionStep(t={self.t!r}, ok={self.ok!r})"
+
+
+def all_finite(arr: np.ndarray) -> bool:
+    """Whether every element of a float64 array is finite (fast for a few elements).
+
+    A small array is summed as Python floats: a NaN or an infinity makes the
+    sum non-finite, and only a sum that overflows (finite elements near
+    1e308) needs the exact check.
+    """
+    if arr.size <= 16 and math.isfinite(sum(arr.ravel().tolist())):
+        return True
+    return bool(np.isfinite(arr).all())
+
+
+@njit(cache=True, nogil=True)
+def copy_finite(src, dst):  # pragma: no cover - compiled
+    """Copy ``src`` into ``dst`` (both (N, n)) until an element is not finite; whether none was.
+
+    One compiled pass: numpy's ``isfinite(...).all()`` runs AVX-512 code, after
+    which a Xeon with AVX-512 (the project's 2-core machine) ran the session's
+    loop about a quarter slower for a millisecond or more (see
+    :mod:`tacitarm.envs._kernels`).
+    """
+    lanes, n = src.shape
+    for b in range(lanes):
+        for i in range(n):
+            x = src[b, i]
+            if not math.isfinite(x):
+                return False
+            dst[b, i] = x
+    return True
+
+
+def load_torque(torque: Any, ext: np.ndarray) -> None:
+    """Check an external torque [N m] of shape (n,) or (N, n) and copy it into ``ext`` (N, n).
+
+    A torque that is not finite is refused (``ext`` may then hold part of it).
+    """
+    arr = torque
+    lanes, n = ext.shape
+    if type(arr) is not np.ndarray or arr.dtype != _F64:
+        try:
+            arr = np.asarray(torque, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise v.ParameterError(
+                f"torque [N m] must be numbers of shape ({n},) or ({lanes}, {n}), "
+                f"got {torque!r:.80}"
+            ) from None
+    if arr.shape != ext.shape and arr.shape != (n,):
+        raise v.ParameterError(
+            f"torque [N m] must have shape ({n},) or ({lanes}, {n}), got {arr.shape}"
+        )
+    if arr.ndim == 1 or arr.size <= 16:  # a few numbers: Python floats are quicker
+        if not all_finite(arr):
+            raise v.ParameterError(f"torque [N m] must be finite, got {arr.tolist()!r:.120}")
+        ext[...] = arr
+    elif not copy_finite(np.ascontiguousarray(arr), ext):
+        raise v.ParameterError(f"torque [N m] must be finite, got {arr.tolist()!r:.120}")
+
+
+def _read_only(arr: np.ndarray) -> np.ndarray:
+    """A read-only view of ``arr`` (which stays writable itself)."""
+    view = arr.view()
+    view.flags.writeable = False
+    return view
 
 
 def _as_runs(runs: Any) -> list[Run]:

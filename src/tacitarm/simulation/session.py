@@ -43,7 +43,9 @@ from tacitarm.simulation._session_parts import (
     _as_runs,
     _lanes_of,
     _names,
+    _read_only,
     check_restored,
+    load_torque,
 )
 from tacitarm.simulation._template import WINDOW_SLOTS, cycle_state_size
 from tacitarm.simulation.batch import BatchResult, collect
@@ -175,6 +177,7 @@ class Session:
             self._rec_task = np.empty((B, 2, 0, 2))
         self._horizon = N if mode in ("full", "every") else None
         self._ext = np.zeros((B, n))
+        self._ext_set = False  # whether _ext may hold a torque other than zero
         self._win = np.zeros((B, len(WINDOW_SLOTS)))
         self._obs = np.zeros((B, 2 * n + 6))
         counts = part_counts(first)
@@ -198,6 +201,10 @@ class Session:
         # one object that refers to every array above (written in place from here on)
         self._S = make_state(*self._args(0)[1:])
         self._fast = None
+        # what advance(..., copy=False) returns: read-only views of the live arrays
+        self._live = SessionStep(
+            *(_read_only(a) for a in (self._status, self._obs, self._win)), self.dt
+        )
         self.reset()
 
     # -- what the session is -----------------------------------------------------------
@@ -235,7 +242,8 @@ class Session:
         seed: int | Sequence[int] | None = None,
         q0: Any = None,
         qd0: Any = None,
-    ) -> np.ndarray:
+        observe: bool = True,
+    ) -> np.ndarray | None:
         """Start lanes afresh at step 0: plant, controller, task, delay, noise, sums.
 
         Parameters
@@ -250,11 +258,16 @@ class Session:
             default: each run's own.
         qd0 : array_like, shape (n,) or (k, n), optional
             Start joint velocities [rad/s]; default: each run's own.
+        observe : bool
+            If False, the observation is not computed now (a compiled call
+            over every lane): the next :meth:`advance` computes it for every
+            lane, advanced or not, and :meth:`observation` is stale until then.
 
         Returns
         -------
-        ndarray, shape (N, 2 n + 6)
-            The observation of every lane (see :class:`SessionStep`).
+        ndarray, shape (N, 2 n + 6), or None
+            The observation of every lane (see :class:`SessionStep`); None if
+            not ``observe``.
         """
         idx = _lanes_of(lanes, self.n_lanes)
         k, n = idx.shape[0], self.n_joints
@@ -288,10 +301,14 @@ class Session:
             for i, lane in enumerate(idx):
                 self._prepared[lane].engine.reset(q[i], qd[i])
         del n
+        if not observe:
+            return None
         self._call(0)
         return self._obs.copy()
 
-    def advance(self, n_steps: int, torque: Any = None, *, lanes: Any = None) -> SessionStep:
+    def advance(
+        self, n_steps: int, torque: Any = None, *, lanes: Any = None, copy: bool = True
+    ) -> SessionStep:
         """Advance the running lanes by ``n_steps`` steps.
 
         Parameters
@@ -305,6 +322,11 @@ class Session:
         lanes : int or sequence of int, optional
             Advance only these lanes (default: all); the others keep their
             step and state (their interval sums are zero).
+        copy : bool
+            If True (default) the step holds copies; if False it holds the
+            session's own arrays, read-only views that the next call of
+            :meth:`advance`, :meth:`reset` or :meth:`set_state` overwrites
+            (a loop that reads each step at once saves the copies).
 
         Returns
         -------
@@ -317,17 +339,20 @@ class Session:
             If ``n_steps`` or ``torque`` is malformed, or a record would pass
             its run's duration.
         """
-        if (
-            isinstance(n_steps, bool)
-            or not isinstance(n_steps, (int, np.integer))
-            or not 0 <= n_steps <= MAX_STEPS
-        ):
-            raise v.ParameterError(
-                f"n_steps must be an integer in [0, {MAX_STEPS:.0e}], got {n_steps!r}"
-            )
-        n_steps = int(n_steps)
+        if type(n_steps) is not int or not 0 <= n_steps <= MAX_STEPS:  # the common case first
+            if (
+                isinstance(n_steps, bool)
+                or not isinstance(n_steps, (int, np.integer))
+                or not 0 <= n_steps <= MAX_STEPS
+            ):
+                raise v.ParameterError(
+                    f"n_steps must be an integer in [0, {MAX_STEPS:.0e}], got {n_steps!r}"
+                )
+            n_steps = int(n_steps)
         if torque is None:
-            self._ext.fill(0.0)
+            if self._ext_set:
+                self._ext.fill(0.0)
+                self._ext_set = False
         else:
             self._set_torque(torque)
         idx = None if lanes is None else _lanes_of(lanes, self.n_lanes)
@@ -351,24 +376,13 @@ class Session:
                 self._call(n_steps)
             finally:
                 self._status[held, 0] = _loopparts.OK
-        return SessionStep(self._status.copy(), self._obs.copy(), self._win.copy(), self.dt)
+        if copy:
+            return SessionStep(self._status.copy(), self._obs.copy(), self._win.copy(), self.dt)
+        return self._live
 
     def _set_torque(self, torque: Any) -> None:
-        try:
-            arr = np.asarray(torque, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise v.ParameterError(
-                f"torque [N m] must be numbers of shape ({self.n_joints},) or "
-                f"({self.n_lanes}, {self.n_joints}), got {torque!r:.80}"
-            ) from None
-        if arr.shape not in ((self.n_joints,), (self.n_lanes, self.n_joints)):
-            raise v.ParameterError(
-                f"torque [N m] must have shape ({self.n_joints},) or "
-                f"({self.n_lanes}, {self.n_joints}), got {arr.shape}"
-            )
-        if not np.all(np.isfinite(arr)):
-            raise v.ParameterError(f"torque [N m] must be finite, got {arr.tolist()!r:.120}")
-        self._ext[...] = arr
+        self._ext_set = True  # (a refused torque may have been copied in part)
+        load_torque(torque, self._ext)
 
     def _rows(self, what: str, value: Any, k: int) -> np.ndarray:
         n = self.n_joints
