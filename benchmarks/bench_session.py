@@ -1,6 +1,7 @@
 """Benchmark of the step-wise session and the Gymnasium environments, beside Reacher-v5 (issue 23).
 
     python benchmarks/bench_session.py [--threads 2] [--lanes 1024] [--rounds 3] [--old SRC]
+                                       [--no-passive]
 
 Each round runs one measuring process per tree (this one, then ``--old``'s
 ``src`` folder if given, e.g. a ``git worktree`` of an older commit),
@@ -16,7 +17,8 @@ the rounds of the best of a few timings in each. Figures:
   (wall time of a call on ``--threads`` threads, divided by N), and the CPU
   time of a call on one thread divided by N and by ``--threads`` (what as
   many free cores would give at perfect scaling: on a loaded machine the
-  wall time waits for a core);
+  wall time waits for a core); and the CPU time an autoreset adds for each
+  lane it resets;
 * a single ``tacitarm/LineReach-v0`` step (a Python env, 10 physics steps,
   through ``gymnasium.make``'s wrappers);
 * Gymnasium's own ``Reacher-v5`` (MuJoCo, 2 physics steps an env-step): a
@@ -25,7 +27,12 @@ the rounds of the best of a few timings in each. Figures:
   installed, measured in the same processes.
 
 The table gives each goal of the issue beside its figure and says whether
-the new figure meets it.
+the new figure meets it. On a shared machine whose cores are busy, numba's
+OpenMP threads spin while they wait (libgomp's default), taking the core
+that the other thread needs: the wall time of a parallel call is then
+several times its CPU time. A last row times the vector env in a process
+with ``OMP_WAIT_POLICY=PASSIVE`` (a setting of the user's environment, not of
+tacitarm) to show it.
 """
 
 from __future__ import annotations
@@ -39,6 +46,7 @@ import time
 import warnings
 from pathlib import Path
 
+import numba
 import numpy as np
 
 
@@ -82,6 +90,24 @@ def reacher() -> dict[str, float]:
     }
 
 
+def launch(threads: int, lanes: int) -> float:
+    """Seconds of one call of a parallel numba loop that does next to nothing (N adds)."""
+
+    @numba.njit(parallel=True, nogil=True)
+    def touch(a):
+        for i in numba.prange(a.shape[0]):
+            a[i] += 1.0
+
+    a = np.zeros(lanes)
+    old = numba.get_num_threads()
+    numba.set_num_threads(threads)
+    try:
+        touch(a)
+        return best(lambda: touch(a), 50)
+    finally:
+        numba.set_num_threads(old)
+
+
 def measure(threads: int, lanes: int) -> dict[str, float]:
     """Every figure of the table for the tacitarm this process imports [s]."""
     import gymnasium as gym
@@ -116,6 +142,22 @@ def measure(threads: int, lanes: int) -> dict[str, float]:
     serial.step(zeros)
     out["vector_cpu"] = best(lambda: serial.step(zeros), 50, clock=time.thread_time) / lanes
     out["vector_cpu"] /= threads
+    # every lane ends at every step (an error of 1e-12 m is always passed): every other
+    # step resets every lane; two steps less two plain ones is the cost of an autoreset
+    ends = tacitarm.envs.ReachVectorEnv(num_envs=lanes, threads=1, max_error_m=1e-12)
+    ends.reset(seed=0)
+    ends.step(zeros)
+
+    def two(env):
+        env.step(zeros)
+        env.step(zeros)
+
+    pair = best(lambda: two(ends), 10, clock=time.thread_time)
+    plain = best(lambda: two(serial), 10, clock=time.thread_time)
+    out["autoreset_cpu"] = (pair - plain) / lanes
+
+    out["launch"] = launch(threads, lanes)
+    out["layer"] = numba.threading_layer()
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -128,9 +170,12 @@ def measure(threads: int, lanes: int) -> dict[str, float]:
     return out
 
 
-def run_tree(src: Path | None, args) -> dict[str, float]:
-    """:func:`measure` in a fresh process importing tacitarm from ``src`` (None: as installed)."""
-    env = dict(os.environ)
+def run_tree(src: Path | None, args, extra: dict[str, str] | None = None) -> dict[str, float]:
+    """:func:`measure` in a fresh process importing tacitarm from ``src`` (None: as installed).
+
+    ``extra`` adds to the process's environment variables.
+    """
+    env = dict(os.environ) | (extra or {})
     if src is not None:
         env["PYTHONPATH"] = str(src)
         # the same loops compile to the same files: share this tree's compiled cache
@@ -204,6 +249,24 @@ def table(new: dict, old: dict | None, args) -> list[tuple[str, ...]]:
             met,
         )
     )
+    rows.append(
+        (
+            f"  numba parallel call of an empty loop, {args.threads} threads (not per env-step)",
+            fig(old, "launch"),
+            fig(new, "launch"),
+            "",
+            "",
+        )
+    )
+    rows.append(
+        (
+            "  autoreset of a lane, CPU (one thread)",
+            fig(old, "autoreset_cpu"),
+            fig(new, "autoreset_cpu"),
+            "",
+            "",
+        )
+    )
     rows.append(("LineReach-v0 single env.step", fig(old, "single"), fig(new, "single"), "", ""))
     if "reacher_single" not in new:
         rows.append(
@@ -256,6 +319,12 @@ def main() -> None:
     ap.add_argument("--lanes", type=int, default=1024)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--old", type=Path, help="the src folder of an older tree, for old figures")
+    ap.add_argument(
+        "--passive",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="also time the vector env with OMP_WAIT_POLICY=PASSIVE (default: yes)",
+    )
     ap.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.measure:
@@ -263,13 +332,31 @@ def main() -> None:
         return
     new: dict = {}
     old: dict | None = {} if args.old else None
+    passive: dict = {}
     for _ in range(args.rounds):
         merge(new, run_tree(None, args))
         if args.old:
             merge(old, run_tree(args.old.resolve(), args))
+        if args.passive:
+            merge(passive, run_tree(None, args, {"OMP_WAIT_POLICY": "PASSIVE"}))
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
-    print(f"machine: {os.cpu_count()} cores, load average {load}; {args.rounds} rounds")
+    layer = new.get("layer", "?")
+    print(
+        f"machine: {os.cpu_count()} cores, load average {load}; {args.rounds} rounds; "
+        f"numba threading layer {layer}"
+    )
     rows = [("measure", "old" if old else "", "new", "goal", ""), *table(new, old, args)]
+    if passive:
+        met = "met" if passive["vector_wall"] <= 0.4e-6 else "NOT met"
+        rows.append(
+            (
+                f"vector env, {args.threads} threads, wall, OMP_WAIT_POLICY=PASSIVE",
+                "",
+                f"{passive['vector_wall'] * 1e6:.3f} us",
+                "<= 0.4 us",
+                met,
+            )
+        )
     widths = [max(len(r[i]) for r in rows) for i in range(5)]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())

@@ -60,10 +60,14 @@ def test_a_seeded_reset_gives_the_same_bits_here_and_in_another_process():
     assert out.stdout.strip() == first
 
 
-def test_vector_lanes_equal_single_envs_bit_for_bit_with_autoreset():
+@pytest.mark.parametrize(
+    "opts",
+    [{"episode_s": 2.0, "motor_noise": 0.03, "delay_s": 0.02}, {"episode_s": 2.0}],
+    ids=["noise-delay", "plain"],
+)
+def test_vector_lanes_equal_single_envs_bit_for_bit_with_autoreset(opts):
     """Lane i of the native vector env is the single env seeded seed + i, autoreset included."""
     lanes, count = 3, 230
-    opts = {"episode_s": 2.0, "motor_noise": 0.03, "delay_s": 0.02}
     venv = gym.make_vec(
         "tacitarm/LineReach-v0",
         num_envs=lanes,

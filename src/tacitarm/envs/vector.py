@@ -75,8 +75,7 @@ class ReachVectorEnv(VectorEnv):
                     f"seed must be an int or {self.num_envs} ints, got {len(seeds)}"
                 )
             self._rngs = [seeding.np_random(int(s))[0] for s in seeds]
-        noise = [self._core.noise_seed(r) for r in self._rngs]
-        obs = self._core.session.reset(seed=noise)
+        obs = self._core.session.reset(seed=self._noise_seeds(range(self.num_envs)))
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._again = False
         self._started = True
@@ -93,9 +92,8 @@ class ReachVectorEnv(VectorEnv):
         torque, clipped = core.check_actions(actions, ignore=was_reset if again else None)
         if again:
             lanes = np.flatnonzero(was_reset)
-            seeds = [core.noise_seed(self._rngs[i]) for i in lanes]
             # the advance of the others computes their observation (one compiled call, not two)
-            core.session.reset(lanes, seed=seeds, observe=False)
+            core.session.reset(lanes, seed=self._noise_seeds(lanes.tolist()), observe=False)
             going = np.flatnonzero(~was_reset)
             step = core.session.advance(core.steps_per_action, torque, lanes=going, copy=False)
         else:
@@ -107,6 +105,16 @@ class ReachVectorEnv(VectorEnv):
         every = np.ones(self.num_envs, dtype=bool)  # Gymnasium's masks: each key for every lane
         info |= {f"_{key}": every for key in list(info)}
         return step.observation.copy(), reward, terminated, truncated, info
+
+    def _noise_seeds(self, lanes) -> list[int] | None:
+        """The motor-noise seeds of ``lanes``, drawn from their generators; None without noise.
+
+        Without motor noise a lane's seed is never read: its generator is not
+        drawn from (the bits are those of a single environment all the same).
+        """
+        if not self._core.config.motor_noise:
+            return None
+        return [self._core.noise_seed(self._rngs[i]) for i in lanes]
 
     def close_extras(self, **kwargs: Any) -> None:
         """Release the session; a later reset or step raises."""

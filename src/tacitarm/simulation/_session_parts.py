@@ -130,12 +130,18 @@ def copy_finite(src, dst):  # pragma: no cover - compiled
     return True
 
 
-def load_torque(torque: Any, ext: np.ndarray) -> None:
+def load_torque(torque: Any, ext: np.ndarray, row: tuple[int]) -> None:
     """Check an external torque [N m] of shape (n,) or (N, n) and copy it into ``ext`` (N, n).
 
-    A torque that is not finite is refused (``ext`` may then hold part of it).
+    ``row`` is ``(n,)``. A torque that is not finite is refused (``ext`` may
+    then hold part of it).
     """
     arr = torque
+    if type(arr) is np.ndarray and arr.dtype == _F64 and arr.shape == row:  # the common case
+        if math.isfinite(sum(arr.tolist())) or all_finite(arr):
+            ext[...] = arr
+            return
+        raise v.ParameterError(f"torque [N m] must be finite, got {arr.tolist()!r:.120}")
     lanes, n = ext.shape
     if type(arr) is not np.ndarray or arr.dtype != _F64:
         try:
@@ -145,7 +151,7 @@ def load_torque(torque: Any, ext: np.ndarray) -> None:
                 f"torque [N m] must be numbers of shape ({n},) or ({lanes}, {n}), "
                 f"got {torque!r:.80}"
             ) from None
-    if arr.shape != ext.shape and arr.shape != (n,):
+    if arr.shape != ext.shape and arr.shape != row:
         raise v.ParameterError(
             f"torque [N m] must have shape ({n},) or ({lanes}, {n}), got {arr.shape}"
         )

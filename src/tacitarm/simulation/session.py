@@ -178,12 +178,14 @@ class Session:
         self._horizon = N if mode in ("full", "every") else None
         self._ext = np.zeros((B, n))
         self._ext_set = False  # whether _ext may hold a torque other than zero
+        self._row = (n,)
         self._win = np.zeros((B, len(WINDOW_SLOTS)))
         self._obs = np.zeros((B, 2 * n + 6))
         counts = part_counts(first)
         want = numba.get_num_threads() if self._threads is None else self._threads
         # a loop of one lane runs on the calling thread: numba's thread count is not touched
         self._parallel = bool(B > 1 and want > 1)
+        self._pin = self._parallel and self._threads is not None  # set numba's threads a call
         self._entry, make_state = _codegen.loop_entry(
             ek.fn,
             ck.fn,
@@ -274,17 +276,18 @@ class Session:
         q = self._q_start[idx] if q0 is None else self._rows("q0 [rad]", q0, k)
         qd = self._qd_start[idx] if qd0 is None else self._rows("qd0 [rad/s]", qd0, k)
         if seed is None:
-            seeds = self._seeds[idx]
+            seeds = self._seeds[idx].tolist()
         else:
             raw = [seed] * k if np.ndim(seed) == 0 else list(seed)
             if len(raw) != k:
                 raise v.ParameterError(
                     f"seed must be one int or {k} ints (one a lane), got {seed!r}"
                 )
-            checked = [v.integer("seed", s, minimum=0) for s in raw]
-            if any(s > _MAX_SEED for s in checked):
-                raise v.ParameterError(f"seed must be at most 2**63 - 1, got {seed!r:.80}")
-            seeds = np.array(checked, dtype=np.int64)
+            seeds = raw
+            if not all(type(s) is int and 0 <= s <= _MAX_SEED for s in raw):
+                seeds = [v.integer("seed", s, minimum=0) for s in raw]
+                if any(s > _MAX_SEED for s in seeds):
+                    raise v.ParameterError(f"seed must be at most 2**63 - 1, got {seed!r:.80}")
         self._q[idx] = q
         self._qd[idx] = qd
         self._status[idx] = (_loopparts.OK, 0, -1)
@@ -292,8 +295,8 @@ class Session:
             (*self._CS, *self._TS, *self._FS), (*self._CS0, *self._TS0, *self._FS0), strict=True
         ):
             live[idx] = start[idx]
-        for i, lane in enumerate(idx):
-            self._counter[lane] = _loopparts.seed_counter(int(seeds[i]))
+        if k:
+            self._counter[idx] = np.stack([_loopparts.seed_counter(s) for s in seeds])
         self._xs[idx] = 0.0
         self._xs[idx, -1] = -1.0
         self._acc[idx] = 0.0
@@ -382,7 +385,7 @@ class Session:
 
     def _set_torque(self, torque: Any) -> None:
         self._ext_set = True  # (a refused torque may have been copied in part)
-        load_torque(torque, self._ext)
+        load_torque(torque, self._ext, self._row)
 
     def _rows(self, what: str, value: Any, k: int) -> np.ndarray:
         n = self.n_joints
@@ -435,12 +438,11 @@ class Session:
         )
 
     def _call(self, n_steps: int) -> None:
+        if self._fast is not None and not self._pin:
+            self._fast(n_steps, self._S)
+            return
         old = None
-        if (
-            self._parallel
-            and self._threads is not None
-            and numba.get_num_threads() != self._threads
-        ):
+        if self._pin and numba.get_num_threads() != self._threads:
             old = numba.get_num_threads()
             numba.set_num_threads(self._threads)
         try:
