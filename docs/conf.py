@@ -233,10 +233,39 @@ def _module_page(
     return out
 
 
+def _resolves(dotted: str) -> bool:
+    """Whether ``a.b.c`` names a module, or an attribute of the longest module prefix."""
+    parts = dotted.split(".")
+    for i in range(len(parts), 0, -1):
+        try:
+            obj: object = importlib.import_module(".".join(parts[:i]))
+        except ImportError:
+            continue
+        for name in parts[i:]:
+            if not hasattr(obj, name):
+                return False
+            obj = getattr(obj, name)
+        return True
+    return False
+
+
+def remove_stale(gen: Path) -> None:
+    """Delete generated pages of names the package no longer has (a module moved).
+
+    Pages are kept between builds so that unchanged ones stay fresh; one left
+    behind by a module that moved would otherwise be built, and fail, every time.
+    """
+    for page in gen.glob("*.rst"):
+        name = page.stem.removeprefix("api-")
+        if name.startswith("tacitarm") and not _resolves(name):
+            page.unlink()
+
+
 def write_api(srcdir: Path) -> None:
     """Write ``generated/api-*.rst``: the pages of the API reference, from ``__all__``."""
     gen = srcdir / "generated"
     gen.mkdir(exist_ok=True)
+    remove_stale(gen)
     import tacitarm_docs
 
     documented = tacitarm_docs.DOCUMENTED

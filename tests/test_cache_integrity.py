@@ -1,8 +1,9 @@
 """The compile cache checks itself: a tampered or broken file is rebuilt, never run or raised.
 
-One small loop (the PD controller on the paper's arm, 0.2 s) is compiled once
-into a folder of this module's own (``TACITARM_CACHE_DIR``, never the shared
-cache); each test damages a copy of that folder and loads the loop from it.
+One small loop (the PD controller on the paper's arm, 0.2 s) is copied once
+from the shared cache into a folder of this module's own
+(``TACITARM_CACHE_DIR``); each test damages a copy of that folder and loads
+the loop from it, never touching the shared cache.
 """
 
 from __future__ import annotations
@@ -48,7 +49,13 @@ def use_folder(monkeypatch: pytest.MonkeyPatch, folder: Path) -> None:
 
 @pytest.fixture(scope="module")
 def compiled(tmp_path_factory):
-    """A cache folder holding the one compiled loop, its value and ``loop_entry``'s arguments."""
+    """A cache folder holding the one compiled loop, its value and ``loop_entry``'s arguments.
+
+    The loop is compiled (or found) in the shared cache, which the other tests
+    use too, and its files are copied into this module's folder: a copied
+    folder loads as the original (the first test says so), and the module
+    pays no compile of its own.
+    """
     folder = tmp_path_factory.mktemp("compiled")
     calls = []
     real = _codegen.loop_entry
@@ -58,12 +65,21 @@ def compiled(tmp_path_factory):
         return real(*args)
 
     with pytest.MonkeyPatch.context() as mp:
-        use_folder(mp, folder)
         mp.setattr(_codegen, "loop_entry", recording)
         value = simulate_pd()
+    entry = real(*calls[0])
+    source = Path(entry.py_func.__globals__["__file__"])
+    shutil.copy2(source, folder / source.name)
+    (folder / "__pycache__").mkdir(mode=0o700)
+    for f in (source.parent / "__pycache__").glob(f"{source.stem}.*"):
+        shutil.copy2(f, folder / "__pycache__" / f.name)
+    with pytest.MonkeyPatch.context() as mp:
+        use_folder(mp, folder)
+        assert simulate_pd() == value
     _codegen.cache_dir.cache_clear()
     _codegen.loop_entry.cache_clear()
     (loop,) = folder.glob("loop_*.py")
+    assert compiled_files(folder, "run"), "the copied folder holds the compiled loop"
     return {"folder": folder, "value": value, "args": calls[0], "loop": loop.name}
 
 
