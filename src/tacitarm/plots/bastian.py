@@ -24,8 +24,8 @@ if TYPE_CHECKING:
     from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
-from tacitarm._io import atomic_path
 from tacitarm.analysis.torques import TorqueDecomposition, decompose_torques, last_cycle_rows
+from tacitarm.plots._files import FIGURE_FORMATS, figure_folder, figure_formats, save_figure
 from tacitarm.result import SimulationResult
 
 __all__ = [
@@ -42,7 +42,6 @@ __all__ = [
     "plot_torques",
 ]
 
-FIGURE_FORMATS = ("png", "pdf", "svg")
 
 #: Colour and line style of each torque part.
 TORQUE_STYLES: dict[str, dict[str, Any]] = {
@@ -512,23 +511,10 @@ def make_cerebellar_figures(
         Resolution of raster formats [dots per inch].
     """
     res = _result(result)
-    if isinstance(formats, str):
-        formats = (formats,)
-    formats = tuple(v.choice("format", f, FIGURE_FORMATS) for f in formats)
-    if not formats:
-        raise v.ParameterError(f"formats must name at least one of {list(FIGURE_FORMATS)}, got ()")
+    formats = figure_formats(formats)
     dpi = v.real("dpi", dpi, positive=True)
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise v.ParameterError(f"out_dir must be a folder, got the file {str(out)!r}")
-    out.mkdir(parents=True, exist_ok=True)
+    out = figure_folder(out_dir)
     paths: dict[str, list[Path]] = {}
     for name, build in CEREBELLAR_FIGURES.items():
-        fig = build(res)
-        paths[name] = []
-        for fmt in formats:
-            p = out / f"{name}.{fmt}"
-            with atomic_path(p) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=dpi)
-            paths[name].append(p)
+        paths[name] = save_figure(build(res), out, name, formats, dpi)
     return paths

@@ -17,7 +17,7 @@ if TYPE_CHECKING:
     from matplotlib.lines import Line2D
 
 from tacitarm import _validation as v
-from tacitarm._io import atomic_path
+from tacitarm.plots._files import FIGURE_FORMATS, figure_folder, figure_formats, save_figure
 
 __all__ = [
     "CONTRAST_FORMATS",
@@ -27,7 +27,7 @@ __all__ = [
     "plot_contrast_fb_share",
 ]
 
-CONTRAST_FORMATS = ("png", "pdf", "svg")
+CONTRAST_FORMATS = FIGURE_FORMATS
 #: One colour per controller.
 COLOURS = {"pd": "tab:gray", "tacit": "tab:red", "fel_ik": "tab:blue", "fel_optimal": "tab:green"}
 
@@ -149,21 +149,7 @@ def make_contrast_figures(
     dpi : float
         Resolution of raster formats [dots per inch].
     """
-    if isinstance(formats, str):
-        formats = (formats,)
-    formats = tuple(v.choice("format", f, CONTRAST_FORMATS) for f in formats)
-    if not formats:
-        raise v.ParameterError(f"formats must name at least one of {list(CONTRAST_FORMATS)}")
+    formats = figure_formats(formats, CONTRAST_FORMATS)
     dpi = v.real("dpi", dpi, positive=True)
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise v.ParameterError(f"out_dir must be a folder, got the file {str(out)!r}")
-    out.mkdir(parents=True, exist_ok=True)
-    fig = contrast_figure(result)
-    paths = []
-    for fmt in formats:
-        p = out / f"contrasts.{fmt}"
-        with atomic_path(p) as tmp:
-            fig.savefig(tmp, format=fmt, dpi=dpi)
-        paths.append(p)
+    paths = save_figure(contrast_figure(result), figure_folder(out_dir), "contrasts", formats, dpi)
     return paths

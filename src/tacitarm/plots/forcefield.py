@@ -8,8 +8,8 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm._io import atomic_path
 from tacitarm.metrics.cycles import segment_rows
+from tacitarm.plots._files import figure_folder, figure_formats, save_figure
 
 __all__ = ["make_forcefield_figures", "plot_hand_paths", "plot_learning_curves"]
 
@@ -85,13 +85,28 @@ def plot_hand_paths(result, controller: str, trials, *, ax=None, label: str = ""
     return lines
 
 
-def make_forcefield_figures(result, out_dir, formats=("png",)) -> dict[str, list]:
-    """Learning curves and hand paths (baseline, early and late field, after-effect)."""
+def make_forcefield_figures(result, out_dir, formats=("png",)) -> dict[str, list[Path]]:
+    """Learning curves and hand paths (baseline, early and late field, after-effect).
+
+    Parameters
+    ----------
+    result : ForceFieldResult
+        From :func:`tacitarm.experiments.forcefield.forcefield`.
+    out_dir : str or path-like
+        Created when missing.
+    formats : str or sequence of str
+        Any of :data:`tacitarm.plots.bastian.FIGURE_FORMATS`.
+
+    Returns
+    -------
+    dict
+        ``controller -> [Path, ...]`` (``forcefield_<controller>.<format>``).
+    """
 
     from matplotlib.figure import Figure
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    formats = figure_formats(formats)
+    out = figure_folder(out_dir)
     paths: dict[str, list] = {}
     ph = result.phases
     field = np.flatnonzero(ph == "field")
@@ -111,10 +126,5 @@ def make_forcefield_figures(result, out_dir, formats=("png",)) -> dict[str, list
         }
         for key, (trials, label) in picks.items():
             plot_hand_paths(result, name, trials, ax=axes[key], label=f"{name}: {label}")
-        paths[name] = []
-        for fmt in formats:
-            path = out / f"forcefield_{name}.{fmt}"
-            with atomic_path(path) as tmp:
-                fig.savefig(tmp, format=fmt)
-            paths[name].append(path)
+        paths[name] = save_figure(fig, out, f"forcefield_{name}", formats)
     return paths

@@ -14,6 +14,7 @@ from tacitarm.experiments.atlas import (
     confusion,
     prediction,
 )
+from tacitarm.plots._files import save_figure
 from tacitarm.plots.atlas import class_map, metric_map, radius_map
 
 
@@ -227,10 +228,9 @@ def _figure(
 def _save(fig, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, dpi=90)
+    (written,) = save_figure(fig, path.parent, path.stem, ("png",), dpi=90)
     plt.close(fig)
-    return path
+    return written
 
 
 def _table_html(conf: Mapping[str, Mapping[str, int]]) -> str:
