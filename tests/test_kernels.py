@@ -65,9 +65,10 @@ CURL = VelocityField.curl(2.0)
 
 def _parity_cases():
     """Every integrator x n x engine x field. Each leg compiles a loop of its own; the
-    default suite keeps the paper's arm (n = 3) on the semi-implicit Euler step, with and
-    without a field, on both engines, and the other legs (RK4, n = 2 and 5) run with the
-    slow tests (CI runs both)."""
+    default suite keeps the paper's arm (n = 3) on the semi-implicit Euler step, on both
+    engines and, on the native one, with a field (the loops other default tests use too);
+    the other legs (RK4, n = 2 and 5, MuJoCo with a field: loops no other default test
+    needs) run with the slow tests (CI runs both)."""
     cases = []
     for integrator in ("semi_implicit_euler", "rk4"):
         for n in (2, 3, 5):
@@ -75,7 +76,7 @@ def _parity_cases():
                 for with_field in (False, True):
                     if with_field and n != 3:
                         continue  # the field is checked on the paper's arm
-                    slow = integrator == "rk4" or n != 3
+                    slow = integrator == "rk4" or n != 3 or (engine == "mujoco" and with_field)
                     ident = (
                         f"{integrator}-{n}-{engine}-{'curl-field' if with_field else 'no-field'}"
                     )
