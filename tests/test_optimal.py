@@ -23,6 +23,7 @@ from tacitarm.optimal.periodic import (
     OptimalControlError,
     OptimalControlSettings,
     failure_message,
+    shared_solutions,
     solve_periodic,
 )
 from tacitarm.paper import (
@@ -288,3 +289,37 @@ def test_cli_table2_json(tmp_path, capsys):
         assert keys <= set(r)
         assert r["energy_j"] > 0 and r["error_rms_m"] < 0.01
     assert (tmp_path / "table2.json").exists()
+
+
+def test_shared_solutions_solve_each_problem_once(monkeypatch):
+    """Inside ``shared_solutions`` a repeated problem returns the first solution, unsolved."""
+    arm = ArmParams(paper_arm().segments[:2])
+    heavier = arm.with_load(0.1)
+    task = LineTask(p1=(0.2, -0.4), p2=(0.3, -0.2))
+    small = OptimalControlSettings(n_intervals=10, substeps=1)
+    start = (0.0, math.pi / 2)
+    solves = []
+    real_solve = ca.Opti.solve
+
+    def counted(self):
+        solves.append(1)
+        return real_solve(self)
+
+    monkeypatch.setattr(ca.Opti, "solve", counted)
+    alone = solve_periodic(arm, task, small, q_start=start)
+    with shared_solutions():
+        first = solve_periodic(arm, task, small, q_start=start)
+        lines = []
+        again = solve_periodic(arm, task, small, q_start=start, progress=lines.append)
+        warm = solve_periodic(heavier, task, small, initial=first, q_start=start)
+        warm_again = solve_periodic(heavier, task, small, initial=again, q_start=start)
+        cold = solve_periodic(heavier, task, small, q_start=start)  # another warm start
+        other = solve_periodic(arm, task, OptimalControlSettings(n_intervals=11, substeps=1),
+                               q_start=start)  # fmt: skip
+    assert again is first and warm_again is warm
+    assert cold is not warm and other is not first
+    assert lines == ["the same problem was solved before: its solution is reused"]
+    np.testing.assert_array_equal(first.tau, alone.tau)  # the same bits as a solve alone
+    assert len(solves) == 5  # alone, first, warm, cold, other
+    after = solve_periodic(arm, task, small, q_start=start)  # the block has ended
+    assert after is not first and len(solves) == 6

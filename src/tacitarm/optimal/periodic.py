@@ -29,13 +29,12 @@ minimised. Offered by name:
 from __future__ import annotations
 
 import contextlib
-import contextvars
-import io
+import json
 import logging
 import math
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -45,6 +44,16 @@ from tacitarm import _validation as v
 from tacitarm.arm import kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.model import inverse_dynamics
+from tacitarm.optimal._ipopt import (
+    _PROGRESS,
+    _SHARED,
+    INTERRUPTED,
+    OptimalControlError,
+    _InterruptWatch,
+    shared_solutions,
+    solver_progress,
+)
+from tacitarm.optimal._ipopt import SUCCESS as SUCCESS
 from tacitarm.optimal.casadi_dynamics import (
     endpoint_function,
     import_casadi,
@@ -57,6 +66,7 @@ __all__ = [
     "OptimalControlSettings",
     "OptimalSolution",
     "failure_message",
+    "shared_solutions",
     "solve_periodic",
     "solver_progress",
 ]
@@ -67,102 +77,20 @@ COSTS = ("abs_work", "torque_squared")
 TRACKING = ("hard", "weighted")
 
 
-class OptimalControlError(RuntimeError):
-    """The optimiser found no solution; the message says why, in plain words.
-
-    Attributes
-    ----------
-    status : str
-        IPOPT's return status (``solver.stats()["return_status"]``), for
-        example ``"Maximum_Iterations_Exceeded"``.
-    iterations : int or None
-        Iterations IPOPT ran.
-    """
-
-    def __init__(self, message: str, status: str = "unknown", iterations: int | None = None):
-        super().__init__(message)
-        self.status = status
-        self.iterations = iterations
-
-
-#: IPOPT statuses that casadi reports as success.
-SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-#: How an interrupt (Ctrl-C) inside IPOPT comes back: re-raised as KeyboardInterrupt.
-INTERRUPTED = "User_Requested_Stop"
-#: What CasADi writes (a warning on ``sys.stderr``) when an interrupt arrives while it
-#: evaluates the problem's functions; IPOPT then stops with ``NonIpopt_Exception_Thrown``.
-_INTERRUPT_WARNING = "KeyboardInterruptException"
-
-
-class _InterruptWatch(io.TextIOBase):
-    """``sys.stderr`` during a solve: CasADi's warning of an interrupt is noted, not written.
-
-    Everything else is passed on as it comes; a line of CasADi's (written in
-    many small pieces, from ``"CasADi - "`` to the newline) is held until it
-    is whole, so that the one saying ``KeyboardInterruptException`` can be
-    dropped: the interrupt is then raised as one, not reported as a failure.
-    """
-
-    def __init__(self, stream: Any):
-        super().__init__()
-        self.stream = stream
-        self.seen = False
-        self._line = ""
-
-    def writable(self) -> bool:
-        return True
-
-    def write(self, text: str) -> int:
-        if not self._line and not text.startswith("CasADi"):
-            return self.stream.write(text)
-        self._line += text
-        while "\n" in self._line:
-            line, self._line = self._line.split("\n", 1)
-            if _INTERRUPT_WARNING in line:
-                self.seen = True
-            else:
-                self.stream.write(line + "\n")
-            if self._line and not self._line.startswith("CasADi"):
-                self.stream.write(self._line)
-                self._line = ""
-        return len(text)
-
-    def flush(self) -> None:
-        self.stream.flush()
-
-    def close_watch(self) -> None:
-        """Write what is held (a line without its newline), unless it is the interrupt's."""
-        if self._line and _INTERRUPT_WARNING not in self._line:
-            self.stream.write(self._line)
-        elif self._line:
-            self.seen = True
-        self._line = ""
-
-
-_PROGRESS: contextvars.ContextVar[Callable[[str], Any] | None] = contextvars.ContextVar(
-    "tacitarm_solver_progress", default=None
-)
-
-
-@contextlib.contextmanager
-def solver_progress(callback: Callable[[str], Any] | None) -> Iterator[None]:
-    """Report the state of every :func:`solve_periodic` inside the block to ``callback``.
-
-    For callers that solve through another function (Table 2 solves two
-    loads): a :func:`solve_periodic` given no ``progress=`` of its own calls
-    ``callback`` with one line when it builds the problem, when IPOPT starts
-    and at each IPOPT iteration.
-
-    Parameters
-    ----------
-    callback : callable or None
-        Called with a one-line message; ``None`` reports nothing.
-    """
-    token = _PROGRESS.set(callback)
-    try:
-        yield
-    finally:
-        _PROGRESS.reset(token)
+def _problem_key(arm, task, settings, initial, q_start) -> tuple:
+    """What makes two calls of :func:`solve_periodic` the same problem, exactly."""
+    warm = None
+    if initial is not None:
+        warm = tuple((a.shape, a.tobytes()) for a in (initial.q, initial.qd, initial.tau))
+    start = np.asarray(q_start, dtype=float)
+    return (
+        json.dumps(arm.to_dict(), sort_keys=True),
+        type(task),
+        repr(task),
+        settings,
+        warm,
+        (start.shape, start.tobytes()),
+    )
 
 
 def failure_message(status: str, iterations: int | None, settings: OptimalControlSettings) -> str:
@@ -434,6 +362,14 @@ def solve_periodic(
         )
     _check_reachable(arm, task)
     report = progress if progress is not None else _PROGRESS.get()
+    shared = _SHARED.get()
+    key = None
+    if shared is not None:
+        key = _problem_key(arm, task, settings, initial, q_start)
+        if key in shared:
+            if report is not None:
+                report("the same problem was solved before: its solution is reused")
+            return shared[key]
     n, N = arm.n_joints, settings.n_intervals
     started = time.perf_counter()
     if report is not None:
@@ -567,7 +503,7 @@ def solve_periodic(
     elapsed = time.perf_counter() - t0
     xs = np.asarray(get(X)).reshape(2 * n, N)
     tau = np.asarray(get(TAU)).reshape(n, N).T
-    return OptimalSolution(
+    solution = OptimalSolution(
         t=t,
         q=xs[:n].T,
         qd=xs[n:].T,
@@ -581,3 +517,6 @@ def solve_periodic(
         task=task,
         settings=settings,
     )
+    if shared is not None:
+        shared[key] = solution
+    return solution

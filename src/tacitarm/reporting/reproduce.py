@@ -37,7 +37,7 @@ from tacitarm.experiments import sensitivity as sensitivity_experiment
 from tacitarm.experiments import table1 as table1_experiment
 from tacitarm.experiments import table2 as table2_experiment
 from tacitarm.optimal.casadi_dynamics import casadi_missing
-from tacitarm.optimal.periodic import OptimalControlSettings
+from tacitarm.optimal.periodic import OptimalControlSettings, shared_solutions
 from tacitarm.optimal.periodic import solver_progress as _solver_progress
 from tacitarm.paper import scenario_names
 from tacitarm.reporting import paper as report_module
@@ -265,59 +265,67 @@ def reproduce_all(
         (path / stale).unlink(missing_ok=True)
     files: dict[str, Path] = {}
     try:
-        runs = fig.run_paper(com=com, energy=energy, progress=progress, **sim)
-        tab1 = table1_experiment.tabulate(runs.metrics, settings)
-        files["table1.csv"] = write_text(path / "table1.csv", to_csv(tab1))
-        tab2 = None
-        if table2:
-            with _solver_progress(solver_progress):
-                tab2 = table2_experiment.table2(
-                    optimal, com=com, energy=energy, progress=progress, **sim
-                )
-            files["table2.json"] = write_text(path / "table2.json", to_json(tab2))
-            files["table2.csv"] = write_text(path / "table2.csv", to_csv(tab2))
-        elif missing_casadi is not None:
-            log.warning("casadi is not installed: Table 2 is left out of the report")
-        figure_paths = fig.make_figures(runs, path / "figures", formats=formats, progress=progress)
-        files["figures"] = path / "figures"
-        if progress:
-            progress("contrasts: PD, tacit learning and feedback-error learning")
-        con = contrasts_experiment.contrasts(com=com, energy=energy, **sim)
-        files["contrasts.json"] = write_text(path / "contrasts.json", to_json(con))
-        if progress:
-            progress("the cerebellar patient")
-        cb = cerebellar_experiment.cerebellar(levels=CEREBELLAR_LEVELS, com=com, **sim)
-        files["cerebellar.json"] = write_text(path / "cerebellar.json", to_json(cb))
-        if progress:
-            progress("the paper's engine: Table 1 on ODE at the paper's settings")
-        paper_engine = [
-            s for s in engines_experiment.FULL_GRID if s.label == engines_experiment.PAPER_SETTING
-        ]
-        eng = engines_experiment.engines(paper_engine, com=com, energy=energy)
-        files["engines.json"] = write_text(path / "engines.json", to_json(eng))
-        skipped = [r["reason"] for r in eng.rows if r["status"] == "skipped"]
-        eng_reason = f"needs the ODE library ({skipped[0]})" if skipped else None
-        if progress:
-            progress("claims and report")
-        claims = claims_module.check_claims(runs, tab2, contrasts=con, cerebellar=cb, engines=eng)
-        unchecked = claims_module.unchecked_claims(
-            tab2, why_not, contrasts=con, cerebellar=cb, engines=eng, engines_reason=eng_reason
-        )
-        files["claims.json"] = write_text(path / "claims.json", claims_to_json(claims))
-        report = report_module.write_report(
-            path / "report.html",
-            table1=tab1,
-            table2=tab2,
-            figures=figure_paths,
-            claims=claims,
-            settings=settings,
-            notes=report_module.figure_notes(runs, claims),
-            unchecked=unchecked,
-            table2_missing=table2_missing,
-            contrasts=con,
-            cerebellar=cb,
-        )
-        files["report.html"] = report
+        # Table 2 and FEL (b) of the contrasts solve the same two problems: solved once
+        with shared_solutions():
+            runs = fig.run_paper(com=com, energy=energy, progress=progress, **sim)
+            tab1 = table1_experiment.tabulate(runs.metrics, settings)
+            files["table1.csv"] = write_text(path / "table1.csv", to_csv(tab1))
+            tab2 = None
+            if table2:
+                with _solver_progress(solver_progress):
+                    tab2 = table2_experiment.table2(
+                        optimal, com=com, energy=energy, progress=progress, **sim
+                    )
+                files["table2.json"] = write_text(path / "table2.json", to_json(tab2))
+                files["table2.csv"] = write_text(path / "table2.csv", to_csv(tab2))
+            elif missing_casadi is not None:
+                log.warning("casadi is not installed: Table 2 is left out of the report")
+            figure_paths = fig.make_figures(
+                runs, path / "figures", formats=formats, progress=progress
+            )
+            files["figures"] = path / "figures"
+            if progress:
+                progress("contrasts: PD, tacit learning and feedback-error learning")
+            con = contrasts_experiment.contrasts(com=com, energy=energy, **sim)
+            files["contrasts.json"] = write_text(path / "contrasts.json", to_json(con))
+            if progress:
+                progress("the cerebellar patient")
+            cb = cerebellar_experiment.cerebellar(levels=CEREBELLAR_LEVELS, com=com, **sim)
+            files["cerebellar.json"] = write_text(path / "cerebellar.json", to_json(cb))
+            if progress:
+                progress("the paper's engine: Table 1 on ODE at the paper's settings")
+            paper_engine = [
+                s
+                for s in engines_experiment.FULL_GRID
+                if s.label == engines_experiment.PAPER_SETTING
+            ]
+            eng = engines_experiment.engines(paper_engine, com=com, energy=energy)
+            files["engines.json"] = write_text(path / "engines.json", to_json(eng))
+            skipped = [r["reason"] for r in eng.rows if r["status"] == "skipped"]
+            eng_reason = f"needs the ODE library ({skipped[0]})" if skipped else None
+            if progress:
+                progress("claims and report")
+            claims = claims_module.check_claims(
+                runs, tab2, contrasts=con, cerebellar=cb, engines=eng
+            )
+            unchecked = claims_module.unchecked_claims(
+                tab2, why_not, contrasts=con, cerebellar=cb, engines=eng, engines_reason=eng_reason
+            )
+            files["claims.json"] = write_text(path / "claims.json", claims_to_json(claims))
+            report = report_module.write_report(
+                path / "report.html",
+                table1=tab1,
+                table2=tab2,
+                figures=figure_paths,
+                claims=claims,
+                settings=settings,
+                notes=report_module.figure_notes(runs, claims),
+                unchecked=unchecked,
+                table2_missing=table2_missing,
+                contrasts=con,
+                cerebellar=cb,
+            )
+            files["report.html"] = report
     except BaseException as exc:
         left = [p for p in expected if p not in files]
         exc.add_note(f"no report was written; missing: {', '.join(left)} (in {path})")
