@@ -173,13 +173,16 @@ def test_batch_equals_single_runs_bit_for_bit():
 
 
 @pytest.mark.parametrize("record", ["full", "cycles"])
-def test_runs_in_lock_step_give_the_bits_of_runs_alone_when_a_lane_diverges(record):
-    # two runs advance in lock step (codegen.LANES): here the first lane of the first pair
-    # and the second lane of the second pair diverge mid-run, and the fifth run has no
-    # partner; every run must still give exactly the bits it gives alone
+def test_runs_in_lock_step_give_the_bits_of_runs_alone_when_a_lane_diverges(record, monkeypatch):
+    # two runs advance in lock step (codegen.LANES, in a batch of LANES_FROM runs or more,
+    # here lowered to 2): the first lane of the first pair and the second lane of the
+    # second pair diverge mid-run, and the fifth run has no partner; every run must still
+    # give exactly the bits it gives alone
     from tacitarm.simulation import _codegen
 
-    assert _codegen.LANES == 2
+    assert _codegen.LANES == 2 and _codegen.lanes_for(_codegen.LANES_FROM) == 2
+    assert _codegen.lanes_for(_codegen.LANES_FROM - 1) == 1
+    monkeypatch.setattr(_codegen, "LANES_FROM", 2)
     arm, task = paper_arm(0.5), paper_task()
     Cs = (30.0, 0.15, 0.3, 60.0, 0.05)
 

@@ -57,8 +57,8 @@ and 1000 runs, back to back on this machine).
 
 Lanes
 -----
-In a batch of two runs or more, each loop iteration advances :data:`LANES`
-runs by one step, fragment by fragment (see the comment above ``_HEADER``):
+In a batch of :data:`LANES_FROM` runs or more, each loop iteration advances
+:data:`LANES` runs by one step, fragment by fragment (see the comment above ``_HEADER``):
 independent chains of arithmetic that the processor overlaps. Each lane runs
 the code of a run alone and gives its bits (a test diverges one lane of a
 pair and compares every run with itself alone). The lanes' code is a plain
@@ -120,8 +120,21 @@ log = logging.getLogger(__name__)
 #: Bump when the template below changes in a way its text does not show.
 TEMPLATE_VERSION = "13"
 
-#: Runs one loop iteration advances in lock step, in a batch of two runs or more.
+#: Runs one loop iteration advances in lock step, in a batch of :data:`LANES_FROM` runs or more.
 LANES = 2
+
+#: The smallest batch whose runs advance in lock-stepped lanes. A smaller batch
+#: runs one lane at a time on the loop a single run uses, and so compiles nothing
+#: more: the lock-stepped loop takes about two and a half times as long to
+#: compile as one lane's (48 s against 20 s of CPU for the paper's parts, on a
+#: loaded 2-core machine), and what it gains, about a tenth of the time per
+#: step when it was measured, counts only over many runs.
+LANES_FROM = 32
+
+
+def lanes_for(runs: int) -> int:
+    """Lanes of the loop that runs a batch of ``runs`` runs: :data:`LANES` or 1."""
+    return LANES if runs >= LANES_FROM else 1
 
 
 #: Mode of the folders tacitarm creates (narrowed further by the umask).

@@ -152,7 +152,7 @@ def _run_group(group: list[_Prepared], mode: str, stride: int, parallel: bool) -
         bool(parallel and B > 1),
         counts,
         ek.scratch_rows,
-        _codegen.LANES if B > 1 else 1,
+        _codegen.lanes_for(B),
     )
     entry(
         N,

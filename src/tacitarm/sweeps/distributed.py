@@ -97,6 +97,7 @@ from tacitarm.sweeps._cluster_security import SCHEMES as SCHEMES
 from tacitarm.sweeps._cluster_security import TLS_OPTIONS as TLS_OPTIONS
 from tacitarm.sweeps._cluster_security import TLSFiles, check_scheduler, cluster_security
 from tacitarm.sweeps._scheduler_probe import probe_scheduler
+from tacitarm.sweeps.chunk import MIN_CHUNK
 
 if TYPE_CHECKING:
     from distributed.security import Security
@@ -196,18 +197,19 @@ class _WarmUpBody:
     def setup(self, worker: Any = None) -> None:
         """Compile (or load from the disk cache) the loop of the sweep's first run.
 
-        The first run goes, twice, through a whole chunk, so the worker
-        also imports and warms what a chunk needs besides the loop (pyarrow,
-        the classifier) before the first real chunk arrives. Two runs, because
-        a batch of two or more runs its runs in lock step
-        (:data:`tacitarm.simulation._codegen.LANES`), with another loop than a
-        batch of one; only a last chunk of one run compiles that one.
+        The first run goes through a whole chunk, so the worker also imports
+        and warms what a chunk needs besides the loop (pyarrow, the
+        classifier) before the first real chunk arrives. As many copies of it
+        as the smallest default chunk holds (``MIN_CHUNK``): so many runs
+        advance in lock-stepped lanes, on another loop than a small batch's;
+        only a last chunk of a few runs compiles the one-lane loop.
         """
         t0 = time.perf_counter()
         try:
             if self.compute is None:
                 return
-            self.compute(-1, [0, 1], [self.spec, self.spec], self.build_run, self.threads, True)
+            k = MIN_CHUNK  # the smallest default chunk: its loop is the chunks' loop
+            self.compute(-1, list(range(k)), [self.spec] * k, self.build_run, self.threads, True)
             self.seconds = time.perf_counter() - t0
         except Exception:  # the chunk will report it properly
             log.warning("tacitarm warm-up on %s failed", worker, exc_info=True)
