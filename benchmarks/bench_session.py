@@ -32,7 +32,9 @@ OpenMP threads spin while they wait (libgomp's default), taking the core
 that the other thread needs: the wall time of a parallel call is then
 several times its CPU time. A last row times the vector env in a process
 with ``OMP_WAIT_POLICY=PASSIVE`` (a setting of the user's environment, not of
-tacitarm) to show it.
+tacitarm) to show it: wall time, and the CPU time of both threads per
+env-step divided by the threads (what contention between the threads
+costs, which the one-thread figure cannot show).
 """
 
 from __future__ import annotations
@@ -108,13 +110,34 @@ def launch(threads: int, lanes: int) -> float:
         numba.set_num_threads(old)
 
 
-def measure(threads: int, lanes: int) -> dict[str, float]:
+def vector(threads: int, lanes: int) -> dict[str, float]:
+    """The vector env on ``threads`` threads: wall and CPU (all threads) per env-step [s]."""
+    import tacitarm.envs
+
+    # no lane ends within the timings: an error of 10 m is never reached, 1000 s never
+    venv = tacitarm.envs.ReachVectorEnv(
+        num_envs=lanes, threads=threads, max_error_m=10.0, episode_s=1000.0
+    )
+    zeros = np.zeros((lanes, 3))
+    venv.reset(seed=0)
+    venv.step(zeros)
+    return {
+        "vector_wall": best(lambda: venv.step(zeros), 50) / lanes,
+        "vector_cpu_all": best(lambda: venv.step(zeros), 50, clock=time.process_time)
+        / lanes
+        / threads,
+    }
+
+
+def measure(threads: int, lanes: int, vector_only: bool = False) -> dict[str, float]:
     """Every figure of the table for the tacitarm this process imports [s]."""
     import gymnasium as gym
 
     import tacitarm as ta
     import tacitarm.envs
 
+    if vector_only:
+        return vector(threads, lanes)
     out: dict[str, float] = {}
     spec = ta.RunSpec.from_dict({"controller": "tacit", "duration_s": 70.0})
     one = ta.Session(spec, threads=1)
@@ -130,13 +153,9 @@ def measure(threads: int, lanes: int) -> dict[str, float]:
     whole = best(lambda: ta.simulate_batch([spec], threads=1), 1, repeat=5)
     out["physics10"] = 10 * whole / 70000
 
-    # no lane ends within the timings: an error of 10 m is never reached, 1000 s never
+    out |= vector(threads, lanes)
     opts = {"max_error_m": 10.0, "episode_s": 1000.0}
     zeros = np.zeros((lanes, 3))
-    venv = tacitarm.envs.ReachVectorEnv(num_envs=lanes, threads=threads, **opts)
-    venv.reset(seed=0)
-    venv.step(zeros)
-    out["vector_wall"] = best(lambda: venv.step(zeros), 50) / lanes
     serial = tacitarm.envs.ReachVectorEnv(num_envs=lanes, threads=1, **opts)
     serial.reset(seed=0)
     serial.step(zeros)
@@ -186,6 +205,8 @@ def run_tree(src: Path | None, args, extra: dict[str, str] | None = None) -> dic
             env.setdefault("TACITARM_CACHE_DIR", str(here))
     cmd = [sys.executable, __file__, "--measure", "--threads", str(args.threads)]
     cmd += ["--lanes", str(args.lanes)]
+    if extra:
+        cmd.append("--vector-only")
     done = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
     return json.loads(done.stdout.strip().splitlines()[-1])
 
@@ -326,19 +347,24 @@ def main() -> None:
         help="also time the vector env with OMP_WAIT_POLICY=PASSIVE (default: yes)",
     )
     ap.add_argument("--measure", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--vector-only", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.measure:
-        print(json.dumps(measure(args.threads, args.lanes)))
+        print(json.dumps(measure(args.threads, args.lanes, args.vector_only)))
         return
     new: dict = {}
     old: dict | None = {} if args.old else None
     passive: dict = {}
+    old_passive: dict = {}
+    quiet = {"OMP_WAIT_POLICY": "PASSIVE"}
     for _ in range(args.rounds):
         merge(new, run_tree(None, args))
         if args.old:
             merge(old, run_tree(args.old.resolve(), args))
         if args.passive:
-            merge(passive, run_tree(None, args, {"OMP_WAIT_POLICY": "PASSIVE"}))
+            merge(passive, run_tree(None, args, quiet))
+            if args.old:
+                merge(old_passive, run_tree(args.old.resolve(), args, quiet))
     load = ", ".join(f"{x:.1f}" for x in os.getloadavg())
     layer = new.get("layer", "?")
     print(
@@ -347,16 +373,18 @@ def main() -> None:
     )
     rows = [("measure", "old" if old else "", "new", "goal", ""), *table(new, old, args)]
     if passive:
-        met = "met" if passive["vector_wall"] <= 0.4e-6 else "NOT met"
-        rows.append(
-            (
-                f"vector env, {args.threads} threads, wall, OMP_WAIT_POLICY=PASSIVE",
-                "",
-                f"{passive['vector_wall'] * 1e6:.3f} us",
-                "<= 0.4 us",
-                met,
+        label = f"vector env, {args.threads} threads, OMP_WAIT_POLICY=PASSIVE"
+        for key, what in (("vector_wall", "wall"), ("vector_cpu_all", f"CPU / {args.threads}")):
+            value = passive[key]
+            rows.append(
+                (
+                    f"{label}, {what}",
+                    f"{old_passive[key] * 1e6:.3f} us" if old_passive else "",
+                    f"{value * 1e6:.3f} us",
+                    "<= 0.4 us",
+                    "met" if value <= 0.4e-6 else "NOT met",
+                )
             )
-        )
     widths = [max(len(r[i]) for r in rows) for i in range(5)]
     for r in rows:
         print("  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)).rstrip())

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import gc
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,20 @@ def test_a_reset_that_does_not_observe_is_observed_by_the_next_advance():
     assert np.array_equal(a.observation(), b.observation())
     assert np.array_equal(step.observation[1], first[1])  # the reset lane, as reset() gave it
     assert a.steps.tolist() == b.steps.tolist() == [290, 0, 290]
+
+
+def test_the_compiled_state_refers_to_the_sessions_own_arrays():
+    """The state object owns no memory: it writes the arrays the session keeps, nothing else."""
+
+    def built() -> Session:
+        return Session([spec(controller="tacit") for _ in range(3)])
+
+    a, b = built(), built()
+    gc.collect()
+    a.advance(123)
+    b.advance(123)
+    assert np.array_equal(a.state()["q"], b.state()["q"])
+    assert not hasattr(a._S, "q0")  # no Python attributes: no array can be boxed from it
+    del b
+    gc.collect()
+    assert a.advance(7).status[:, 1].tolist() == [130] * 3

@@ -200,8 +200,10 @@ class Session:
         )
         self._native = first.run.engine == "native"
         self._max_speed = float(first.run.max_speed)
-        # one object that refers to every array above (written in place from here on)
-        self._S = make_state(*self._args(0)[1:])
+        # one object that refers to every array above (written in place from here on,
+        # never rebound: the object does not own their memory, this tuple keeps them alive)
+        self._kept = self._args(0)[1:]
+        self._S = make_state(*self._kept)
         self._fast = None
         # what advance(..., copy=False) returns: read-only views of the live arrays
         self._live = SessionStep(
