@@ -292,7 +292,7 @@ PARTIAL_ALL = """
 import sys, time
 from pathlib import Path
 from tacitarm import _io
-from tacitarm.experiments import figures
+from tacitarm.experiments import paper_runs
 
 def slow(*args, **kwargs):  # the paper's runs, stopped while a file is half written
     with _io.atomic_path(Path(sys.argv[1]) / "table1.csv") as tmp:
@@ -300,7 +300,7 @@ def slow(*args, **kwargs):  # the paper's runs, stopped while a file is half wri
         print("writing", flush=True)
         time.sleep(120)
 
-figures.run_paper = slow
+paper_runs.run_paper = slow
 from tacitarm.cli import main
 sys.exit(main(["reproduce", "all", "--out", sys.argv[1], "--formats", "png"]))
 """

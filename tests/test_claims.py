@@ -17,7 +17,7 @@ from tacitarm.experiments.claims import (
     unchecked_claims,
 )
 from tacitarm.experiments.contrasts import contrasts
-from tacitarm.experiments.figures import run_paper
+from tacitarm.experiments.paper_runs import run_paper
 from tacitarm.reporting import claims_summary as summary
 from tacitarm.reporting import claims_to_json
 

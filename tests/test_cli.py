@@ -128,13 +128,13 @@ def test_duration_must_be_whole_steps(capsys):
 
 @pytest.mark.parametrize("what", ["table1", "table2", "figures", "all"])
 def test_out_that_is_a_file_is_refused_before_any_work(what, tmp_path, capsys, monkeypatch):
-    from tacitarm.experiments import figures, table1
+    from tacitarm.experiments import paper_runs, table1
 
     def boom(*a, **k):
         raise AssertionError("work started")
 
     monkeypatch.setattr(table1, "table1", boom)
-    monkeypatch.setattr(figures, "run_paper", boom)
+    monkeypatch.setattr(paper_runs, "run_paper", boom)
     f = tmp_path / "file"
     f.write_text("x")
     assert main(["reproduce", what, "--out", str(f)]) == 2
@@ -181,7 +181,8 @@ def test_energy_choices_in_help(capsys):
 
 def test_figures_applies_every_option(tmp_path, monkeypatch, capsys):
     """``reproduce figures`` once ignored --dt, --integrator, --energy."""
-    from tacitarm.experiments import figures
+    from tacitarm.experiments import paper_runs
+    from tacitarm.reporting import figures
 
     seen = {}
 
@@ -193,7 +194,7 @@ def test_figures_applies_every_option(tmp_path, monkeypatch, capsys):
         seen["make"] = (runs, out, kw)
         return {"fig3": [out / "fig3.svg"]}
 
-    monkeypatch.setattr(figures, "run_paper", run_paper)
+    monkeypatch.setattr(paper_runs, "run_paper", run_paper)
     monkeypatch.setattr(figures, "make_figures", make_figures)
     argv = ["reproduce", "figures", "--dt", "0.002", "--integrator", "rk4", "--energy",
             "net_work", "--com", "mid", "--formats", "svg", "--out", str(tmp_path)]  # fmt: skip
@@ -208,9 +209,9 @@ def test_figures_applies_every_option(tmp_path, monkeypatch, capsys):
 def test_all_applies_dt_everywhere_and_names_what_is_missing(tmp_path, monkeypatch, capsys):
     """``reproduce all`` once applied --dt to Table 1 only; a failure leaves no report."""
     pytest.importorskip("casadi")
-    from tacitarm.experiments import figures, table2
+    from tacitarm.experiments import paper_runs, table2
 
-    real_run_paper = figures.run_paper
+    real_run_paper = paper_runs.run_paper
     seen = {}
 
     def run_paper(**kw):
@@ -221,7 +222,7 @@ def test_all_applies_dt_everywhere_and_names_what_is_missing(tmp_path, monkeypat
         seen["table2"] = (settings, kw)
         raise RuntimeError("no optimal control found (test)")
 
-    monkeypatch.setattr(figures, "run_paper", run_paper)
+    monkeypatch.setattr(paper_runs, "run_paper", run_paper)
     monkeypatch.setattr(table2, "table2", failing_table2)
     (tmp_path / "report.html").write_text("stale")
     argv = ["reproduce", "all", "--out", str(tmp_path), "--dt", "0.0005", "--energy",
@@ -242,7 +243,7 @@ def test_all_applies_dt_everywhere_and_names_what_is_missing(tmp_path, monkeypat
 
 
 def test_all_interrupted_exits_130_without_a_report(tmp_path, monkeypatch, capsys):
-    from tacitarm.experiments import figures
+    from tacitarm.reporting import figures
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
@@ -306,7 +307,7 @@ def test_animate_caps_frames_before_simulating(monkeypatch, capsys):
 def _no_simulation(monkeypatch):
     from tacitarm.cli import animate as cli_animate
     from tacitarm.cli import run as cli_run
-    from tacitarm.experiments import figures, table1
+    from tacitarm.experiments import paper_runs, table1
 
     def boom(*a, **k):
         raise AssertionError("work started")
@@ -314,7 +315,7 @@ def _no_simulation(monkeypatch):
     monkeypatch.setattr(cli_run, "simulate", boom)
     monkeypatch.setattr(cli_animate, "scenario", boom)
     monkeypatch.setattr(table1, "table1", boom)
-    monkeypatch.setattr(figures, "run_paper", boom)
+    monkeypatch.setattr(paper_runs, "run_paper", boom)
 
 
 _UNWRITABLE = "/proc/tacitarm-cannot-be-made"  # even root cannot make a folder in /proc

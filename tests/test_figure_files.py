@@ -15,8 +15,7 @@ ROOT = Path(tacitarm.__file__).parent
 
 
 def test_only_the_one_writer_calls_savefig():
-    # experiments/figures.py is left: its make_figures moves onto the writer with the figures' move
-    allowed = {ROOT / "plots" / "_files.py", ROOT / "experiments" / "figures.py"}
+    allowed = {ROOT / "plots" / "_files.py"}
     callers = []
     for f in sorted(ROOT.rglob("*.py")):
         if "_generated" in f.parts or f in allowed:

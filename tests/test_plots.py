@@ -12,7 +12,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from tacitarm import ParameterError, TacitarmWarning, TacitLearningController, simulate
-from tacitarm.experiments.figures import FIGURES, PaperRuns, make_figures, run_paper
+from tacitarm.experiments.paper_runs import PaperRuns, run_paper
 from tacitarm.metrics import cycle_metrics
 from tacitarm.paper import (
     CONTROLLER_NAMES,
@@ -31,6 +31,7 @@ from tacitarm.plots import (
     plot_joint_pair,
     plot_phase_portrait,
 )
+from tacitarm.reporting.figures import FIGURES, make_figures
 
 SHORT = 6.0  # [s]: three cycles
 
@@ -258,7 +259,7 @@ def test_figures_are_written(small_runs, tmp_path):
 
 
 def test_each_format_is_passed_explicitly(small_runs, tmp_path, monkeypatch):
-    from tacitarm.experiments import figures
+    from tacitarm.reporting import figures
 
     monkeypatch.setattr(figures, "FIGURES", {"fig3": figures.fig3})
     seen = []

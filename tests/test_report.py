@@ -9,10 +9,11 @@ pytest.importorskip("matplotlib")
 
 from tacitarm.cli import main
 from tacitarm.experiments.claims import check_claims, unchecked_claims
-from tacitarm.experiments.figures import FIGURES, make_figures, run_paper
+from tacitarm.experiments.paper_runs import run_paper
 from tacitarm.experiments.table1 import tabulate
 from tacitarm.paper import scenario
 from tacitarm.reporting import claims_summary as summary
+from tacitarm.reporting.figures import FIGURES, make_figures
 from tacitarm.reporting.paper import figure_notes, git_commit, provenance, write_report
 
 

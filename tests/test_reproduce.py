@@ -5,8 +5,8 @@ import json
 import pytest
 
 from tacitarm._validation import ParameterError
-from tacitarm.experiments import contrasts, figures
-from tacitarm.reporting import reproduce, to_csv
+from tacitarm.experiments import contrasts, paper_runs
+from tacitarm.reporting import figures, reproduce, to_csv
 
 pytestmark = pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")
 
@@ -70,7 +70,7 @@ def test_reproduce_all_refuses_before_any_work(tmp_path, monkeypatch):
     def boom(*a, **k):
         raise AssertionError("work started")
 
-    monkeypatch.setattr(figures, "run_paper", boom)
+    monkeypatch.setattr(paper_runs, "run_paper", boom)
     f = tmp_path / "file"
     f.write_text("x")
     with pytest.raises(ParameterError, match="existing file"):

@@ -88,7 +88,7 @@ def test_cli_bad_input_is_a_clear_error(tmp_path, capsys):
 
 def test_tabulate_matches_table1(tab):
     """``reproduce all`` tabulates the figures' runs: the same table as ``table1()``."""
-    from tacitarm.experiments.figures import run_paper
+    from tacitarm.experiments.paper_runs import run_paper
     from tacitarm.experiments.table1 import tabulate
 
     runs = run_paper()

@@ -102,8 +102,8 @@ def _timed(key: str, fn):
 
 
 def paper_runs():
-    """The paper's runs (:func:`tacitarm.experiments.figures.run_paper`), once per build."""
-    from tacitarm.experiments.figures import run_paper
+    """The paper's runs (:func:`tacitarm.experiments.paper_runs.run_paper`), once per build."""
+    from tacitarm.experiments.paper_runs import run_paper
 
     return _timed("the paper's runs", run_paper)
 

@@ -20,7 +20,7 @@ AFTER_TRANSIENT = 10.0
 
 
 class PaperRunsLike(Protocol):
-    """What :func:`check_claims` reads: the runs of :func:`.figures.run_paper`."""
+    """What :func:`check_claims` reads: the runs of :func:`.paper_runs.run_paper`."""
 
     results: dict[tuple[str, float], SimulationResult]
     metrics: dict[tuple[str, float], CycleMetrics]

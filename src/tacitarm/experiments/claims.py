@@ -98,7 +98,7 @@ def check_claims(
     Parameters
     ----------
     runs : PaperRuns
-        The runs of :func:`tacitarm.experiments.figures.run_paper`: 70 s runs of
+        The runs of :func:`tacitarm.experiments.paper_runs.run_paper`: 70 s runs of
         ``"pd"``, ``"tacit"`` and ``"high_gain_pd"`` at 0 and 0.5 kg, and tacit
         learning on the three tilted lines, in order.
     table2 : Table2, optional

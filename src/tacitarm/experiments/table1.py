@@ -81,7 +81,7 @@ def table1(
 
 
 def tabulate(metrics: dict[tuple[str, float], CycleMetrics], settings: dict[str, Any]) -> Table1:
-    """Table 1 from runs already made (for example by :func:`~.figures.run_paper`).
+    """Table 1 from runs already made (for example by :func:`~.paper_runs.run_paper`).
 
     Parameters
     ----------

@@ -175,7 +175,7 @@ def figure_notes(runs: Any, claims: Sequence[Claim] = ()) -> dict[str, str]:
     Parameters
     ----------
     runs : PaperRuns
-        From :func:`tacitarm.experiments.figures.run_paper`.
+        From :func:`tacitarm.experiments.paper_runs.run_paper`.
     claims : sequence of Claim
         From :func:`tacitarm.experiments.claims.check_claims`; their verdicts are cited.
 

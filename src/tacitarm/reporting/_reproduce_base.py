@@ -21,7 +21,7 @@ from tacitarm.paper import CONTROLLER_NAMES, PAPER_LOADS
 from tacitarm.reporting.text import claims_summary, to_csv, to_json
 
 try:  # the plots extra: matplotlib
-    from tacitarm.experiments import figures
+    from tacitarm.reporting import figures
 except ImportError as exc:  # pragma: no cover - matplotlib is installed in the test setup
     figures = None  # type: ignore[assignment]
     PLOTS_MISSING: str | None = str(exc)

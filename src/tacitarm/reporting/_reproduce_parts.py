@@ -17,6 +17,7 @@ from tacitarm._io import write_text
 from tacitarm.experiments import cerebellar as cerebellar_experiment
 from tacitarm.experiments import contrasts as contrasts_experiment
 from tacitarm.experiments import forcefield as forcefield_experiment
+from tacitarm.experiments import paper_runs
 from tacitarm.experiments import sensitivity as sensitivity_experiment
 from tacitarm.experiments import sensorimotor as sensorimotor_experiment
 from tacitarm.experiments import table1 as table1_experiment
@@ -26,7 +27,7 @@ from tacitarm.optimal.periodic import solver_progress as _solver_progress
 from tacitarm.reporting.text import to_csv, to_json
 
 try:  # the plots extra: matplotlib
-    from tacitarm.experiments import figures
+    from tacitarm.reporting import figures
 except ImportError as exc:  # pragma: no cover - matplotlib is installed in the test setup
     figures = None  # type: ignore[assignment]
     PLOTS_MISSING: str | None = str(exc)
@@ -184,7 +185,9 @@ def reproduce_figures(
     path = _folder(out)
     fig = _require_figures()
     formats = _formats(formats)
-    runs = fig.run_paper(com=com, energy=energy, progress=progress, **_sim(engine, integrator, dt))
+    runs = paper_runs.run_paper(
+        com=com, energy=energy, progress=progress, **_sim(engine, integrator, dt)
+    )
     paths = fig.make_figures(runs, path / "figures", formats=formats, progress=progress)
     return Written(runs, {}, {k: list(v) for k, v in paths.items()})
 

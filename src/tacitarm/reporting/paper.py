@@ -163,7 +163,7 @@ def write_report(
     table2 : Table2 or None
         From :func:`tacitarm.experiments.table2.table2`; ``None`` prints ``table2_missing``.
     figures : mapping
-        ``"fig3" -> [paths]`` from :func:`~tacitarm.experiments.figures.make_figures`;
+        ``"fig3" -> [paths]`` from :func:`~tacitarm.reporting.figures.make_figures`;
         the first PNG of each is embedded.
     claims : sequence of Claim
         From :func:`~tacitarm.experiments.claims.check_claims`.

@@ -33,6 +33,7 @@ from tacitarm.experiments import cerebellar as cerebellar_experiment
 from tacitarm.experiments import claims as claims_module
 from tacitarm.experiments import contrasts as contrasts_experiment
 from tacitarm.experiments import engines as engines_experiment
+from tacitarm.experiments import paper_runs
 from tacitarm.experiments import sensitivity as sensitivity_experiment
 from tacitarm.experiments import table1 as table1_experiment
 from tacitarm.experiments import table2 as table2_experiment
@@ -106,7 +107,7 @@ log = logging.getLogger("tacitarm")
 
 # --- what is there, and how long it takes ------------------------------------------------------
 def paper_run_steps() -> int:
-    """Progress steps of :func:`tacitarm.experiments.figures.run_paper`: one per run.
+    """Progress steps of :func:`tacitarm.experiments.paper_runs.run_paper`: one per run.
 
     Returns
     -------
@@ -267,7 +268,7 @@ def reproduce_all(
     try:
         # Table 2 and FEL (b) of the contrasts solve the same two problems: solved once
         with shared_solutions():
-            runs = fig.run_paper(com=com, energy=energy, progress=progress, **sim)
+            runs = paper_runs.run_paper(com=com, energy=energy, progress=progress, **sim)
             tab1 = table1_experiment.tabulate(runs.metrics, settings)
             files["table1.csv"] = write_text(path / "table1.csv", to_csv(tab1))
             tab2 = None

@@ -1,28 +1,22 @@
-"""The paper's figures (results section), drawn from our runs into an output folder."""
+"""The paper's figures (results section), drawn from its runs into an output folder.
+
+:data:`FIGURES` maps each figure's name (``fig3`` ... ``fig9``) to the function
+that draws it from :func:`tacitarm.experiments.paper_runs.run_paper`'s runs;
+:func:`make_figures` writes them all through the one figure writer
+(:mod:`tacitarm.plots._files`: formats and folder checked, each file atomic).
+"""
 
 from __future__ import annotations
 
-import logging
 import math
-import warnings
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm._io import atomic_path
-from tacitarm.metrics.cycles import ENERGY_READINGS, CycleMetrics, cycle_metrics
-from tacitarm.paper import (
-    CONTROLLER_NAMES,
-    PAPER_DURATION,
-    PAPER_LOADS,
-    PAPER_MASS_SCALE,
-    paper_task,
-    scenario,
-)
+from tacitarm.experiments.paper_runs import PaperRuns
+from tacitarm.paper import PAPER_LOADS, PAPER_MASS_SCALE
 from tacitarm.plots import (
     energy_unit,
     plot_cycle_metrics,
@@ -32,132 +26,17 @@ from tacitarm.plots import (
     plot_joint_pair,
     plot_phase_portrait,
 )
-from tacitarm.result import SimulationResult
-from tacitarm.simulation import SimulationSettings
+from tacitarm.plots._files import FIGURE_FORMATS, figure_folder, figure_formats, save_figure
 
-log = logging.getLogger(__name__)
-
-__all__ = ["FIGURES", "FIGURE_FORMATS", "PaperRuns", "make_figures", "run_paper"]
+__all__ = ["FIGURES", "FIGURE_FORMATS", "make_figures"]
 
 Progress = Callable[[str], None] | None
 
-#: File formats :func:`make_figures` writes.
-FIGURE_FORMATS = ("png", "svg", "pdf")
 _CTRL_TITLE = {
     "pd": "(A) PD feedback",
     "tacit": "(B) tacit learning",
     "high_gain_pd": "high-gain PD",
 }
-
-
-@dataclass(frozen=True)
-class PaperRuns:
-    """Every run the figures and claims need, with its metrics.
-
-    Attributes
-    ----------
-    results, metrics : dict
-        ``(controller, load_kg) -> SimulationResult / CycleMetrics`` of the 70 s runs.
-    directions : list of (SimulationResult, CycleMetrics)
-        Tacit learning on the three tilted lines (0 kg).
-    settings : dict
-        The settings every run and its metrics used: ``engine``, ``com``,
-        ``dt`` [s], ``integrator`` and ``energy`` (the energy reading).
-    """
-
-    results: dict[tuple[str, float], SimulationResult]
-    metrics: dict[tuple[str, float], CycleMetrics]
-    directions: list[tuple[SimulationResult, CycleMetrics]]
-    settings: dict[str, Any] = field(default_factory=dict)
-
-
-def _check_dt(dt: Any) -> float:
-    dt = v.real("dt [s]", dt, positive=True)
-    period = paper_task().period
-    if v.whole_steps(period, dt, minimum=2) is None:
-        raise v.ParameterError(
-            f"dt [s] must divide the {period:g} s reaching cycle into a whole number (>= 2) "
-            f"of steps (e.g. 1e-3, 5e-4, 2e-3), got {dt!r}"
-        )
-    return dt
-
-
-def run_paper(
-    *,
-    engine: str = "native",
-    com: str = "de_leva",
-    dt: float = 1e-3,
-    integrator: str = "semi_implicit_euler",
-    energy: str = "abs_work",
-    progress: Progress = None,
-) -> PaperRuns:
-    """Run the nine 70 s runs (3 controllers x 2 loads, 3 directions) and their metrics.
-
-    Parameters
-    ----------
-    engine : str
-        Physics engine, ``"native"`` or ``"mujoco"``.
-    com : {"de_leva", "mid"}
-        Centres of mass of the paper's arm.
-    dt : float
-        Step [s], > 0, a whole number of steps per 2 s cycle (the paper: 1e-3).
-    integrator : str
-        ``"semi_implicit_euler"`` (default) or ``"rk4"``.
-    energy : str
-        The energy reading of the metrics, one of
-        :data:`tacitarm.metrics.cycles.ENERGY_READINGS`.
-    progress : callable, optional
-        Called with one line before each run.
-
-    Returns
-    -------
-    PaperRuns
-        With every setting above in ``settings``.
-
-    Raises
-    ------
-    ParameterError
-        For a setting out of range, before any run starts.
-    """
-    dt = _check_dt(dt)
-    settings = SimulationSettings(duration=PAPER_DURATION, dt=dt, integrator=integrator,
-                                  engine=engine)  # fmt: skip
-    energy = v.choice("energy", energy, ENERGY_READINGS)
-    scenario("pd-0kg", com=com)  # validates com
-    if progress is not None and not callable(progress):
-        raise v.ParameterError(f"progress must be a callable or None, got {v._fmt(progress)}")
-    sim = {"dt": settings.dt, "integrator": settings.integrator, "engine": settings.engine}
-    results, metrics, directions = {}, {}, []
-    names = [(c, ld) for ld in PAPER_LOADS for c in CONTROLLER_NAMES]
-    total = len(names) + 3
-    for i, (ctrl, load) in enumerate(names):
-        if progress:
-            progress(f"run {i + 1}/{total}: {ctrl} at {load:g} kg")
-        res = _quiet_run(scenario(f"{ctrl}-{load:g}kg", com=com), sim)
-        results[(ctrl, load)] = res
-        metrics[(ctrl, load)] = cycle_metrics(res, energy=energy)
-    for d in range(3):
-        if progress:
-            progress(f"run {len(names) + d + 1}/{total}: tacit, direction {d + 1}")
-        res = _quiet_run(scenario(f"tacit-direction{d + 1}", com=com), sim)
-        directions.append((res, cycle_metrics(res, energy=energy)))
-    return PaperRuns(results, metrics, directions, {"com": com, "energy": energy, **sim})
-
-
-def _quiet_run(sc, sim):
-    """Run a scenario; what looks wrong goes to the log and stays on ``result.health``.
-
-    Some of the paper's runs fail here (direction 2 spins the elbow): the
-    claims and the report show it from ``health``, so the warnings that
-    :func:`tacitarm.simulate` issues are logged instead of repeated.
-    """
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", v.TacitarmWarning)
-        res = sc.run(**sim)
-    for code, message in res.health.items():
-        log.info("%s: %s: %s", sc.name, code, message)
-    return res
 
 
 def _fig(rows: int, cols: int, size):
@@ -339,7 +218,7 @@ def make_figures(
     Parameters
     ----------
     runs : PaperRuns
-        From :func:`run_paper`.
+        From :func:`tacitarm.experiments.paper_runs.run_paper`.
     out_dir : str or path-like
         Created when missing.
     formats : str or sequence of str
@@ -354,27 +233,14 @@ def make_figures(
     dict
         ``"fig3" -> [Path, ...]`` in the order of ``formats``.
     """
-    if isinstance(formats, str):
-        formats = (formats,)
-    formats = tuple(v.choice("format", f, FIGURE_FORMATS) for f in formats)
-    if not formats:
-        raise v.ParameterError(f"formats must name at least one of {list(FIGURE_FORMATS)}, got ()")
+    formats = figure_formats(formats)
     dpi = v.real("dpi", dpi, positive=True)
     if progress is not None and not callable(progress):
         raise v.ParameterError(f"progress must be a callable or None, got {v._fmt(progress)}")
-    out = Path(out_dir)
-    if out.exists() and not out.is_dir():
-        raise v.ParameterError(f"out_dir must be a folder, got the file {str(out)!r}")
-    out.mkdir(parents=True, exist_ok=True)
+    out = figure_folder(out_dir)
     paths: dict[str, list[Path]] = {}
     for name, build in FIGURES.items():
         if progress:
             progress(f"drawing {name}")
-        fig = build(runs)
-        paths[name] = []
-        for fmt in formats:
-            p = out / f"{name}.{fmt}"
-            with atomic_path(p) as tmp:
-                fig.savefig(tmp, format=fmt, dpi=dpi)
-            paths[name].append(p)
+        paths[name] = save_figure(build(runs), out, name, formats, dpi)
     return paths
