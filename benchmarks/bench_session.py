@@ -11,7 +11,7 @@ the rounds of the best of a few timings in each. Figures:
 * ``Session.advance`` of one lane: a call of 0 steps (the cost of a call),
   of one control interval (10 steps of 1 ms), with ``copy=False`` where the
   tree has it, and the overhead above the physics (the interval's time minus
-  10 steps of a whole 70 s run);
+  10 steps of a whole 70 s run, the quicker tree's);
 * the native vector env (:class:`tacitarm.envs.ReachVectorEnv`) of N lanes
   at a 10 ms control interval, no lane resetting: microseconds per env-step
   (wall time of a call on ``--threads`` threads, divided by N), and the CPU
@@ -223,8 +223,12 @@ def table(new: dict, old: dict | None, args) -> list[tuple[str, ...]]:
     def fig(d, key, scale=us, fmt="{:.2f} us"):
         return fmt.format(d[key] * scale) if d and key in d else "-"
 
+    # the physics of 10 steps: the quicker of the two trees' (the same arithmetic; the
+    # slower figure is the machine's noise), so that no tree's overhead looks smaller
+    physics = min(d["physics10"] for d in (new, old) if d)
+
     def over(d, key):
-        return None if not d or key not in d else d[key] - d["physics10"]
+        return None if not d or key not in d else d[key] - physics
 
     rows = [
         ("Session.advance(0), one lane", fig(old, "call0"), fig(new, "call0"), "", ""),
