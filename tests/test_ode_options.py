@@ -299,6 +299,11 @@ def test_the_quick_stepper_gives_the_same_bits_again_and_on_many_threads():
     again = tacitarm.simulate_batch([spec, spec, spec], record="cycles", threads=2).final_q
     for lane in again:
         np.testing.assert_array_equal(lane, first)
+    session = tacitarm.Session([spec, spec, spec], record="cycles", threads=2)  # one by one too
+    for _ in range(4):
+        session.advance(100)
+    for lane in session.result().final_q:
+        np.testing.assert_array_equal(lane, first)
     eng = engine_class("ode")(paper_arm(), 0.01, stepper="quick")
     assert not eng.thread_safe and engine_class("ode")(paper_arm(), 0.01).thread_safe
     ends = []

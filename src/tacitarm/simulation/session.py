@@ -183,8 +183,8 @@ class Session:
         self._obs = np.zeros((B, 2 * n + 6))
         counts = part_counts(first)
         want = numba.get_num_threads() if self._threads is None else self._threads
-        # a loop of one lane runs on the calling thread: numba's thread count is not touched
-        self._parallel = bool(B > 1 and want > 1)
+        # one lane, or an engine stepping on its library's global state: the calling thread
+        self._parallel = bool(B > 1 and want > 1 and all(p.engine.thread_safe for p in prepared))
         self._pin = self._parallel and self._threads is not None  # set numba's threads a call
         self._entry, make_state = _codegen.loop_entry(
             ek.fn,
@@ -195,7 +195,7 @@ class Session:
             self._parallel,
             counts,
             ek.scratch_rows,
-            _codegen.LANES if B > 1 else 1,
+            _codegen.lanes_for(B),
             True,
         )
         self._native = first.run.engine == "native"
