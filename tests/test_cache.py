@@ -83,6 +83,7 @@ def test_read_only_package_falls_back_to_the_user_cache(tmp_path):
             p.chmod(p.stat().st_mode | stat.S_IWUSR)
 
 
+@pytest.mark.slow  # compiles a whole loop afresh in another process (the fallbacks stay default)
 def test_cache_folder_from_the_environment(tmp_path):
     root = copy_package(tmp_path)
     cache = tmp_path / "loops"

@@ -72,6 +72,7 @@ def test_seventy_seconds_in_k_calls_give_the_bits_of_one_run(k):
     same(session.result(), whole)
 
 
+@pytest.mark.slow  # its field and centre-out sessions compile loops no default test needs
 def test_delay_noise_field_and_centre_out_in_k_calls_give_the_same_bits():
     """Every part of the loop that keeps state between steps, recorded in full."""
     runs = [
