@@ -42,6 +42,7 @@ def copy_package(tmp_path: Path) -> Path:
     return root
 
 
+@pytest.mark.slow  # three processes, a loop compiled afresh (the tampering tests stay default)
 def test_an_edited_kernel_is_recompiled(tmp_path):
     root = copy_package(tmp_path)
     first = run_copy(root)

@@ -251,6 +251,7 @@ def test_settings_are_validated():
         OptimalControlSettings(n_intervals=3)
 
 
+@pytest.mark.slow  # optimal-control solves (the two-link solve stays default)
 @pytest.mark.filterwarnings("ignore::tacitarm.TacitarmWarning")  # 6 s runs: still settling
 def test_model_based_baselines():
     arm, task = paper_arm(0.5), paper_task()

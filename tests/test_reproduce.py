@@ -23,6 +23,7 @@ def quick(monkeypatch):
     monkeypatch.setattr(figures, "make_figures", lambda runs, out, **kw: {})
 
 
+@pytest.mark.slow  # the whole pipeline (without casadi it stays default)
 def test_reproduce_all_from_a_script(tmp_path, quick):
     (tmp_path / "report.html").write_text("stale")
     steps: list[str] = []
