@@ -24,24 +24,6 @@ from tacitarm.experiments import table1 as table1_experiment
 from tacitarm.experiments import table2 as table2_experiment
 from tacitarm.optimal.periodic import OptimalControlSettings
 from tacitarm.optimal.periodic import solver_progress as _solver_progress
-from tacitarm.reporting.text import to_csv, to_json
-
-try:  # the plots extra: matplotlib
-    from tacitarm.reporting import figures
-except ImportError as exc:  # pragma: no cover - matplotlib is installed in the test setup
-    figures = None  # type: ignore[assignment]
-    PLOTS_MISSING: str | None = str(exc)
-else:
-    PLOTS_MISSING = None
-
-try:  # the figures of the studies beyond the paper: matplotlib too
-    from tacitarm.plots import bastian as _bastian_plots
-    from tacitarm.plots import contrasts as _contrast_plots
-    from tacitarm.plots import forcefield as _forcefield_plots
-except ImportError:  # pragma: no cover - their JSON is written without them
-    _bastian_plots = _contrast_plots = _forcefield_plots = None  # type: ignore[assignment]
-
-
 from tacitarm.reporting._reproduce_base import (
     Progress,
     Written,
@@ -55,6 +37,7 @@ from tacitarm.reporting._reproduce_base import (
     _sim,
     check_intervals,
 )
+from tacitarm.reporting.text import to_csv, to_json
 
 
 # --- one experiment each -------------------------------------------------------------------------
