@@ -22,6 +22,7 @@ import argparse
 import contextlib
 import logging
 import os
+import select
 import signal
 import sys
 import threading
@@ -196,6 +197,19 @@ def _main(argv: list[str], terminated: list[bool]) -> int:
         with contextlib.suppress(OSError, ValueError):
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, sys.stdout.fileno())
+            # stderr too, when its reader is gone as well (``2>&1 | head``): a flush of it at
+            # exit must not fail either (a pipe without a reader polls as an error)
+            gone = False
+            try:
+                sys.stderr.flush()
+                if hasattr(select, "poll"):
+                    poller = select.poll()
+                    poller.register(sys.stderr.fileno(), select.POLLOUT)
+                    gone = any(ev & (select.POLLERR | select.POLLHUP) for _, ev in poller.poll(0))
+            except (OSError, ValueError):
+                gone = True
+            if gone:
+                os.dup2(devnull, sys.stderr.fileno())
         return EXIT_BROKEN_PIPE
     except UsageError as exc:
         print(f"tacitarm: error: {exc}{_usage_hint(str(exc), argv)}", file=sys.stderr)
