@@ -227,12 +227,11 @@ def _row(
     setting: EngineSetting, ctrl: str, load: float, status: str, reason: str = ""
 ) -> dict[str, Any]:
     pe, pE = paper_value(ctrl, load)
-    info = {"engine": setting.engine, "dt_s": setting.dt, **dict(setting.options)}
-    if status != "skipped":
-        info = setting.describe()
+    # every row names the engine's options with their defaults, also a row skipped for a
+    # missing library (the schema needs no library): the claims find the paper's setting by them
     return {
         "setting": setting.label,
-        **info,
+        **setting.describe(),
         "load_kg": load,
         "controller": ctrl,
         "status": status,
