@@ -125,9 +125,85 @@ def test_cache_folder_fallbacks(tmp_path, monkeypatch):
 def test_the_digest_of_a_kernel_covers_the_intrinsics_it_calls():
     # the controller kernel calls tacitarm.kernel.fma, a numba intrinsic (not a
     # compiled function): an edit to its code generator must change the loop's hash
+    from tacitarm._jit import source_digest
     from tacitarm.controllers._kernels import task_space_step
-    from tacitarm.simulation._codegen import _source_digest
 
-    _, files = _source_digest(task_space_step)
+    _, files = source_digest(task_space_step)
     assert str(PACKAGE / "kernel.py") in files
     assert str(PACKAGE / "controllers" / "_kernels.py") in files
+
+
+DEP = """
+from numba import njit
+
+
+@njit(inline="always")
+def value():
+    return {value}
+"""
+
+CALLER = """
+from tacitarm._jit import cached_njit
+
+from dep import value
+
+
+@cached_njit()
+def read():
+    return value()
+"""
+
+
+def test_a_cached_function_compiles_afresh_when_a_function_it_calls_in_another_file_changes(
+    tmp_path,
+):
+    # numba alone keys the cache of ``read`` on caller.py only and would load 1.0 again
+    (tmp_path / "dep.py").write_text(DEP.format(value="1.0"))
+    (tmp_path / "caller.py").write_text(CALLER)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["PYTHONPATH"] = str(tmp_path)
+
+    def read() -> float:
+        out = subprocess.run(
+            [sys.executable, "-c", "import caller; print(caller.read())"],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
+            cwd=tmp_path,
+        )
+        assert out.returncode == 0, out.stderr
+        return float(out.stdout)
+
+    assert read() == 1.0
+    assert list((tmp_path / "__pycache__").glob("caller.read-*.nbi"))  # it was cached
+    (tmp_path / "dep.py").write_text(DEP.format(value="2.0"))
+    assert read() == 2.0
+    (tmp_path / "dep.py").write_text(DEP.format(value="1.0"))
+    assert read() == 1.0
+
+
+CLOSURE = """
+from numba import njit
+
+
+def make(f):
+    def g():
+        return f()
+
+    return njit(g)
+"""
+
+
+def test_the_digest_follows_a_closure_to_the_function_it_captures(tmp_path, monkeypatch):
+    # the native engine's step is built over the acceleration kernel it captures
+    from tacitarm._jit import source_digest
+
+    (tmp_path / "digest_dep.py").write_text(DEP.format(value="1.0"))
+    (tmp_path / "digest_closure.py").write_text(CLOSURE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    import digest_closure
+    import digest_dep
+
+    _, files = source_digest(digest_closure.make(digest_dep.value))
+    assert files == sorted([str(tmp_path / "digest_closure.py"), str(tmp_path / "digest_dep.py")])

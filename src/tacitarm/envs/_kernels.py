@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from tacitarm._jit import cached_njit
 
 __all__ = ["clip_actions", "interval"]
 
@@ -38,7 +38,7 @@ FLOAT_ROWS = (
 )
 
 
-@njit(cache=True, nogil=True)
+@cached_njit(nogil=True)
 def clip_actions(actions, ignore, any_ignored, high, torque, clipped):  # pragma: no cover
     """Clip ``actions`` (N, n) to ``[-high, high]`` into ``torque``; mark clipped lanes.
 
@@ -65,7 +65,7 @@ def clip_actions(actions, ignore, any_ignored, high, torque, clipped):  # pragma
     return -1
 
 
-@njit(cache=True, nogil=True)
+@cached_njit(nogil=True)
 def interval(
     win, status, dt, error_weight, energy_weight, max_error, last_step, was_reset, floats, flags
 ):  # pragma: no cover

@@ -16,9 +16,9 @@ import dataclasses
 import math
 
 import numpy as np
-from numba import njit
 
 from tacitarm import _validation as v
+from tacitarm._jit import cached_njit
 from tacitarm.metrics.cycles import segment_rows
 from tacitarm.result import SimulationResult
 
@@ -35,7 +35,7 @@ CONVERGED_TOLERANCE = 0.01
 SETTLE_TOLERANCE = 2 * CONVERGED_TOLERANCE
 
 
-@njit(cache=True, nogil=True)
+@cached_njit(nogil=True)
 def _travel(q, q0, every):  # pragma: no cover - compiled
     """Largest excursion [rad] of each joint from ``q0``: rows ``0, every, ...`` and the last."""
     rows, n = q.shape
@@ -51,7 +51,7 @@ def _travel(q, q0, every):  # pragma: no cover - compiled
     return out
 
 
-@njit(cache=True, nogil=True)
+@cached_njit(nogil=True)
 def _segment_sums(endpoint, target, tau_fb, tau_ff, qd, lo, hi):  # pragma: no cover - compiled
     """Rows ``[lo, hi)``: sum and largest of the squared endpoint error [m^2], and
     ``sum |(tau_fb + tau_ff) qd|`` [W] (the energy per step over ``dt``)."""

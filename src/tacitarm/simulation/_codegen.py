@@ -92,7 +92,6 @@ import atexit
 import contextlib
 import functools
 import hashlib
-import inspect
 import logging
 import os
 import shutil
@@ -105,11 +104,10 @@ from pathlib import Path
 
 import numba
 import numpy as np
-from numba.core.extending import _Intrinsic
-from numba.core.registry import CPUDispatcher
 
 from tacitarm import _io
 from tacitarm import _validation as v
+from tacitarm._jit import source_digest
 from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
 from tacitarm.kernel import fma
 from tacitarm.simulation import _loopparts, _sessionstate
@@ -368,69 +366,6 @@ def _verified_source(path: Path, source: str) -> bool:
     return on_disk is not None
 
 
-def _code_names(code: types.CodeType) -> set[str]:
-    names = set(code.co_names)
-    for const in code.co_consts:
-        if isinstance(const, types.CodeType):
-            names |= _code_names(const)
-    return names
-
-
-def _source_digest(fn) -> tuple[str, list[str]]:
-    """Digest of every source a compiled function depends on, and the files read."""
-    files: dict[str, bytes] = {}
-    extra: list[bytes] = []
-    seen: set[int] = set()
-
-    def visit_module(mod: types.ModuleType) -> None:
-        if mod.__name__.split(".")[0] in ("numpy", "numba", "math", "llvmlite"):
-            return
-        path = getattr(mod, "__file__", None)
-        if path and path.endswith(".py") and path not in files:
-            files[path] = Path(path).read_bytes()
-            for obj in vars(mod).values():
-                if isinstance(obj, CPUDispatcher):
-                    visit(obj)
-
-    def visit(disp) -> None:
-        if id(disp) in seen:
-            return
-        seen.add(id(disp))
-        py = disp.py_func
-        try:
-            path = inspect.getsourcefile(py)
-        except TypeError:
-            path = None
-        if path and os.path.exists(path):
-            if path not in files:
-                files[path] = Path(path).read_bytes()
-        else:  # defined interactively: hash its code
-            extra.append(py.__code__.co_code + repr(py.__code__.co_consts).encode())
-        glb = py.__globals__
-        for name in _code_names(py.__code__):
-            obj = glb.get(name)
-            if isinstance(obj, CPUDispatcher):
-                visit(obj)
-            elif isinstance(obj, types.ModuleType):
-                visit_module(obj)
-            elif isinstance(obj, _Intrinsic):
-                visit_intrinsic(obj)
-
-    def visit_intrinsic(obj) -> None:
-        # an intrinsic's code generator lives in its module's source
-        path = inspect.getsourcefile(obj._defn)
-        if path and path not in files:
-            files[path] = Path(path).read_bytes()
-
-    visit(fn)
-    h = hashlib.sha256()
-    for path in sorted(files):
-        h.update(hashlib.sha256(files[path]).digest())
-    for blob in extra:
-        h.update(hashlib.sha256(blob).digest())
-    return h.hexdigest(), sorted(files)
-
-
 def _label(fn) -> str:
     py = fn.py_func
     return f"{py.__module__}.{py.__qualname__}"
@@ -515,7 +450,7 @@ def loop_entry(
         fn = parts[name]
         h.update(name.encode())
         if fn is not None:
-            h.update(_source_digest(fn)[0].encode())
+            h.update(source_digest(fn)[0].encode())
     if session:  # the state object's type, which the loop's code does not show
         h.update(Path(_sessionstate.__file__).read_bytes())
     h.update(f"{numba.__version__} {np.__version__} {sys.version}".encode())

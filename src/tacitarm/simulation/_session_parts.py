@@ -12,9 +12,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from numba import njit
 
 from tacitarm import _validation as v
+from tacitarm._jit import cached_njit
 from tacitarm.simulation import _loopparts
 from tacitarm.simulation.run import MAX_STEPS, Run
 
@@ -111,7 +111,7 @@ def all_finite(arr: np.ndarray) -> bool:
     return bool(np.isfinite(arr).all())
 
 
-@njit(cache=True, nogil=True)
+@cached_njit(nogil=True)
 def copy_finite(src, dst):  # pragma: no cover - compiled
     """Copy ``src`` into ``dst`` (both (N, n)) until an element is not finite; whether none was.
 

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 from numba import njit
 
+from tacitarm._jit import cached_njit
 from tacitarm.arm.kinematics import trig_kernel
 from tacitarm.kernel import fma
 
@@ -146,54 +147,67 @@ def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  
         prev = work[R, i]
 
 
-@njit(nogil=True, error_model="numpy", inline="always")
-def step_kernel(
-    n, H, G, inertia, gravity, Ja, bd, integrator, dt, q, qd, tau, s, c, scratch, work
-):
-    """Advance ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under constant ``tau`` [N m].
+def _integrator(accel):
+    """The step of both integrators, written once over the acceleration kernel ``accel``.
 
-    ``s`` and ``c`` must hold sin/cos of the absolute angles of the current ``q``
-    on entry; on exit they are stale. ``scratch`` has shape ``(9, n)``.
-    """  # pragma: no cover
-    if integrator == SEMI_IMPLICIT_EULER:
-        a = scratch[0]
-        accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, a)
+    The loops inline it with :func:`accel_kernel` inlined in turn (one copy per
+    evaluation, the branches of the loop's constant ``n`` resolved);
+    :func:`python_path_step` calls it with ``accel`` a compiled function of its
+    own, compiled once, which numba builds several times faster than five
+    inlined copies of every branch (the arithmetic, and so the bits, are the
+    same: a test compares the two paths).
+    """
+
+    def step(n, H, G, inertia, gravity, Ja, bd, integrator, dt, q, qd, tau, s, c, scratch, work):
+        """Advance ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under constant ``tau`` [N m].
+
+        ``s`` and ``c`` must hold sin/cos of the absolute angles of the current
+        ``q`` on entry; on exit they are stale. ``scratch`` has shape ``(9, n)``.
+        """  # pragma: no cover - compiled
+        if integrator == SEMI_IMPLICIT_EULER:
+            a = scratch[0]
+            accel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, a)
+            for i in range(n):
+                qd[i] = fma(dt, a[i], qd[i])
+                q[i] = fma(dt, qd[i], q[i])
+            return
+        # classical RK4 with the torque held over the step
+        k1v = scratch[0]
+        k2v = scratch[1]
+        k3v = scratch[2]
+        k4v = scratch[3]
+        qs = scratch[4]
+        vs2 = scratch[5]
+        vs3 = scratch[6]
+        vs4 = scratch[7]
+        a = scratch[8]
+        h = 0.5 * dt
+        accel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, k1v)
         for i in range(n):
-            qd[i] = fma(dt, a[i], qd[i])
-            q[i] = fma(dt, qd[i], q[i])
-        return
-    # classical RK4 with the torque held over the step
-    k1v = scratch[0]
-    k2v = scratch[1]
-    k3v = scratch[2]
-    k4v = scratch[3]
-    qs = scratch[4]
-    vs2 = scratch[5]
-    vs3 = scratch[6]
-    vs4 = scratch[7]
-    a = scratch[8]
-    h = 0.5 * dt
-    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, k1v)
-    for i in range(n):
-        qs[i] = fma(h, qd[i], q[i])
-        vs2[i] = fma(h, k1v[i], qd[i])
-    trig_kernel(n, qs, s, c)
-    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs2, tau, work, k2v)
-    for i in range(n):
-        qs[i] = fma(h, vs2[i], q[i])
-        vs3[i] = fma(h, k2v[i], qd[i])
-    trig_kernel(n, qs, s, c)
-    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs3, tau, work, k3v)
-    for i in range(n):
-        qs[i] = fma(dt, vs3[i], q[i])
-        vs4[i] = fma(dt, k3v[i], qd[i])
-    trig_kernel(n, qs, s, c)
-    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, vs4, tau, work, k4v)
-    sixth = dt / 6.0
-    for i in range(n):
-        q[i] = fma(sixth, fma(2.0, vs2[i] + vs3[i], qd[i] + vs4[i]), q[i])
-        a[i] = fma(2.0, k2v[i] + k3v[i], k1v[i] + k4v[i])
-        qd[i] = fma(sixth, a[i], qd[i])
+            qs[i] = fma(h, qd[i], q[i])
+            vs2[i] = fma(h, k1v[i], qd[i])
+        trig_kernel(n, qs, s, c)
+        accel(n, H, G, inertia, gravity, Ja, bd, s, c, vs2, tau, work, k2v)
+        for i in range(n):
+            qs[i] = fma(h, vs2[i], q[i])
+            vs3[i] = fma(h, k2v[i], qd[i])
+        trig_kernel(n, qs, s, c)
+        accel(n, H, G, inertia, gravity, Ja, bd, s, c, vs3, tau, work, k3v)
+        for i in range(n):
+            qs[i] = fma(dt, vs3[i], q[i])
+            vs4[i] = fma(dt, k3v[i], qd[i])
+        trig_kernel(n, qs, s, c)
+        accel(n, H, G, inertia, gravity, Ja, bd, s, c, vs4, tau, work, k4v)
+        sixth = dt / 6.0
+        for i in range(n):
+            q[i] = fma(sixth, fma(2.0, vs2[i] + vs3[i], qd[i] + vs4[i]), q[i])
+            a[i] = fma(2.0, k2v[i] + k3v[i], k1v[i] + k4v[i])
+            qd[i] = fma(sixth, a[i], qd[i])
+
+    return step
+
+
+step_kernel = njit(nogil=True, error_model="numpy", inline="always")(_integrator(accel_kernel))
 
 
 # --- the engine kernels of the contract (tacitarm.kernel) ---------------------------------
@@ -225,12 +239,20 @@ def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
     )
 
 
-@njit(cache=True, nogil=True, error_model="numpy")
+_called_accel = njit(nogil=True, error_model="numpy")(accel_kernel.py_func)
+_called_step = njit(nogil=True, error_model="numpy")(_integrator(_called_accel))
+
+
+@cached_njit(nogil=True, error_model="numpy")
 def python_path_step(n, H, G, inertia, gravity, Ja, bd, code, dt, q, qd, tau, s, c, scratch, work):
     """One step for the plain-Python loop (:meth:`NativeEngine.step`): sines, cosines, step.
 
-    Compiled once and cached on disk (``cache=True``), so that a controller
-    without a kernel does not wait for a compile in every new process.
+    ``n`` and the integrator are arguments, so one compile serves every arm
+    and both integrators; the acceleration is a call, not inlined (see
+    :func:`_integrator`). Compiled once and cached on disk, keyed on every
+    source it depends on (:func:`tacitarm._jit.cached_njit`), so that a
+    controller without a kernel does not wait for a compile in every new
+    process, and an edit to a kernel it calls is never run stale.
     """  # pragma: no cover - compiled
     trig_kernel(n, q, s, c)
-    step_kernel(n, H, G, inertia, gravity, Ja, bd, code, dt, q, qd, tau, s, c, scratch, work)
+    _called_step(n, H, G, inertia, gravity, Ja, bd, code, dt, q, qd, tau, s, c, scratch, work)
