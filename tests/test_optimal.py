@@ -324,3 +324,21 @@ def test_shared_solutions_solve_each_problem_once(monkeypatch):
     assert len(solves) == 5  # alone, first, warm, cold, other
     after = solve_periodic(arm, task, small, q_start=start)  # the block has ended
     assert after is not first and len(solves) == 6
+
+
+@pytest.mark.parametrize("threads", [1, 3])
+def test_the_solution_has_the_same_bits_on_any_number_of_threads(monkeypatch, threads):
+    """CasADi's map evaluates the intervals on threads; each writes its own slot."""
+    from tacitarm.optimal import periodic
+
+    arm = ArmParams(paper_arm().segments[:2])
+    task = LineTask(p1=(0.2, -0.4), p2=(0.3, -0.2))
+    small = OptimalControlSettings(n_intervals=10, substeps=1)
+    start = (0.0, math.pi / 2)
+    monkeypatch.setattr(periodic, "_threads", lambda n: 2)
+    reference = solve_periodic(arm, task, small, q_start=start)
+    monkeypatch.setattr(periodic, "_threads", lambda n: threads)
+    other = solve_periodic(arm, task, small, q_start=start)
+    for name in ("q", "qd", "tau"):
+        np.testing.assert_array_equal(getattr(other, name), getattr(reference, name))
+    assert other.energy == reference.energy and other.iterations == reference.iterations

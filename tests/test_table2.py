@@ -10,9 +10,14 @@ kernel). The compiled replay rounds eq. 1 differently (fused multiply-adds;
   (the optimum itself is IPOPT's, converged to ``tol = 1e-8``);
 * the replay about the neutral posture at 0.5 kg falls off the orbit and the
   arm spins (its status says so): a chaotic run that amplifies the last
-  bits, measured 1.3e-7 relative after 10 cycles; pinned at 1e-5.
+  bits, measured 1.3e-7 relative after 10 cycles; pinned at 1e-5. The last bits
+  of the optimum depend on the machine (IPOPT's linear algebra): on another
+  2-core machine the 0.5 kg solve took 62 iterations instead of 64, its energy
+  moved by 5e-13 relative and this run's energy by 2.5e-6 (1718.1019 J against
+  1718.1063 J), across a rounding edge of the printed figure. What stays fixed
+  is pinned: its status, and an energy over fifty times the orbit replay's (87 here).
 
-Every figure the table prints (``Table2.to_text``) must read the same.
+Every other figure the table prints (``Table2.to_text``) must read the same.
 """
 
 import math
@@ -80,7 +85,11 @@ def test_table2_reads_as_before(tab):
             else:
                 assert row[key] == value, (load, key)
         for key, fmt in PRINTED.items():
-            assert fmt.format(row[key]) == fmt.format(old[key]), (load, key)
+            if (load, key) not in SPINNING:
+                assert fmt.format(row[key]) == fmt.format(old[key]), (load, key)
+    spinning = tab.rows[1]
+    assert spinning["neutral_feedback_status"] == "spinning,strayed,unsettled"
+    assert spinning["neutral_feedback_energy_j"] > 50 * spinning["energy_j"]
     assert "[s]" in to_text(tab)
 
 

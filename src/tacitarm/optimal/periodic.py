@@ -32,6 +32,7 @@ import contextlib
 import json
 import logging
 import math
+import os
 import sys
 import time
 from collections.abc import Callable
@@ -305,6 +306,11 @@ def _ik_guess(arm: ArmParams, targets: np.ndarray, q_start) -> np.ndarray:
     return out
 
 
+def _threads(n_intervals: int) -> int:
+    """Threads of CasADi's map over the intervals: one per core, at most one per interval."""
+    return max(1, min(n_intervals, os.cpu_count() or 1))
+
+
 def _periodic_derivative(x: np.ndarray, h: float) -> np.ndarray:
     return (np.roll(x, -1, axis=0) - np.roll(x, 1, axis=0)) / (2 * h)
 
@@ -421,7 +427,9 @@ def solve_periodic(
         x = x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
         cost_k = cost_k + dt / 6 * (c1 + 2 * c2 + 2 * c3 + c4)
         energy_k = energy_k + dt / 6 * (e1 + 2 * e2 + 2 * e3 + e4)
-    F = ca.Function("interval", [x0, taus], [x, cost_k, energy_k]).map(N)
+    # the intervals are independent: evaluated (with their derivatives, most of IPOPT's time)
+    # on the machine's cores; each writes its own slot, so the bits do not depend on the count
+    F = ca.Function("interval", [x0, taus], [x, cost_k, energy_k]).map(N, "thread", _threads(N))
     fk = endpoint_function(arm).map(N)
 
     opti = ca.Opti()
