@@ -60,11 +60,48 @@ def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, monkeypatch
     monkeypatch.setattr(figures, "make_figures", broken)
     with pytest.raises(RuntimeError, match="no figures") as info:
         reproduce.reproduce_all(tmp_path, table2=False)
+    # the figures are drawn beside the rest and joined before the claims: what did not
+    # need them was computed and written
     assert info.value.__notes__ == [
-        "no report was written; missing: figures, contrasts.json, cerebellar.json, "
-        f"engines.json, claims.json, report.html (in {tmp_path})"
+        f"no report was written; missing: figures, claims.json, report.html (in {tmp_path})"
     ]
     assert (tmp_path / "table1.csv").exists() and not (tmp_path / "report.html").exists()
+    assert (tmp_path / "contrasts.json").exists() and (tmp_path / "engines.json").exists()
+
+
+def test_reproduce_all_stops_drawing_when_the_rest_fails(tmp_path, monkeypatch):
+    """A failure on the main thread stops the figures before their next one, and waits."""
+    import threading
+
+    started, release = threading.Event(), threading.Event()
+    drawn: list[str] = []
+
+    def draw(runs, out, *, progress, **kw):
+        for name in figures.FIGURES:
+            progress(f"drawing {name}")  # raises once the pipeline has failed
+            drawn.append(name)
+            started.set()
+            release.wait(10)
+        return {}
+
+    def broken(**kw):
+        assert started.wait(10)  # fig3 is being drawn
+        raise RuntimeError("no contrasts (test)")
+
+    real_stop = reproduce._Drawing.stop
+
+    def stop(self):  # the figure in progress finishes only once the stop is asked for
+        self._halt.set()
+        release.set()
+        real_stop(self)
+
+    monkeypatch.setattr(reproduce._Drawing, "stop", stop)
+    monkeypatch.setattr(figures, "make_figures", draw)
+    monkeypatch.setattr(contrasts, "contrasts", broken)
+    with pytest.raises(RuntimeError, match="no contrasts") as info:
+        reproduce.reproduce_all(tmp_path, table2=False)
+    assert drawn == ["fig3"]  # stopped before fig4, and joined before the error came out
+    assert info.value.__notes__[0].startswith("no report was written; missing: figures, contrasts")
 
 
 def test_reproduce_all_refuses_before_any_work(tmp_path, monkeypatch):

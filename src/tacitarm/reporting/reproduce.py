@@ -25,8 +25,10 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Sequence
+import threading
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 from tacitarm._io import write_text
 from tacitarm.experiments import cerebellar as cerebellar_experiment
@@ -170,6 +172,68 @@ def sensitivity_steps(samples: int | None, method: str = "sobol", per_joint: boo
 
 
 # --- everything ----------------------------------------------------------------------------------
+class _Stopped(Exception):
+    """Raised in the drawing thread at its next figure once the pipeline has failed."""
+
+
+def _serialized(lock: threading.Lock, report: Progress) -> Progress:
+    """``report`` called under ``lock``: the figures' thread and the solves share it."""
+    if report is None:
+        return None
+
+    def call(*args: Any) -> Any:
+        with lock:
+            return report(*args)
+
+    return call
+
+
+class _Drawing:
+    """Figs. 3-9 drawn on a second thread while the main thread solves Table 2.
+
+    IPOPT and the compiled loops release the interpreter's lock, so the two
+    share the machine's cores; every figure is built from the runs alone,
+    on matplotlib's object API (no pyplot state), and written atomically.
+    :meth:`result` joins the thread and raises what it raised; :meth:`stop`
+    makes it stop before its next figure and waits for it, so that nothing is
+    written after the pipeline has failed.
+    """
+
+    def __init__(self, draw: Callable[..., dict[str, list[Path]]], *args: Any, **kwargs: Any):
+        self._halt = threading.Event()
+        self._out: dict[str, list[Path]] | None = None
+        self._error: BaseException | None = None
+        report = kwargs.pop("progress", None)
+
+        def each(message: str) -> None:
+            if self._halt.is_set():
+                raise _Stopped
+            if report is not None:
+                report(message)
+
+        def work() -> None:
+            try:
+                self._out = draw(*args, progress=each, **kwargs)
+            except BaseException as exc:  # handed to the main thread by result()
+                self._error = exc
+
+        self._thread = threading.Thread(target=work, name="tacitarm-figures", daemon=True)
+        self._thread.start()
+
+    def result(self) -> dict[str, list[Path]]:
+        """The figures' paths, once drawn; raises what the drawing raised."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        assert self._out is not None
+        return self._out
+
+    def stop(self) -> None:
+        """Stop before the next figure and wait for the thread."""
+        self._halt.set()
+        self._thread.join()
+
+
 def reproduce_all(
     out: str | os.PathLike[str],
     *,
@@ -215,6 +279,9 @@ def reproduce_all(
         it the claims that need it are listed as unchecked).
     progress : callable, optional
         Called with a message before each step (:func:`all_steps` in all).
+        The figures are drawn on a second thread beside Table 2 and the
+        experiments after it, so their messages come in among the others;
+        both callables are called under one lock, one message at a time.
     solver_progress : callable, optional
         Called with a line on the optimiser's state during Table 2's solves
         (see :func:`reproduce_table2`).
@@ -265,12 +332,19 @@ def reproduce_all(
     for stale in _STALE:  # a report from an earlier run must not outlive a failed one
         (path / stale).unlink(missing_ok=True)
     files: dict[str, Path] = {}
+    lock = threading.Lock()  # one message at a time from the two threads
+    progress, solver_progress = _serialized(lock, progress), _serialized(lock, solver_progress)
+    drawing: _Drawing | None = None
     try:
         # Table 2 and FEL (b) of the contrasts solve the same two problems: solved once
         with shared_solutions():
             runs = paper_runs.run_paper(com=com, energy=energy, progress=progress, **sim)
             tab1 = table1_experiment.tabulate(runs.metrics, settings)
             files["table1.csv"] = write_text(path / "table1.csv", to_csv(tab1))
+            # the figures need only the runs: drawn beside everything up to the claims
+            drawing = _Drawing(
+                fig.make_figures, runs, path / "figures", formats=formats, progress=progress
+            )
             tab2 = None
             if table2:
                 with _solver_progress(solver_progress):
@@ -281,10 +355,6 @@ def reproduce_all(
                 files["table2.csv"] = write_text(path / "table2.csv", to_csv(tab2))
             elif missing_casadi is not None:
                 log.warning("casadi is not installed: Table 2 is left out of the report")
-            figure_paths = fig.make_figures(
-                runs, path / "figures", formats=formats, progress=progress
-            )
-            files["figures"] = path / "figures"
             if progress:
                 progress("contrasts: PD, tacit learning and feedback-error learning")
             con = contrasts_experiment.contrasts(com=com, energy=energy, **sim)
@@ -304,6 +374,8 @@ def reproduce_all(
             files["engines.json"] = write_text(path / "engines.json", to_json(eng))
             skipped = [r["reason"] for r in eng.rows if r["status"] == "skipped"]
             eng_reason = f"needs the ODE library ({skipped[0]})" if skipped else None
+            figure_paths = drawing.result()
+            files["figures"] = path / "figures"
             if progress:
                 progress("claims and report")
             claims = claims_module.check_claims(
@@ -328,6 +400,8 @@ def reproduce_all(
             )
             files["report.html"] = report
     except BaseException as exc:
+        if drawing is not None:
+            drawing.stop()
         left = [p for p in expected if p not in files]
         exc.add_note(f"no report was written; missing: {', '.join(left)} (in {path})")
         raise
