@@ -243,12 +243,16 @@ def test_all_applies_dt_everywhere_and_names_what_is_missing(tmp_path, monkeypat
 
 
 def test_all_interrupted_exits_130_without_a_report(tmp_path, monkeypatch, capsys):
+    from tacitarm.experiments import contrasts
     from tacitarm.reporting import figures
 
     def interrupted(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(figures, "make_figures", interrupted)
+    # Ctrl-C comes to the main thread: here while the contrasts run, the figures being
+    # drawn beside them (stopped, and not counted as written)
+    monkeypatch.setattr(figures, "make_figures", lambda runs, out, **kw: {})
+    monkeypatch.setattr(contrasts, "contrasts", interrupted)
     monkeypatch.setattr(reproduce, "casadi_missing", lambda: "casadi removed (test)")
     assert main(["reproduce", "all", "--out", str(tmp_path)]) == 130
     err = capsys.readouterr().err

@@ -53,7 +53,7 @@ def test_reproduce_all_without_casadi_leaves_table2_out(tmp_path, quick, monkeyp
     assert reproduce.all_steps() == reproduce.figures_steps() + 4
 
 
-def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, monkeypatch):
+def test_reproduce_all_names_what_a_failure_left_unwritten(tmp_path, quick, monkeypatch):
     def broken(*a, **k):
         raise RuntimeError("no figures (test)")
 
