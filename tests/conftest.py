@@ -1,12 +1,18 @@
 import os
+import sys
+
+# the suite keeps the bytecode of its modules and of tacitarm's (in __pycache__, ignored by
+# git) even where PYTHONDONTWRITEBYTECODE is set: each test process would otherwise compile
+# them, and pytest rewrite the asserts of every test module, afresh (about 4 s a process)
+sys.dont_write_bytecode = False
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless offscreen rendering for the MuJoCo tests
 os.environ.setdefault("MPLBACKEND", "Agg")  # figures are drawn headless in the tests
 
-import numpy as np
-import pytest
+import numpy as np  # noqa: E402 (after the bytecode switch above)
+import pytest  # noqa: E402
 
-from tacitarm.arm.model import ArmParams, Segment
+from tacitarm.arm.model import ArmParams, Segment  # noqa: E402
 
 
 def random_arm(rng: np.random.Generator, n: int, load: bool = True) -> ArmParams:

@@ -15,6 +15,7 @@ Imports inside functions are allowed only for the optional dependencies
 from __future__ import annotations
 
 import ast
+import functools
 from pathlib import Path
 
 import pytest
@@ -118,16 +119,26 @@ def _targets(name: str, path: Path, node: ast.AST) -> list[str]:
     return []
 
 
-def _imports():
-    """``(module, target, line, inside_function, external_top)`` for every import."""
+def _walk(tree: ast.AST):
+    """Every node of ``tree`` with whether it lies inside a function (body, decorators, ...)."""
+    stack = [(tree, False)]
+    while stack:
+        node, inside = stack.pop()
+        yield node, inside
+        below = inside or isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef))
+        stack.extend((child, below) for child in ast.iter_child_nodes(node))
+
+
+@functools.cache
+def imports():
+    """``(module, target, line, inside_function, external_top)`` for every import.
+
+    Parsed on first use, not when the module is collected (every test process collects it).
+    """
     out = []
     for name, path in MODULES.items():
         tree = ast.parse(path.read_text(encoding="utf-8"))
-        inner: set[int] = set()
-        for fn in ast.walk(tree):
-            if isinstance(fn, (ast.FunctionDef, ast.AsyncFunctionDef)):
-                inner.update(id(x) for x in ast.walk(fn) if x is not fn)
-        for node in ast.walk(tree):
+        for node, inside in _walk(tree):
             if isinstance(node, (ast.Import, ast.ImportFrom)):
                 top = (
                     (node.module or "").split(".")[0]
@@ -138,13 +149,10 @@ def _imports():
             else:
                 ext = None
             for t in _targets(name, path, node):
-                out.append((name, t, getattr(node, "lineno", 0), id(node) in inner, None))
-            if ext and id(node) in inner:
+                out.append((name, t, getattr(node, "lineno", 0), inside, None))
+            if ext and inside:
                 out.append((name, None, node.lineno, True, ext))
     return out
-
-
-IMPORTS = _imports()
 
 
 def test_every_module_is_on_a_floor():
@@ -154,7 +162,7 @@ def test_every_module_is_on_a_floor():
 
 def test_no_import_runs_up_or_across():
     bad = []
-    for mod, target, line, _inner, _ext in IMPORTS:
+    for mod, target, line, _inner, _ext in imports():
         if target is None:
             continue
         a, b = _floor(mod), _floor(target)
@@ -168,7 +176,7 @@ def test_no_import_runs_up_or_across():
             # two rooms of one floor: allowed one way only if the other never looks back
             back = [
                 1
-                for m2, t2, *_ in IMPORTS
+                for m2, t2, *_ in imports()
                 if t2 is not None
                 and _floor(m2) is not None
                 and _floor(m2)[1] == b[1]
@@ -182,7 +190,7 @@ def test_no_import_runs_up_or_across():
 
 def test_no_file_cycles():
     graph: dict[str, set[str]] = {m: set() for m in MODULES}
-    for mod, target, *_ in IMPORTS:
+    for mod, target, *_ in imports():
         if target is not None and target != mod and not mod.startswith(target + "."):
             graph[mod].add(target)
     # Tarjan's strongly connected components
@@ -224,7 +232,7 @@ def test_no_file_cycles():
 def test_imports_inside_functions_only_for_optional_dependencies():
     bad = [
         f"{mod}:{line} imports {target or ext} inside a function"
-        for mod, target, line, inner, ext in IMPORTS
+        for mod, target, line, inner, ext in imports()
         if inner and (target is not None or ext not in OPTIONAL)
     ]
     assert not bad, "\n".join(sorted(bad))
