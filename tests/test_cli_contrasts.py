@@ -18,6 +18,8 @@ def test_reproduce_contrasts_short(tmp_path, capsys):
                 "contrasts",
                 "--duration",
                 "4",
+                "--intervals",
+                "10",  # FEL (b)'s optimum on the coarsest grid: the wiring, not the paper
                 "--out",
                 str(tmp_path),
                 "--format",
@@ -28,8 +30,15 @@ def test_reproduce_contrasts_short(tmp_path, capsys):
     )
     rows = json.loads(capsys.readouterr().out)
     data = rows if isinstance(rows, list) else rows.get("rows", rows)
-    assert data
+    assert {r["controller"] for r in data} == {"pd", "tacit", "fel_ik", "fel_optimal"}
     assert (tmp_path / "contrasts.json").exists() and (tmp_path / "contrasts.png").exists()
+
+
+def test_reproduce_contrasts_refuses_intervals_out_of_range(tmp_path, capsys):
+    assert main(["reproduce", "contrasts", "--intervals", "5", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert "--intervals 5: must be from 10 to 500" in err
+    assert not list(tmp_path.iterdir())  # refused before any run
 
 
 def test_reproduce_cerebellar_short(tmp_path, capsys):

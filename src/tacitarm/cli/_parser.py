@@ -22,7 +22,7 @@ from tacitarm._validation import ParameterError, whole_steps
 from tacitarm.controllers import CONTROLLERS
 from tacitarm.engines import ENGINES, engine_names, engine_options
 from tacitarm.metrics.cycles import ENERGY_READINGS
-from tacitarm.optimal.periodic import COSTS, TRACKING
+from tacitarm.optimal.periodic import COSTS, TRACKING, OptimalControlSettings
 from tacitarm.paper import COM_CHOICES, PAPER_DURATION, paper_task
 from tacitarm.reporting import reproduce
 from tacitarm.simulation.batch import INTEGRATORS
@@ -267,9 +267,11 @@ def add_sim_options(
         )
 
 
-def add_table2_options(p: argparse.ArgumentParser) -> None:
-    """The optimiser's settings of Table 2."""
-    g = p.add_argument_group("Table 2 (model-based optimal control)")
+def add_table2_options(
+    p: argparse.ArgumentParser, title: str = "Table 2 (model-based optimal control)"
+) -> None:
+    """The optimiser's settings of Table 2 (read back by :func:`optimal_settings`)."""
+    g = p.add_argument_group(title)
     g.add_argument(
         "--intervals",
         type=whole_number,
@@ -289,6 +291,25 @@ def add_table2_options(p: argparse.ArgumentParser) -> None:
         choices=TRACKING,
         default=TRACKING[0],
         help=f"how the endpoint is held on the target (default: {TRACKING[0]})",
+    )
+
+
+def optimal_settings(args: argparse.Namespace, *, need_casadi: bool) -> OptimalControlSettings:
+    """Check ``--intervals`` (and casadi, where needed); the optimiser's settings."""
+    lo, hi = reproduce.MIN_INTERVALS, reproduce.MAX_INTERVALS
+    if not lo <= args.intervals <= hi:
+        raise ParameterError(
+            f"--intervals {args.intervals}: must be from {lo} to {hi} collocation intervals "
+            f"per cycle (default 50, the paper's; beyond {hi} a solve takes many minutes and "
+            "gains no accuracy)"
+        )
+    missing = reproduce.casadi_missing()
+    if missing is not None and need_casadi:
+        raise ParameterError(
+            f"table2 needs casadi ({missing}); install it with pip install 'tacitarm[optimal]'"
+        )
+    return OptimalControlSettings(
+        n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
     )
 
 

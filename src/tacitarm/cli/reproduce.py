@@ -14,7 +14,6 @@ import argparse
 from typing import Any
 
 from tacitarm._progress import Progress
-from tacitarm._validation import ParameterError
 from tacitarm.cli import studies
 from tacitarm.cli._parser import (
     add_format,
@@ -25,6 +24,7 @@ from tacitarm.cli._parser import (
     add_threads,
     check_dt,
     check_out_folder,
+    optimal_settings,
     parse_formats,
     positive_option,
     require_figures,
@@ -32,7 +32,6 @@ from tacitarm.cli._parser import (
 )
 from tacitarm.experiments import engines as engines_experiment
 from tacitarm.experiments import modelfree as modelfree_experiment
-from tacitarm.optimal.periodic import OptimalControlSettings
 from tacitarm.reporting import reproduce
 from tacitarm.reporting.text import claims_summary, to_csv, to_json, to_text
 
@@ -161,30 +160,11 @@ def modelfree(args: argparse.Namespace) -> int:
     return 0
 
 
-def _optimal(args: argparse.Namespace, *, need_casadi: bool) -> OptimalControlSettings:
-    """Check --intervals (and casadi, where needed); the optimiser's settings."""
-    lo, hi = reproduce.MIN_INTERVALS, reproduce.MAX_INTERVALS
-    if not lo <= args.intervals <= hi:
-        raise ParameterError(
-            f"--intervals {args.intervals}: must be from {lo} to {hi} collocation intervals "
-            f"per cycle (default 50, the paper's; beyond {hi} a solve takes many minutes and "
-            "gains no accuracy)"
-        )
-    missing = reproduce.casadi_missing()
-    if missing is not None and need_casadi:
-        raise ParameterError(
-            f"table2 needs casadi ({missing}); install it with pip install 'tacitarm[optimal]'"
-        )
-    return OptimalControlSettings(
-        n_intervals=args.intervals, cost=args.cost, tracking=args.tracking
-    )
-
-
 def table2(args: argparse.Namespace) -> int:
     """``reproduce table2``."""
     out = check_out_folder(args.out)
     check_dt(args.dt)
-    optimal = _optimal(args, need_casadi=True)
+    optimal = optimal_settings(args, need_casadi=True)
     with Progress(reproduce.TABLE2_STEPS) as progress:
         done = reproduce.reproduce_table2(
             out,
@@ -230,7 +210,7 @@ def everything(args: argparse.Namespace) -> int:
     check_dt(args.dt)
     formats = parse_formats(args.formats, need_png=True)
     require_figures()
-    optimal = _optimal(args, need_casadi=False)
+    optimal = optimal_settings(args, need_casadi=False)
     with Progress(reproduce.all_steps()) as progress:
         done = reproduce.reproduce_all(
             out,

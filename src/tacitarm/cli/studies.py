@@ -21,12 +21,14 @@ from tacitarm.cli._parser import (
     add_load,
     add_out,
     add_sim_options,
+    add_table2_options,
     add_threads,
     check_cycles,
     check_dt,
     check_load,
     check_out_folder,
     check_seed,
+    optimal_settings,
     positive_option,
     sim_kwargs,
 )
@@ -165,6 +167,7 @@ def _add_contrasts(what: Any) -> None:
     )
     add_format(con, ("text", "json"))
     add_out(con, "contrasts.json and contrasts.png/pdf")
+    add_table2_options(con, "FEL (b)'s minimum-energy optimum (Table 2's problem)")
     add_sim_options(con)
     cer = what.add_parser(
         "cerebellar",
@@ -330,6 +333,7 @@ def contrasts(args: argparse.Namespace) -> int:
         done = reproduce.reproduce_contrasts(
             out,
             duration=duration,
+            optimal_settings=optimal_settings(args, need_casadi=False),
             com=args.com,
             energy=args.energy,
             progress=progress,
