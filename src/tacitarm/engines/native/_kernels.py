@@ -147,67 +147,87 @@ def accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, qdd):  
         prev = work[R, i]
 
 
-def _integrator(accel):
-    """The step of both integrators, written once over the acceleration kernel ``accel``.
+def _integrators(accel):
+    """Both integrators' steps, written once over the acceleration kernel ``accel``.
 
-    The loops inline it with :func:`accel_kernel` inlined in turn (one copy per
-    evaluation, the branches of the loop's constant ``n`` resolved);
-    :func:`python_path_step` calls it with ``accel`` a compiled function of its
-    own, compiled once, which numba builds several times faster than five
-    inlined copies of every branch (the arithmetic, and so the bits, are the
-    same: a test compares the two paths).
+    Returns ``(euler, rk4, step)``: the semi-implicit Euler and the RK4 step
+    and ``step``, which picks one by its ``integrator`` argument. The loops
+    inline one of the first two with :func:`accel_kernel` inlined in turn (the
+    branches of the loop's constant ``n`` resolved); :func:`python_path_step`
+    calls ``step`` with ``accel`` a compiled function of its own, compiled
+    once, which numba builds several times faster than an inlined copy per
+    evaluation of every branch (the arithmetic, and so the bits, are the same:
+    a test compares the two paths).
+
+    Each takes ``(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c,
+    scratch, work)`` (``step`` the integrator's code after ``bd``) and
+    advances ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under the
+    constant ``tau`` [N m]. ``s`` and ``c`` must hold sin/cos of the absolute
+    angles of the current ``q`` on entry; on exit they are stale. ``scratch``
+    has ``(1, n)`` rows for Euler and ``(9, n)`` for RK4; ``work`` is the
+    acceleration's scratch, ``(n + 3, n)``.
     """
 
-    def step(n, H, G, inertia, gravity, Ja, bd, integrator, dt, q, qd, tau, s, c, scratch, work):
-        """Advance ``q`` [rad], ``qd`` [rad/s] by one step ``dt`` [s] under constant ``tau`` [N m].
+    def euler(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch, work):
+        """Semi-implicit Euler: the velocity first, the position with the new velocity."""
+        a = scratch[0]  # pragma: no cover - compiled
+        accel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, a)
+        for i in range(n):
+            qd[i] = fma(dt, a[i], qd[i])
+            q[i] = fma(dt, qd[i], q[i])
 
-        ``s`` and ``c`` must hold sin/cos of the absolute angles of the current
-        ``q`` on entry; on exit they are stale. ``scratch`` has shape ``(9, n)``.
-        """  # pragma: no cover - compiled
-        if integrator == SEMI_IMPLICIT_EULER:
-            a = scratch[0]
-            accel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, a)
-            for i in range(n):
-                qd[i] = fma(dt, a[i], qd[i])
-                q[i] = fma(dt, qd[i], q[i])
-            return
-        # classical RK4 with the torque held over the step
+    def rk4(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch, work):
+        """Classical fourth-order Runge-Kutta with the torque held over the step."""
+        # The four evaluations are one loop over the stages, so the acceleration is
+        # written (and inlined) once: four inlined copies made the RK4 loop's compile
+        # 37.5 s against 14.1 s (the same bits, 9 % quicker a step). Rows of scratch: the
+        # stages' accelerations K[0..3] (rows 0-3), their positions (row 4) and
+        # velocities V[1..3] (rows 5-7), V[0] = qd (row 8, then the sum of the
+        # accelerations); the operations of the written-out stages, in their order.
+        h = 0.5 * dt
+        qs = scratch[4]
+        v0 = scratch[8]
+        for i in range(n):
+            v0[i] = qd[i]
+        for st in range(4):
+            vel = v0 if st == 0 else scratch[4 + st]
+            if st > 0:
+                w = dt if st == 3 else h
+                prev_v = v0 if st == 1 else scratch[3 + st]
+                prev_k = scratch[st - 1]
+                for i in range(n):
+                    qs[i] = fma(w, prev_v[i], q[i])
+                    vel[i] = fma(w, prev_k[i], qd[i])
+                trig_kernel(n, qs, s, c)
+            accel(n, H, G, inertia, gravity, Ja, bd, s, c, vel, tau, work, scratch[st])
         k1v = scratch[0]
         k2v = scratch[1]
         k3v = scratch[2]
         k4v = scratch[3]
-        qs = scratch[4]
         vs2 = scratch[5]
         vs3 = scratch[6]
         vs4 = scratch[7]
         a = scratch[8]
-        h = 0.5 * dt
-        accel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, work, k1v)
-        for i in range(n):
-            qs[i] = fma(h, qd[i], q[i])
-            vs2[i] = fma(h, k1v[i], qd[i])
-        trig_kernel(n, qs, s, c)
-        accel(n, H, G, inertia, gravity, Ja, bd, s, c, vs2, tau, work, k2v)
-        for i in range(n):
-            qs[i] = fma(h, vs2[i], q[i])
-            vs3[i] = fma(h, k2v[i], qd[i])
-        trig_kernel(n, qs, s, c)
-        accel(n, H, G, inertia, gravity, Ja, bd, s, c, vs3, tau, work, k3v)
-        for i in range(n):
-            qs[i] = fma(dt, vs3[i], q[i])
-            vs4[i] = fma(dt, k3v[i], qd[i])
-        trig_kernel(n, qs, s, c)
-        accel(n, H, G, inertia, gravity, Ja, bd, s, c, vs4, tau, work, k4v)
         sixth = dt / 6.0
         for i in range(n):
             q[i] = fma(sixth, fma(2.0, vs2[i] + vs3[i], qd[i] + vs4[i]), q[i])
             a[i] = fma(2.0, k2v[i] + k3v[i], k1v[i] + k4v[i])
             qd[i] = fma(sixth, a[i], qd[i])
 
-    return step
+    opts = {"nogil": True, "error_model": "numpy", "inline": "always"}
+    euler_kernel, rk4_kernel = njit(**opts)(euler), njit(**opts)(rk4)
+
+    def step(n, H, G, inertia, gravity, Ja, bd, integrator, dt, q, qd, tau, s, c, scratch, work):
+        """One step of the integrator ``integrator`` (its code)."""
+        if integrator == SEMI_IMPLICIT_EULER:  # pragma: no cover - compiled
+            euler_kernel(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch, work)
+        else:
+            rk4_kernel(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch, work)
+
+    return euler_kernel, rk4_kernel, njit(**opts)(step)
 
 
-step_kernel = njit(nogil=True, error_model="numpy", inline="always")(_integrator(accel_kernel))
+euler_kernel, rk4_kernel, step_kernel = _integrators(accel_kernel)
 
 
 # --- the engine kernels of the contract (tacitarm.kernel) ---------------------------------
@@ -223,24 +243,18 @@ def scratch_rows(integrator: int, n: int) -> int:
 def native_euler_step(n, dt, q, qd, tau, s, c, params, scratch):
     """Semi-implicit Euler step of the native engine (engine signature of the contract)."""
     H, G, inertia, gravity, Ja, bd = params
-    a = scratch[0]
-    accel_kernel(n, H, G, inertia, gravity, Ja, bd, s, c, qd, tau, scratch[1:], a)
-    for i in range(n):
-        qd[i] = fma(dt, a[i], qd[i])
-        q[i] = fma(dt, qd[i], q[i])
+    euler_kernel(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch[:1], scratch[1:])
 
 
 @njit(nogil=True, error_model="numpy", inline="always")
 def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
     """Classical RK4 step of the native engine (engine signature of the contract)."""
     H, G, inertia, gravity, Ja, bd = params
-    step_kernel(
-        n, H, G, inertia, gravity, Ja, bd, RK4, dt, q, qd, tau, s, c, scratch[:9], scratch[9:]
-    )
+    rk4_kernel(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch[:9], scratch[9:])
 
 
 _called_accel = njit(nogil=True, error_model="numpy")(accel_kernel.py_func)
-_called_step = njit(nogil=True, error_model="numpy")(_integrator(_called_accel))
+_called_step = njit(nogil=True, error_model="numpy")(_integrators(_called_accel)[2].py_func)
 
 
 @cached_njit(nogil=True, error_model="numpy")
@@ -249,7 +263,7 @@ def python_path_step(n, H, G, inertia, gravity, Ja, bd, code, dt, q, qd, tau, s,
 
     ``n`` and the integrator are arguments, so one compile serves every arm
     and both integrators; the acceleration is a call, not inlined (see
-    :func:`_integrator`). Compiled once and cached on disk, keyed on every
+    :func:`_integrators`). Compiled once and cached on disk, keyed on every
     source it depends on (:func:`tacitarm._jit.cached_njit`), so that a
     controller without a kernel does not wait for a compile in every new
     process, and an edit to a kernel it calls is never run stale.
