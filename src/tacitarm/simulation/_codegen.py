@@ -429,7 +429,7 @@ def loop_entry(
             "ts": _tuple_of("TS", nts),
             "fp": _tuple_of("F", nf),
             "fs": _tuple_of("FS", nfs),
-            "tsc": _tuple_copy("TS", nts),
+            "tsc": _tuple_copy("TSC", nts),
             "scratch_rows": int(max(scratch_rows, 1)),
         },
     )

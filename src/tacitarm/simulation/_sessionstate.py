@@ -53,6 +53,7 @@ FIELDS = (
     "ext",
     "win",
     "obs",
+    "TSC",
 )
 
 

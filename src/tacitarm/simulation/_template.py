@@ -27,7 +27,7 @@ _BASE_ARGS = (
     "n_steps, dt, max_speed, lengths, q0, qd0, E, C, CS, T, TS, F, FS, rec_joint, rec_task, "
     "stride, acc, n_seg, status, delay_steps, noise_sigma, noise_counter"
 )
-_SESSION_ARGS = ", H, xs, ext, win, obs"
+_SESSION_ARGS = ", H, xs, ext, win, obs, TSC"
 #: What a session step unpacks from its one state object (see ``_sessionstate``).
 _SESSION_FIELDS = (_BASE_ARGS.split(", ", 1)[1] + _SESSION_ARGS).split(", ")
 
@@ -38,8 +38,15 @@ def _tuple_of(name: str, count: int) -> str:
 
 
 def _tuple_copy(name: str, count: int) -> str:
-    items = ", ".join(f"{name}[{i}][b@].copy()" for i in range(count))
-    return f"({items},)" if count == 1 else f"({items})"
+    """Lines (indented 4) binding ``tsc@`` to the lane's rows of ``TSC`` holding a copy of ``ts@``.
+
+    ``TSC`` is the session's scratch of the task's state (the shapes of ``TS``):
+    the copy is written into it, not allocated a call (an allocation took about
+    a tenth of a lane's 10 ms control interval).
+    """
+    items = ", ".join(f"{name}[{i}][b@]" for i in range(count))
+    bind = f"    tsc@ = ({items},)\n" if count == 1 else f"    tsc@ = ({items})\n"
+    return bind + "".join(f"    tsc@[{i}][:] = ts@[{i}]\n" for i in range(count))
 
 
 # The loop is written from fragments in which ``@`` stands for a lane's suffix
@@ -196,8 +203,7 @@ if has@:
     jn@ = st@[1]
     trig_kernel(n, q@, s@, c@)
     endpoint_jacobian_kernel(n, L@, s@, c@, p@, jac@)
-    tsc@ = {tsc}
-    task_fn(jn@, jn@ * dt, tp@, tsc@, r@, rd@, rdd@)
+{tsc}    task_fn(jn@, jn@ * dt, tp@, tsc@, r@, rd@, rdd@)
     ob@ = obs[b@]
     for i in range(n):
         ob@[i] = q@[i]
@@ -442,7 +448,7 @@ def loop_source(
     ``n_seg`` > 0; delays when its ``delay_steps`` > 0; adds noise when its
     ``noise_sigma`` is not 0), so each branch in the step goes the same way at
     every step. ``setup`` holds the parts' tuples (``ep``, ``cp``, ``cs``,
-    ``tp``, ``ts``, ``fp``, ``fs``, and ``tsc``, a copy of the task's state)
+    ``tp``, ``ts``, ``fp``, ``fs``, and ``tsc``, the lines that copy the task's state)
     and ``scratch_rows``.
     """
     zero, cyc_steps, cyc_final = _cycles_code(n, session)

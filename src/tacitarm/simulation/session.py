@@ -135,6 +135,7 @@ class Session:
         self._E, self._C, self._CS, self._T, self._TS, self._F, self._FS = stack_parts(prepared)
         self._CS0 = tuple(a.copy() for a in self._CS)
         self._TS0 = tuple(a.copy() for a in self._TS)
+        self._TSC = tuple(a.copy() for a in self._TS)  # the observation's copy (scratch)
         self._FS0 = tuple(a.copy() for a in self._FS)
         self._lengths = np.ascontiguousarray(
             np.stack([np.array(p.run.arm.lengths) for p in prepared])
@@ -437,6 +438,7 @@ class Session:
             self._ext,
             self._win,
             self._obs,
+            self._TSC,
         )
 
     def _call(self, n_steps: int) -> None:
