@@ -416,5 +416,5 @@ def reproduce_all(
         claims=list(claims),
         unchecked=list(unchecked),
         report=report,
-        files=files,
+        files={k: files[k] for k in ALL_PARTS if k in files},  # in ALL_PARTS' order
     )
