@@ -138,6 +138,8 @@ def cache_by_sources(disp: Any) -> Any:
     numba dispatcher
         ``disp`` itself.
     """
+    if not isinstance(disp, CPUDispatcher):  # NUMBA_DISABLE_JIT: a plain function, no cache
+        return disp
     cache = getattr(disp, "_cache", None)
     cache_file = getattr(cache, "_cache_file", None)
     if cache_file is None or not hasattr(cache_file, "_source_stamp"):

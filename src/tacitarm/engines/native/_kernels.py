@@ -253,8 +253,13 @@ def native_rk4_step(n, dt, q, qd, tau, s, c, params, scratch):
     rk4_kernel(n, H, G, inertia, gravity, Ja, bd, dt, q, qd, tau, s, c, scratch[:9], scratch[9:])
 
 
-_called_accel = njit(nogil=True, error_model="numpy")(accel_kernel.py_func)
-_called_step = njit(nogil=True, error_model="numpy")(_integrators(_called_accel)[2].py_func)
+def _plain(fn):
+    """The Python function of a compiled one (itself where NUMBA_DISABLE_JIT is set)."""
+    return getattr(fn, "py_func", fn)
+
+
+_called_accel = njit(nogil=True, error_model="numpy")(_plain(accel_kernel))
+_called_step = njit(nogil=True, error_model="numpy")(_plain(_integrators(_called_accel)[2]))
 
 
 @cached_njit(nogil=True, error_model="numpy")
