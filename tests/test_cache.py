@@ -207,3 +207,16 @@ def test_the_digest_follows_a_closure_to_the_function_it_captures(tmp_path, monk
 
     _, files = source_digest(digest_closure.make(digest_dep.value))
     assert files == sorted([str(tmp_path / "digest_closure.py"), str(tmp_path / "digest_dep.py")])
+
+
+def test_the_package_imports_with_numba_disabled():
+    # NUMBA_DISABLE_JIT (used to debug kernels in Python) makes njit return plain functions
+    env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
+    out = subprocess.run(
+        [sys.executable, "-c", "import tacitarm, tacitarm.envs; print('ok')"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
