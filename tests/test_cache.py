@@ -22,18 +22,25 @@ print(repr(float(res.tau_fb[-1, 0])), res.settings["path"])
 """
 
 
+def run_python(
+    code: str, env: dict[str, str], cwd: Path | None = None, timeout: float = 600
+) -> subprocess.CompletedProcess:
+    """``code`` in a fresh interpreter with the environment ``env``."""
+    return subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        cwd=cwd,
+    )
+
+
 def run_copy(root: Path, env_extra: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     env = {k: v for k, v in os.environ.items() if k != "TACITARM_CACHE_DIR"}
     env["PYTHONPATH"] = str(root)
     env.update(env_extra or {})
-    return subprocess.run(
-        [sys.executable, "-c", SCRIPT],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=root,
-    )
+    return run_python(SCRIPT, env, cwd=root)
 
 
 def copy_package(tmp_path: Path) -> Path:
@@ -164,14 +171,7 @@ def test_a_cached_function_compiles_afresh_when_a_function_it_calls_in_another_f
     env["PYTHONPATH"] = str(tmp_path)
 
     def read() -> float:
-        out = subprocess.run(
-            [sys.executable, "-c", "import caller; print(caller.read())"],
-            env=env,
-            capture_output=True,
-            text=True,
-            timeout=300,
-            cwd=tmp_path,
-        )
+        out = run_python("import caller; print(caller.read())", env, cwd=tmp_path)
         assert out.returncode == 0, out.stderr
         return float(out.stdout)
 
@@ -212,11 +212,5 @@ def test_the_digest_follows_a_closure_to_the_function_it_captures(tmp_path, monk
 def test_the_package_imports_with_numba_disabled():
     # NUMBA_DISABLE_JIT (used to debug kernels in Python) makes njit return plain functions
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
-    out = subprocess.run(
-        [sys.executable, "-c", "import tacitarm, tacitarm.envs; print('ok')"],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    out = run_python("import tacitarm, tacitarm.envs; print('ok')", env)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
