@@ -180,10 +180,11 @@ def _integrators(accel):
         """Classical fourth-order Runge-Kutta with the torque held over the step."""
         # The four evaluations are one loop over the stages, so the acceleration is
         # written (and inlined) once: four inlined copies made the RK4 loop's compile
-        # 37.5 s against 14.1 s (the same bits, 9 % quicker a step). Rows of scratch: the
-        # stages' accelerations K[0..3] (rows 0-3), their positions (row 4) and
-        # velocities V[1..3] (rows 5-7), V[0] = qd (row 8, then the sum of the
-        # accelerations); the operations of the written-out stages, in their order.
+        # 37.5 s against 10.7 s (measured on a 2-core machine; the same bits and the same
+        # time a step). Rows of scratch: the stages' accelerations K[0..3] (rows 0-3),
+        # their positions (row 4) and velocities V[1..3] (rows 5-7), V[0] = qd (row 8,
+        # then the sum of the accelerations); the operations of the written-out stages,
+        # in their order.
         h = 0.5 * dt
         qs = scratch[4]
         v0 = scratch[8]
