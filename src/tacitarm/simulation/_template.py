@@ -41,8 +41,8 @@ def _tuple_copy(name: str, count: int) -> str:
     """Lines (indented 4) binding ``tsc@`` to the lane's rows of ``TSC`` holding a copy of ``ts@``.
 
     ``TSC`` is the session's scratch of the task's state (the shapes of ``TS``):
-    the copy is written into it, not allocated a call (an allocation took about
-    a tenth of a lane's 10 ms control interval).
+    the copy is written into it, not allocated a call (the vector env's CPU time
+    per env-step fell by about 2 %, 0.478 to 0.466 us, benchmarks/bench_session.py).
     """
     items = ", ".join(f"{name}[{i}][b@]" for i in range(count))
     bind = f"    tsc@ = ({items},)\n" if count == 1 else f"    tsc@ = ({items})\n"
