@@ -39,11 +39,43 @@ _CTRL_TITLE = {
 }
 
 
-def _fig(rows: int, cols: int, size):
+#: Margins of a figure's grid [inch]: left, right, bottom, top, between columns, between rows.
+#: Room for the tick labels and a two-line axis label on the left, a colour bar's
+#: labels on the right, a two-line title above each panel.
+_MARGINS = (0.95, 0.25, 0.55, 0.35, 0.9, 0.75)
+
+
+def _grid(fig, rows: int, cols: int, margins=_MARGINS) -> dict[str, float]:
+    """The grid keywords of ``rows`` by ``cols`` panels of ``fig`` at ``margins`` [inch].
+
+    ``margins`` as :data:`_MARGINS`.
+
+    The figures are laid out at fixed margins, not by matplotlib's constrained
+    layout: that measures every tick label and title of every panel before it
+    draws, which was more than half the drawing time of Figs. 3-9 (all seven
+    as PNG, one after another on the project's 2-core machine: 8.35 s with it,
+    3.73 s at these margins). A test checks that no panel's labels, legend or
+    colour bar overlap another panel's or leave the figure.
+    """
+    left, right, bottom, top, wspace, hspace = margins
+    w, h = fig.get_size_inches()
+    width = (w - left - right - wspace * (cols - 1)) / cols  # of a panel [inch]
+    height = (h - bottom - top - hspace * (rows - 1)) / rows
+    return {
+        "left": left / w,
+        "right": 1.0 - right / w,
+        "bottom": bottom / h,
+        "top": 1.0 - top / h,
+        "wspace": wspace / width,  # matplotlib's are fractions of a panel's width and height
+        "hspace": hspace / height,
+    }
+
+
+def _fig(rows: int, cols: int, size, margins=_MARGINS):
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=size, layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False)
+    fig = Figure(figsize=size)
+    axes = fig.subplots(rows, cols, squeeze=False, gridspec_kw=_grid(fig, rows, cols, margins))
     return fig, axes
 
 
@@ -67,20 +99,22 @@ def fig3(runs: PaperRuns):
 def fig4(runs: PaperRuns, load: float = 0.5):
     """Phase portraits of the three joints, PD against tacit, neutral posture marked."""
 
-    fig, axes = _fig(2, 3, (13, 7.5))
+    fig, axes = _fig(2, 3, (13, 7.5), (0.95, 0.8, 0.55, 0.35, 1.25, 0.75))
     for i, ctrl in enumerate(("pd", "tacit")):
         res = runs.results[(ctrl, load)]
         for j in range(res.n_joints if res.n_joints <= 3 else 3):
             lc = plot_phase_portrait(res, j, ax=axes[i, j])
             axes[i, j].set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)}: {res.arm.joint_names[j]}")
-        fig.colorbar(lc, ax=axes[i, :].tolist(), label="time [s]", aspect=30)
+        fig.colorbar(
+            lc, ax=axes[i, :].tolist(), label="time [s]", aspect=30, fraction=0.03, pad=0.02
+        )
     return fig
 
 
 def fig5(runs: PaperRuns):
     """Shoulder against elbow angle, both loads, PD and tacit, with the correlation."""
 
-    fig, axes = _fig(2, 2, (10, 8.5))
+    fig, axes = _fig(2, 2, (10, 8.5), (0.9, 0.75, 0.55, 0.6, 1.35, 1.0))
     for j, ctrl in enumerate(("pd", "tacit")):
         for i, load in enumerate(PAPER_LOADS):
             r = runs.metrics[(ctrl, load)].correlation[-1]
@@ -89,7 +123,9 @@ def fig5(runs: PaperRuns):
                                  f"r = {r:.2f} (shoulder-elbow correlation, last cycle)",
                                  fontsize=10)  # fmt: skip
             axes[i, j].legend(loc="lower left", fontsize=8)
-        fig.colorbar(lc, ax=axes[:, j].tolist(), label="time [s]", aspect=40)
+        fig.colorbar(
+            lc, ax=axes[:, j].tolist(), label="time [s]", aspect=40, fraction=0.06, pad=0.05
+        )
     return fig
 
 
@@ -101,7 +137,7 @@ def fig6(runs: PaperRuns, load: float = 0.5):
     the term converges to.
     """
 
-    fig, axes = _fig(3, 2, (11, 10.5))
+    fig, axes = _fig(3, 2, (11, 10.5), (1.05, 0.75, 0.55, 0.35, 1.5, 0.75))
     for j, ctrl in enumerate(("pd", "tacit")):
         res = runs.results[(ctrl, load)]
         wrist = res.n_joints - 1  # PD does not apply the term; its gains still hold C
@@ -112,7 +148,9 @@ def fig6(runs: PaperRuns, load: float = 0.5):
         axes[0, j].set_title(f"{_CTRL_TITLE[ctrl]}, {_load(load)} ({what})")
         axes[1, j].set_title("every cycle overlaid, coloured by time", fontsize=10)
         axes[2, j].set_title("within-cycle shape: each cycle less its mean", fontsize=10)
-        fig.colorbar(lc, ax=axes[:, j].tolist(), label="time [s]", aspect=40)
+        fig.colorbar(
+            lc, ax=axes[:, j].tolist(), label="time [s]", aspect=40, fraction=0.06, pad=0.05
+        )
     return fig
 
 
@@ -130,7 +168,7 @@ def _cycle_limits(runs: PaperRuns, load: float) -> list[tuple[float, float]]:
 
 def _cycles_fig(runs: PaperRuns, ctrl: str, load: float):
 
-    fig, axes = _fig(3, 1, (7, 8))
+    fig, axes = _fig(3, 1, (7, 8), (0.95, 1.3, 0.55, 0.35, 0.9, 0.45))
     col = axes[:, 0]
     res, m = runs.results[(ctrl, load)], runs.metrics[(ctrl, load)]
     plot_cycle_metrics(m, col, joint_names=res.arm.joint_names)
@@ -162,11 +200,12 @@ def fig9(runs: PaperRuns):
     from matplotlib.figure import Figure
 
     n = len(runs.directions)
-    fig = Figure(figsize=(5.0 * max(n, 2), 9.0), layout="constrained")
+    fig = Figure(figsize=(5.0 * max(n, 2), 9.0))
     top = [f"d{d}" for d in range(n) for _ in range(2)]
     half = n  # the bottom row: error on the left half, energy on the right half
     bottom = ["err"] * half + ["energy"] * half
-    axd = fig.subplot_mosaic([top, bottom], height_ratios=[1.5, 1.0])
+    grid = _grid(fig, 2, 2 * n, (0.8, 0.25, 0.55, 0.55, 0.9, 0.95))
+    axd = fig.subplot_mosaic([top, bottom], height_ratios=[1.5, 1.0], gridspec_kw=grid)
     for d, (res, _) in enumerate(runs.directions):
         ax = axd[f"d{d}"]
         plot_endpoint_trajectory(res, ax=ax, shoulder=True)

@@ -307,10 +307,11 @@ def reproduce_all(
         file by file), this process drawing what the child has not begun
         once the rest is done (where no child can start, a thread, with a
         warning); ``"thread"``, a thread of this process, where the drawing
-        and the solves take turns with the interpreter's lock (slower:
-        10.3 s against about 8 s in all on the project's 2-core machine; to
-        draw with a :func:`~tacitarm.reporting.figures.make_figures`
-        replaced in this process).
+        and the solves take turns with the interpreter's lock (slower: 7.9
+        and 8.6 s against 5.7 and 6.4 s in all, two calls each in one warm
+        process on the project's 2-core machine; to draw with a
+        :func:`~tacitarm.reporting.figures.make_figures` replaced in this
+        process).
 
     Returns
     -------
