@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.arm import kinematics
+from tacitarm.arm import inverse, kinematics
 from tacitarm.arm.model import ArmParams
 from tacitarm.controllers.fel import DesiredTrajectory
 from tacitarm.paper import START_POSTURE
@@ -124,20 +124,16 @@ def ik_desired(
     T = task.period
     h = T / (K * sub)
 
-    def rate(t: float, th: np.ndarray) -> np.ndarray:
-        r, rd, _ = task.evaluate(t)
-        return ik_rate(L, th, r, rd, q0, kappa, alpha)
-
+    # the target at each RK4 step's start, middle and end, then the integration compiled
+    # (:func:`tacitarm.arm.inverse.resolved_rate_path`; a loop of numpy operations took 0.8 s)
+    t = np.arange((warm + 1) * K * sub) * h
+    times = np.stack([t, t + h / 2, t + h], axis=1)
+    R, RD, _ = task.evaluate(times)
     out_q = np.empty((K, n))
     out_qd = np.empty((K, n))
-    t = 0.0
-    for step in range((warm + 1) * K * sub):
-        row = step - warm * K * sub
-        if row >= 0 and row % sub == 0:
-            out_q[row // sub] = q
-            out_qd[row // sub] = rate(t, q)
-        _, q = rk4_step(rate, t, q, h)
-        t = (step + 1) * h
+    inverse.resolved_rate_path(
+        np.ascontiguousarray(L), q, q0, kappa, alpha, h, R, RD, warm * K * sub, sub, out_q, out_qd
+    )
     return DesiredTrajectory(out_q, out_qd, T, "ik-nullspace")
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from tacitarm import _validation as v
-from tacitarm.arm import kinematics
+from tacitarm.arm import inverse
 from tacitarm.arm.model import ArmParams
 from tacitarm.tasks.line import LineTask
 
@@ -39,21 +39,20 @@ def ik_guess(arm: ArmParams, targets: np.ndarray, q_start) -> np.ndarray:
     ``q_start`` the posture [rad] the first node starts from; returns the
     nodes' postures [rad], shape ``(N, n_joints)``.
     """
-    L = arm.lengths
-    q = np.array(q_start, dtype=float)
-    q_ref = q.copy()
+    targets = np.ascontiguousarray(targets, dtype=float)
     out = np.empty((targets.shape[0], arm.n_joints))
-    damping, eye = 1e-6 * np.eye(2), np.eye(arm.n_joints)
-    for k in range(targets.shape[0]):
-        for _ in range(100):
-            p, J = kinematics.endpoint_and_jacobian(L, q)
-            e = targets[k] - p
-            Jp = J.T @ np.linalg.inv(J @ J.T + damping)
-            step = Jp @ e + 0.05 * (eye - Jp @ J) @ (q_ref - q)
-            q = q + step
-            if np.linalg.norm(e) < 1e-12:
-                break
-        out[k] = q
+    # up to 100 steps a node, damped by 1e-6 m^2, pulled at 0.05 a step (compiled: about
+    # 0.3 s of numpy operations took a millisecond)
+    inverse.dls_path(
+        np.ascontiguousarray(arm.lengths, dtype=float),
+        targets,
+        np.array(q_start, dtype=float),
+        0.05,
+        1e-6,
+        100,
+        1e-12,
+        out,
+    )
     return out
 
 
