@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import tacitarm
+from conftest import layout_problems
 from tacitarm.experiments.cerebellar import (
     DEFAULT_LEVELS,
     PER_CYCLE,
@@ -154,6 +155,11 @@ def test_bastian_torques_of_runs():
     assert len(drawn[("tacit", "shoulder")]["net"].get_xdata()) == 2000
     with pytest.raises(tacitarm.ParameterError, match="Axes"):
         bastian.plot_bastian_torques(runs, ax=axes[0])
+
+
+@pytest.mark.parametrize("name", list(bastian.CEREBELLAR_FIGURES))
+def test_no_panel_overlaps_another_or_leaves_the_figure(short, name):
+    assert not layout_problems(bastian.CEREBELLAR_FIGURES[name](short))
 
 
 def test_make_figures(short, tmp_path):

@@ -8,6 +8,7 @@ import pytest
 from matplotlib.figure import Figure
 
 import tacitarm as ta
+from conftest import layout_problems
 from tacitarm.experiments.contrasts import (
     CONTRAST_CONTROLLERS,
     Contrasts,
@@ -16,6 +17,7 @@ from tacitarm.experiments.contrasts import (
     optimal_desired,
 )
 from tacitarm.plots.contrasts import (
+    contrast_figure,
     make_contrast_figures,
     plot_contrast_energy,
     plot_contrast_error,
@@ -92,6 +94,7 @@ def test_figures(short, tmp_path):
     assert lines[0].get_label() == "PD (eq. 1)" and len(lines) == 3
     assert len(plot_contrast_energy(short, 0.0, ax=ax)) == 3
     assert len(plot_contrast_fb_share(short, 0.0, ax=ax)) == 3
+    assert not layout_problems(contrast_figure(short))
     assert [p.name for p in make_contrast_figures(short, tmp_path / "png")] == ["contrasts.png"]
     paths = make_contrast_figures(short, tmp_path / "figs", formats=("png", "pdf"))
     assert [p.name for p in paths] == ["contrasts.png", "contrasts.pdf"]

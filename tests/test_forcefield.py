@@ -5,6 +5,7 @@ import json
 import numpy as np
 import pytest
 
+from conftest import layout_problems
 from tacitarm import CentreOutTask, VelocityField, simulate
 from tacitarm.engines.fields import ScheduledField
 from tacitarm.experiments.forcefield import forcefield, path_deviation
@@ -65,8 +66,10 @@ def test_short_protocol_end_to_end(tmp_path):
     assert data["settings"]["learning"] == 8 and len(data["phases"]) == 24
     assert "pd" in to_text(r)
     pytest.importorskip("matplotlib")
-    from tacitarm.plots.forcefield import make_forcefield_figures
+    from tacitarm.plots.forcefield import forcefield_figure, make_forcefield_figures
 
+    for name in ("pd", "tacit"):
+        assert not layout_problems(forcefield_figure(r, name))
     paths = make_forcefield_figures(r, tmp_path)
     assert all(p.exists() for ps in paths.values() for p in ps)
 

@@ -1,7 +1,6 @@
 """Plot functions and the paper's figures (matplotlib, drawn headless)."""
 
 import dataclasses
-import itertools
 import warnings
 
 import numpy as np
@@ -12,6 +11,7 @@ pytest.importorskip("matplotlib")
 from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
+from conftest import layout_problems
 from tacitarm import ParameterError, TacitarmWarning, TacitLearningController, simulate
 from tacitarm.experiments.paper_runs import PaperRuns, run_paper
 from tacitarm.metrics import cycle_metrics
@@ -250,45 +250,11 @@ def test_figs_7_and_8_share_their_scales(small_runs):
         assert a7.get_ylim() == a8.get_ylim()
 
 
-def _pieces(ax, renderer):
-    """What a panel draws outside its data: frame, title, axes (ticks, labels), legend, texts."""
-    out = [("frame", ax.bbox)]
-    if ax.title.get_visible() and ax.title.get_text():
-        out.append(("title", ax.title.get_window_extent(renderer)))
-    for what, axis in (("x axis", ax.xaxis), ("y axis", ax.yaxis)):
-        box = axis.get_tightbbox(renderer)
-        if box is not None and box.width > 0:
-            out.append((what, box))
-    if ax.get_legend() is not None:
-        out.append(("legend", ax.get_legend().get_window_extent(renderer)))
-    out += [(f"text {t.get_text()!r}", t.get_window_extent(renderer)) for t in ax.texts]
-    return out
-
-
 @pytest.mark.parametrize("name", list(FIGURES))
 def test_no_panel_overlaps_another_or_leaves_the_figure(small_runs, name):
     # the figures are laid out at fixed margins (not constrained layout): every label,
-    # title, legend and colour bar must stay clear of the other panels and on the page.
-    # A pixel of slack: extents are rounded to whole pixels at 110 dpi.
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-
-    fig = FIGURES[name](small_runs)
-    fig.set_dpi(110)
-    FigureCanvasAgg(fig)
-    fig.draw_without_rendering()
-    renderer = fig.canvas.get_renderer()
-    width, height = fig.bbox.width, fig.bbox.height
-    pieces = [(i, what, b) for i, ax in enumerate(fig.axes) for what, b in _pieces(ax, renderer)]
-    assert len(pieces) > 3 * len(fig.axes)  # frames, titles and axes were all found
-    bad = []
-    for i, what, b in pieces:
-        if b.x0 < -1 or b.y0 < -1 or b.x1 > width + 1 or b.y1 > height + 1:
-            bad.append(f"panel {i}'s {what} leaves the figure ({b.extents.round()})")
-    for (i, wa, a), (j, wb, b) in itertools.combinations(pieces, 2):
-        w, h = min(a.x1, b.x1) - max(a.x0, b.x0), min(a.y1, b.y1) - max(a.y0, b.y0)
-        if i != j and w > 1 and h > 1:
-            bad.append(f"panel {i}'s {wa} overlaps panel {j}'s {wb} ({w:.0f} x {h:.0f} px)")
-    assert not bad, bad
+    # title, legend and colour bar must stay clear of the other panels and on the page
+    assert not layout_problems(FIGURES[name](small_runs))
 
 
 def test_figures_are_written(small_runs, tmp_path):

@@ -26,6 +26,7 @@ if TYPE_CHECKING:
 from tacitarm import _validation as v
 from tacitarm.analysis.torques import TorqueDecomposition, decompose_torques, last_cycle_rows
 from tacitarm.plots._files import FIGURE_FORMATS, figure_folder, figure_formats, save_figure
+from tacitarm.plots._layout import panels
 from tacitarm.result import SimulationResult
 
 __all__ = [
@@ -393,10 +394,8 @@ _SCALE_PANELS: tuple[tuple[str, str | None], ...] = (
 
 
 def _figure_scale(res) -> Figure:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(12.0, 9.0), layout="constrained")
-    axes = fig.subplots(3, 3).ravel()
+    fig, grid_axes = panels(3, 3, (12.0, 9.0), (0.85, 0.2, 0.55, 0.7, 0.85, 0.75))
+    axes = grid_axes.ravel()
     for ax, (measure, joint) in zip(axes, _SCALE_PANELS, strict=True):
         if joint is None:
             plot_impairment(res, measure, ax)
@@ -424,20 +423,16 @@ def _figure_scale(res) -> Figure:
 
 
 def _figure_paths(res) -> Figure:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(6.0, 6.0), layout="constrained")
-    ax = fig.subplots()
+    fig, grid_axes = panels(1, 1, (6.0, 6.0))
+    ax = grid_axes[0, 0]
     plot_impairment_paths(res, ax)
     ax.legend(fontsize="x-small", title="C / C_paper", ncols=2)
     return fig
 
 
 def _figure_learning(res) -> Figure:
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10.0, 7.0), layout="constrained")
-    axes = fig.subplots(2, 2).ravel()
+    fig, grid_axes = panels(2, 2, (10.0, 7.0))
+    axes = grid_axes.ravel()
     for ax, measure in zip(
         axes, ("error_rms", "path_deviation", "correlation", "se_angle_explained"), strict=True
     ):
@@ -448,10 +443,8 @@ def _figure_learning(res) -> Figure:
 
 def _figure_synergy(res) -> Figure:
     """Synergy beyond one correlation: the first principal component's share per cycle."""
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(10.0, 3.6), layout="constrained")
-    axes = fig.subplots(1, 3)
+    fig, grid_axes = panels(1, 3, (10.0, 3.6))
+    axes = grid_axes[0]
     for ax, measure in zip(
         axes, ("se_angle_explained", "angle_explained", "torque_explained"), strict=True
     ):
@@ -462,12 +455,9 @@ def _figure_synergy(res) -> Figure:
 
 
 def _figure_torques(res) -> Figure:
-    from matplotlib.figure import Figure
-
     levels = (float(res.levels.max()), float(res.levels.min()))
     levels = levels[:1] if levels[0] == levels[1] else levels
-    fig = Figure(figsize=(10.0, 3.4 * len(levels)), layout="constrained")
-    axes = fig.subplots(len(levels), 2, squeeze=False)
+    fig, axes = panels(len(levels), 2, (10.0, 3.4 * len(levels)))
     plot_cerebellar_torques(res, levels, ax=axes)
     return fig
 

@@ -18,6 +18,7 @@ if TYPE_CHECKING:
 
 from tacitarm import _validation as v
 from tacitarm.plots._files import FIGURE_FORMATS, figure_folder, figure_formats, save_figure
+from tacitarm.plots._layout import grid
 
 __all__ = [
     "CONTRAST_FORMATS",
@@ -115,8 +116,9 @@ def contrast_figure(result: Any) -> Figure:
 
     _contrasts(result)
     loads = result.loads
-    fig = Figure(figsize=(5.0 * len(loads), 9.0), layout="constrained")
-    axes = fig.subplots(3, len(loads), sharex=True, squeeze=False)
+    fig = Figure(figsize=(5.0 * len(loads), 9.0))
+    spec = grid(fig, 3, len(loads))
+    axes = fig.subplots(3, len(loads), sharex=True, squeeze=False, gridspec_kw=spec)
     for j, load in enumerate(loads):
         plot_contrast_error(result, load, ax=axes[0, j])
         plot_contrast_energy(result, load, ax=axes[1, j])

@@ -10,8 +10,14 @@ import numpy as np
 from tacitarm import _validation as v
 from tacitarm.metrics.cycles import segment_rows
 from tacitarm.plots._files import figure_folder, figure_formats, save_figure
+from tacitarm.plots._layout import grid
 
-__all__ = ["make_forcefield_figures", "plot_hand_paths", "plot_learning_curves"]
+__all__ = [
+    "forcefield_figure",
+    "make_forcefield_figures",
+    "plot_hand_paths",
+    "plot_learning_curves",
+]
 
 _PHASE_COLOURS = {
     "baseline": "0.5",
@@ -102,29 +108,47 @@ def make_forcefield_figures(result, out_dir, formats=("png",)) -> dict[str, list
     dict
         ``controller -> [Path, ...]`` (``forcefield_<controller>.<format>``).
     """
-
-    from matplotlib.figure import Figure
-
     formats = figure_formats(formats)
     out = figure_folder(out_dir)
     paths: dict[str, list] = {}
+    for name in result.curves:
+        paths[name] = save_figure(
+            forcefield_figure(result, name), out, f"forcefield_{name}", formats
+        )
+    return paths
+
+
+def forcefield_figure(result: Any, name: str) -> Any:
+    """One controller's learning curves (top) and hand paths at four moments (bottom).
+
+    Parameters
+    ----------
+    result : ForceFieldResult
+    name : str
+        A controller of ``result.curves``.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+
     ph = result.phases
     field = np.flatnonzero(ph == "field")
     wash = np.flatnonzero(ph == "washout")
     base = np.flatnonzero(ph == "baseline")
-    for name in result.curves:
-        fig = Figure(figsize=(12, 7), layout="constrained")
-        axes = fig.subplot_mosaic(
-            [["curve", "curve", "curve", "curve"], ["base", "early", "late", "after"]]
-        )
-        plot_learning_curves(result, name, ax=axes["curve"])
-        picks = {
-            "base": (base[-8:], "baseline"),
-            "early": (field[:8], "early in the field"),
-            "late": (field[-8:], "late in the field"),
-            "after": (wash[:8], "after-effect"),
-        }
-        for key, (trials, label) in picks.items():
-            plot_hand_paths(result, name, trials, ax=axes[key], label=f"{name}: {label}")
-        paths[name] = save_figure(fig, out, f"forcefield_{name}", formats)
-    return paths
+    fig = Figure(figsize=(12, 7))
+    axes = fig.subplot_mosaic(
+        [["curve", "curve", "curve", "curve"], ["base", "early", "late", "after"]],
+        gridspec_kw=grid(fig, 2, 4),
+    )
+    plot_learning_curves(result, name, ax=axes["curve"])
+    picks = {
+        "base": (base[-8:], "baseline"),
+        "early": (field[:8], "early in the field"),
+        "late": (field[-8:], "late in the field"),
+        "after": (wash[:8], "after-effect"),
+    }
+    for key, (trials, label) in picks.items():
+        plot_hand_paths(result, name, trials, ax=axes[key], label=f"{name}: {label}")
+    return fig

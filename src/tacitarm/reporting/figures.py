@@ -27,6 +27,7 @@ from tacitarm.plots import (
     plot_phase_portrait,
 )
 from tacitarm.plots._files import FIGURE_FORMATS, figure_folder, figure_formats, save_figure
+from tacitarm.plots._layout import grid, panels
 
 __all__ = ["FIGURES", "FIGURE_FORMATS", "make_figures"]
 
@@ -39,46 +40,6 @@ _CTRL_TITLE = {
 }
 
 
-#: Margins of a figure's grid [inch]: left, right, bottom, top, between columns, between rows.
-#: Room for the tick labels and a two-line axis label on the left, a colour bar's
-#: labels on the right, a two-line title above each panel.
-_MARGINS = (0.95, 0.25, 0.55, 0.35, 0.9, 0.75)
-
-
-def _grid(fig, rows: int, cols: int, margins=_MARGINS) -> dict[str, float]:
-    """The grid keywords of ``rows`` by ``cols`` panels of ``fig`` at ``margins`` [inch].
-
-    ``margins`` as :data:`_MARGINS`.
-
-    The figures are laid out at fixed margins, not by matplotlib's constrained
-    layout: that measures every tick label and title of every panel before it
-    draws, which was more than half the drawing time of Figs. 3-9 (all seven
-    as PNG, one after another on the project's 2-core machine: 8.35 s with it,
-    3.73 s at these margins). A test checks that no panel's labels, legend or
-    colour bar overlap another panel's or leave the figure.
-    """
-    left, right, bottom, top, wspace, hspace = margins
-    w, h = fig.get_size_inches()
-    width = (w - left - right - wspace * (cols - 1)) / cols  # of a panel [inch]
-    height = (h - bottom - top - hspace * (rows - 1)) / rows
-    return {
-        "left": left / w,
-        "right": 1.0 - right / w,
-        "bottom": bottom / h,
-        "top": 1.0 - top / h,
-        "wspace": wspace / width,  # matplotlib's are fractions of a panel's width and height
-        "hspace": hspace / height,
-    }
-
-
-def _fig(rows: int, cols: int, size, margins=_MARGINS):
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size)
-    axes = fig.subplots(rows, cols, squeeze=False, gridspec_kw=_grid(fig, rows, cols, margins))
-    return fig, axes
-
-
 def _load(load: float) -> str:
     return f"{load:g} kg load"
 
@@ -86,7 +47,7 @@ def _load(load: float) -> str:
 def fig3(runs: PaperRuns):
     """Endpoint trajectories, PD (cool) and tacit (jet), both loads."""
 
-    fig, axes = _fig(2, 2, (9, 8.5))
+    fig, axes = panels(2, 2, (9, 8.5))
     for i, load in enumerate(PAPER_LOADS):
         for j, ctrl in enumerate(("pd", "tacit")):
             ax = axes[i, j]
@@ -99,7 +60,7 @@ def fig3(runs: PaperRuns):
 def fig4(runs: PaperRuns, load: float = 0.5):
     """Phase portraits of the three joints, PD against tacit, neutral posture marked."""
 
-    fig, axes = _fig(2, 3, (13, 7.5), (0.95, 0.8, 0.55, 0.35, 1.25, 0.75))
+    fig, axes = panels(2, 3, (13, 7.5), (0.95, 0.8, 0.55, 0.35, 1.25, 0.75))
     for i, ctrl in enumerate(("pd", "tacit")):
         res = runs.results[(ctrl, load)]
         for j in range(res.n_joints if res.n_joints <= 3 else 3):
@@ -114,7 +75,7 @@ def fig4(runs: PaperRuns, load: float = 0.5):
 def fig5(runs: PaperRuns):
     """Shoulder against elbow angle, both loads, PD and tacit, with the correlation."""
 
-    fig, axes = _fig(2, 2, (10, 8.5), (0.9, 0.75, 0.55, 0.6, 1.35, 1.0))
+    fig, axes = panels(2, 2, (10, 8.5), (0.9, 0.75, 0.55, 0.6, 1.35, 1.0))
     for j, ctrl in enumerate(("pd", "tacit")):
         for i, load in enumerate(PAPER_LOADS):
             r = runs.metrics[(ctrl, load)].correlation[-1]
@@ -137,7 +98,7 @@ def fig6(runs: PaperRuns, load: float = 0.5):
     the term converges to.
     """
 
-    fig, axes = _fig(3, 2, (11, 10.5), (1.05, 0.75, 0.55, 0.35, 1.5, 0.75))
+    fig, axes = panels(3, 2, (11, 10.5), (1.05, 0.75, 0.55, 0.35, 1.5, 0.75))
     for j, ctrl in enumerate(("pd", "tacit")):
         res = runs.results[(ctrl, load)]
         wrist = res.n_joints - 1  # PD does not apply the term; its gains still hold C
@@ -168,7 +129,7 @@ def _cycle_limits(runs: PaperRuns, load: float) -> list[tuple[float, float]]:
 
 def _cycles_fig(runs: PaperRuns, ctrl: str, load: float):
 
-    fig, axes = _fig(3, 1, (7, 8), (0.95, 1.3, 0.55, 0.35, 0.9, 0.45))
+    fig, axes = panels(3, 1, (7, 8), (0.95, 1.3, 0.55, 0.35, 0.9, 0.45))
     col = axes[:, 0]
     res, m = runs.results[(ctrl, load)], runs.metrics[(ctrl, load)]
     plot_cycle_metrics(m, col, joint_names=res.arm.joint_names)
@@ -204,8 +165,8 @@ def fig9(runs: PaperRuns):
     top = [f"d{d}" for d in range(n) for _ in range(2)]
     half = n  # the bottom row: error on the left half, energy on the right half
     bottom = ["err"] * half + ["energy"] * half
-    grid = _grid(fig, 2, 2 * n, (0.8, 0.25, 0.55, 0.55, 0.9, 0.95))
-    axd = fig.subplot_mosaic([top, bottom], height_ratios=[1.5, 1.0], gridspec_kw=grid)
+    spec = grid(fig, 2, 2 * n, (0.8, 0.25, 0.55, 0.55, 0.9, 0.95))
+    axd = fig.subplot_mosaic([top, bottom], height_ratios=[1.5, 1.0], gridspec_kw=spec)
     for d, (res, _) in enumerate(runs.directions):
         ax = axd[f"d{d}"]
         plot_endpoint_trajectory(res, ax=ax, shoulder=True)
