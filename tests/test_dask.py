@@ -94,6 +94,7 @@ def local_reference(tmp_path_factory) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_scheduler_sweep_matches_local(cluster, local_reference, tmp_path):
     summary = run_sweep(
         small_experiment(), tmp_path / "s", scheduler=cluster, chunk_size=3, progress=False
@@ -102,6 +103,7 @@ def test_scheduler_sweep_matches_local(cluster, local_reference, tmp_path):
     assert_same_store(local_reference, tmp_path / "s")
 
 
+@pytest.mark.slow
 def test_scheduler_resume_matches_local(cluster, local_reference, tmp_path):
     """Part locally, the rest on the cluster: one store, the same bits."""
     from tacitarm.sweeps import runner
@@ -125,6 +127,7 @@ def test_scheduler_resume_matches_local(cluster, local_reference, tmp_path):
     assert_same_store(local_reference, out)
 
 
+@pytest.mark.slow
 def test_workers_warm_up_once_and_versions_checked(cluster, tmp_path):
     from distributed import Client
 
@@ -149,6 +152,7 @@ def _set_version(version: str) -> None:
     tacitarm.__version__ = version
 
 
+@pytest.mark.slow
 def test_unreachable_scheduler_is_named(tmp_path, monkeypatch):
     from tacitarm.sweeps import distributed
 
@@ -230,6 +234,7 @@ def test_cli_local_cluster_prints_no_dask_info_lines(tmp_path):
     assert "2 of 2 runs stored" in out.stdout
 
 
+@pytest.mark.slow
 def test_cli_sigterm_during_a_local_cluster_sweep_prints_one_line(tmp_path):
     # audit 21: SIGTERM during `sweep --workers 2` printed Dask's tracebacks of the cut
     # connections (distributed.worker - ERROR, broadcast failed, a future never

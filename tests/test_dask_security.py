@@ -137,6 +137,7 @@ def tls_cluster(pki, tmp_path_factory):
 
 
 # --- a sweep through mutual TLS ----------------------------------------------------------------
+@pytest.mark.slow
 @needs_openssl
 def test_tls_sweep_matches_local(tls_cluster, pki, tmp_path):
     summary = run_sweep(
@@ -176,6 +177,7 @@ def test_tls_from_dask_configuration(tls_cluster, pki, tmp_path):
 
 
 # --- who is refused --------------------------------------------------------------------------
+@pytest.mark.slow
 @needs_openssl
 def test_tls_scheduler_refuses_clients_without_the_clusters_certificate(
     tls_cluster, pki, tmp_path, monkeypatch
@@ -279,6 +281,7 @@ def test_good_scheduler_addresses(address, parsed):
     assert check_scheduler(address) == parsed
 
 
+@pytest.mark.slow
 def test_refused_port_fails_within_seconds_in_one_line(tmp_path):
     address = f"tcp://{LOOPBACK}:{_free_port()}"
     t0 = time.monotonic()
@@ -338,6 +341,7 @@ def test_a_port_that_answers_http_is_refused_at_once_and_no_store_is_made(tmp_pa
     assert list(tmp_path.iterdir()) == []  # no empty store
 
 
+@pytest.mark.slow
 def test_a_port_that_sends_nothing_is_refused_within_the_stated_time(tmp_path, monkeypatch):
     # `python -m http.server` waits for a request: Dask's client waited 59 s, though
     # the message said 'within 5 s'
@@ -355,6 +359,7 @@ def test_a_port_that_sends_nothing_is_refused_within_the_stated_time(tmp_path, m
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_a_refused_scheduler_leaves_no_store_and_one_line_in_the_cli(
     tmp_path, monkeypatch, capsys
 ):
@@ -441,6 +446,7 @@ def _http_status(port: int, path: str) -> int:
         return exc.code
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("tls", [False, True], ids=["tcp", "tls"])
 def test_local_cluster_listens_on_loopback_only_without_dashboard(tls, request):
     security = None
@@ -485,6 +491,7 @@ def test_tls_local_cluster_sweep_matches_local(tls_cluster, pki, tmp_path):
     assert_same_store(tls_cluster.local, tmp_path / "s")
 
 
+@pytest.mark.slow
 def test_security_object_is_passed_through():
     sec = Security(require_encryption=False)
     assert cluster_security(None, sec, workers=2) == (None, sec)

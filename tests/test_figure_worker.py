@@ -27,6 +27,7 @@ def digests(folder):
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in folder.iterdir()}
 
 
+@pytest.mark.slow
 def test_the_child_and_this_process_share_the_figures(runs, tmp_path):
     lines = []
     child = FigureProcess(lines.append)
@@ -49,6 +50,7 @@ def test_the_child_and_this_process_share_the_figures(runs, tmp_path):
     assert ours == digests(tmp_path / "b") and len(alone) == 2
 
 
+@pytest.mark.slow
 def test_a_file_changed_after_the_child_drew_it_is_not_taken(runs, tmp_path, caplog):
     child = FigureProcess()
     child.draw(runs, tmp_path, ("png",), ["fig8"])
@@ -60,6 +62,7 @@ def test_a_file_changed_after_the_child_drew_it_is_not_taken(runs, tmp_path, cap
     assert "exit status 0; fig8 drawn here instead" in caplog.text
 
 
+@pytest.mark.slow
 def test_a_failure_in_the_child_is_a_warning_with_its_message(tmp_path, caplog):
     child = FigureProcess()
     child.draw("not runs", tmp_path, ("png",), ["fig8"])
@@ -80,6 +83,7 @@ def test_a_stopped_child_leaves_no_file(runs, tmp_path, caplog):
     assert "the figure process ended with exit status" in caplog.text
 
 
+@pytest.mark.slow
 def test_the_child_does_not_import_from_the_working_folder(runs, tmp_path, monkeypatch):
     shadow = tmp_path / "tacitarm"
     shadow.mkdir()

@@ -105,6 +105,7 @@ def compiles(lines):
     return sum(line.startswith("compiling the problem's functions to C") for line in lines)
 
 
+@pytest.mark.slow
 def test_compiled_and_virtual_machine_give_the_same_bits(cache):
     vm = solve(compiled=False)
     c = solve(compiled=True)
@@ -114,6 +115,7 @@ def test_compiled_and_virtual_machine_give_the_same_bits(cache):
     same(solve(heavy, compiled=True), solve(heavy, compiled=False))
 
 
+@pytest.mark.slow
 def test_one_library_serves_every_load_and_is_loaded_the_second_time(cache):
     lines = []
     solve(lines=lines)
@@ -169,6 +171,7 @@ def library_a_link(cache):
         (library_a_link, "is not a regular file"),
     ],
 )
+@pytest.mark.slow
 def test_a_damaged_cache_entry_is_compiled_again_with_one_warning(filled, damage, why):
     cache, reference = filled
     damage(cache)
@@ -193,6 +196,7 @@ def test_without_a_compiler_none_solves_on_the_vm_and_true_is_an_error(cache, mo
     assert not cache.exists() or not list(cache.iterdir())
 
 
+@pytest.mark.slow
 def test_a_library_prepared_ahead_is_the_one_the_solve_loads(cache):
     assert prepare_compiled(ARM, TASK, SMALL) is True
     assert len(list(cache.glob("nlp_*.so"))) == 1
@@ -203,6 +207,7 @@ def test_a_library_prepared_ahead_is_the_one_the_solve_loads(cache):
     assert len(list(cache.glob("nlp_*.so"))) == 1
 
 
+@pytest.mark.slow
 def test_a_solve_waits_for_the_compile_another_thread_began(cache, monkeypatch):
     calls, begun, release = [], threading.Event(), threading.Event()
     real = _clib._compile
@@ -333,6 +338,7 @@ def test_a_library_that_does_not_load_here_is_one_warning(cache, tmp_path, monke
         solve(compiled=True)
 
 
+@pytest.mark.slow
 def test_the_same_problem_compiles_to_the_same_library(cache):
     solve()
     (library,) = cache.glob("nlp_*.so")
@@ -344,6 +350,7 @@ def test_the_same_problem_compiles_to_the_same_library(cache):
     assert list(cache.glob("nlp_*.so")) == [library] and library.read_bytes() == first
 
 
+@pytest.mark.slow
 def test_cc_may_carry_arguments_and_the_flags_keep_the_bits(cache, monkeypatch):
     monkeypatch.setenv("CC", "gcc -w")
     assert _clib.compiler()[1:] == ["-w"]

@@ -431,6 +431,7 @@ def test_command_line_status_names_and_resume_recomputes(templates, tmp_path, ca
 
 
 # --- Dask ----------------------------------------------------------------------------------------
+@pytest.mark.slow
 def test_dask_resume_recomputes_a_truncated_chunk(templates, tmp_path):
     pytest.importorskip("distributed")
     out = _copy(templates, "unfinished", tmp_path)
