@@ -74,6 +74,27 @@ def _pinv_apply(n, jac, vx, vy, z, gain, damping, out):  # pragma: no cover - co
         out[i] = jac[0, i] * yx + jac[1, i] * yy + gain * null
 
 
+# called four times an RK4 step and once a least-squares step: one compiled function,
+# not inlined copies (a quarter of the compile time)
+@njit(nogil=True, error_model="numpy")
+def _plan_rate(
+    n, L, q, r, rd, neutral, kappa, alpha, damping, z, s, c, p, jac, out
+):  # pragma: no cover
+    """``J^+ (rd + kappa (r - p)) + alpha (I - J^+ J)(neutral - q)`` at ``q`` [rad], into ``out``.
+
+    The resolved rate [rad/s] for the target ``r`` [m] moving at ``rd`` [m/s]
+    (``damping`` 0), or with ``rd`` 0 and ``kappa`` 1 a damped least-squares
+    step [rad]; ``p`` is left holding the endpoint [m] at ``q``.
+    """
+    for i in range(n):
+        z[i] = neutral[i] - q[i]
+    _trig(n, q, s, c)
+    endpoint_jacobian_kernel(n, L, s, c, p, jac)
+    vx = rd[0] + kappa * (r[0] - p[0])
+    vy = rd[1] + kappa * (r[1] - p[1])
+    _pinv_apply(n, jac, vx, vy, z, alpha, damping, out)
+
+
 @cached_njit(nogil=True, error_model="numpy")
 def dls_path(L, targets, q_start, pull, damping, iterations, tol, out):  # pragma: no cover
     """Damped least-squares inverse kinematics node after node, into ``out``.
@@ -104,6 +125,7 @@ def dls_path(L, targets, q_start, pull, damping, iterations, tol, out):  # pragm
     """
     n = q_start.shape[0]
     q = q_start.copy()
+    still = np.zeros(2)
     z = np.empty(n)
     step = np.empty(n)
     s = np.empty(n)
@@ -112,32 +134,16 @@ def dls_path(L, targets, q_start, pull, damping, iterations, tol, out):  # pragm
     jac = np.empty((2, n))
     for k in range(targets.shape[0]):
         for _ in range(iterations):
-            for i in range(n):
-                z[i] = q_start[i] - q[i]
-            _trig(n, q, s, c)
-            endpoint_jacobian_kernel(n, L, s, c, p, jac)
+            _plan_rate(
+                n, L, q, targets[k], still, q_start, 1.0, pull, damping, z, s, c, p, jac, step
+            )
             ex = targets[k, 0] - p[0]
             ey = targets[k, 1] - p[1]
-            _pinv_apply(n, jac, ex, ey, z, pull, damping, step)
             for i in range(n):
                 q[i] += step[i]
             if np.sqrt(ex * ex + ey * ey) < tol:
                 break
         out[k, :] = q
-
-
-# called four times a step: one compiled function, not four inlined copies (a quarter
-# of the compile time)
-@njit(nogil=True, error_model="numpy")
-def _plan_rate(n, L, q, r, rd, neutral, kappa, alpha, z, s, c, p, jac, out):  # pragma: no cover
-    """The resolved rate [rad/s] at ``q`` for the target ``r`` [m] moving at ``rd`` [m/s]."""
-    for i in range(n):
-        z[i] = neutral[i] - q[i]
-    _trig(n, q, s, c)
-    endpoint_jacobian_kernel(n, L, s, c, p, jac)
-    vx = rd[0] + kappa * (r[0] - p[0])
-    vy = rd[1] + kappa * (r[1] - p[1])
-    _pinv_apply(n, jac, vx, vy, z, alpha, 0.0, out)
 
 
 @cached_njit(nogil=True, error_model="numpy")
@@ -185,19 +191,27 @@ def resolved_rate_path(
     p = np.empty(2)
     jac = np.empty((2, n))
     for step in range(R.shape[0]):
-        _plan_rate(n, L, q, R[step, 0], RD[step, 0], neutral, kappa, alpha, z, s, c, p, jac, k1)
+        _plan_rate(
+            n, L, q, R[step, 0], RD[step, 0], neutral, kappa, alpha, 0.0, z, s, c, p, jac, k1
+        )
         row = step - first_row
         if row >= 0 and row % sub == 0:
             out_q[row // sub, :] = q
             out_qd[row // sub, :] = k1
         for i in range(n):
             y[i] = q[i] + h / 2 * k1[i]
-        _plan_rate(n, L, y, R[step, 1], RD[step, 1], neutral, kappa, alpha, z, s, c, p, jac, k2)
+        _plan_rate(
+            n, L, y, R[step, 1], RD[step, 1], neutral, kappa, alpha, 0.0, z, s, c, p, jac, k2
+        )
         for i in range(n):
             y[i] = q[i] + h / 2 * k2[i]
-        _plan_rate(n, L, y, R[step, 1], RD[step, 1], neutral, kappa, alpha, z, s, c, p, jac, k3)
+        _plan_rate(
+            n, L, y, R[step, 1], RD[step, 1], neutral, kappa, alpha, 0.0, z, s, c, p, jac, k3
+        )
         for i in range(n):
             y[i] = q[i] + h * k3[i]
-        _plan_rate(n, L, y, R[step, 2], RD[step, 2], neutral, kappa, alpha, z, s, c, p, jac, k4)
+        _plan_rate(
+            n, L, y, R[step, 2], RD[step, 2], neutral, kappa, alpha, 0.0, z, s, c, p, jac, k4
+        )
         for i in range(n):
             q[i] = q[i] + h / 6 * (k1[i] + 2 * k2[i] + 2 * k3[i] + k4[i])
