@@ -216,7 +216,7 @@ def test_worker_killed_mid_chunk_loses_nothing(cluster, local_reference, tmp_pat
         assert victim not in client.run(os.getpid).values()
 
 
-@pytest.mark.slow  # a local Dask cluster from the CLI (a Dask cluster in-process stays default)
+@pytest.mark.slow  # a local Dask cluster from the CLI
 def test_cli_local_cluster_prints_no_dask_info_lines(tmp_path):
     # dask.distributed sets its loggers to INFO; with the CLI's logging configured their
     # records reached its handler (some 35 lines a sweep) until the CLI kept them to

@@ -153,6 +153,7 @@ def test_tls_sweep_matches_local(tls_cluster, pki, tmp_path):
     assert_same_store(tls_cluster.local, tmp_path / "s")
 
 
+@pytest.mark.slow
 @needs_openssl
 def test_tls_from_dask_configuration(tls_cluster, pki, tmp_path):
     """With ``security=None``, Dask's ``distributed.comm.tls.*`` settings are used."""
@@ -491,7 +492,6 @@ def test_tls_local_cluster_sweep_matches_local(tls_cluster, pki, tmp_path):
     assert_same_store(tls_cluster.local, tmp_path / "s")
 
 
-@pytest.mark.slow
 def test_security_object_is_passed_through():
     sec = Security(require_encryption=False)
     assert cluster_security(None, sec, workers=2) == (None, sec)

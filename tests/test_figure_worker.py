@@ -71,6 +71,7 @@ def test_a_failure_in_the_child_is_a_warning_with_its_message(tmp_path, caplog):
     assert "exit status 1 (AttributeError" in caplog.text and "fig8 drawn here" in caplog.text
 
 
+@pytest.mark.slow
 def test_a_stopped_child_leaves_no_file(runs, tmp_path, caplog):
     child = FigureProcess()
     child.draw(runs, tmp_path, ("png",), list(figures.FIGURES))

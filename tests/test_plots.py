@@ -250,6 +250,28 @@ def test_figs_7_and_8_share_their_scales(small_runs):
         assert a7.get_ylim() == a8.get_ylim()
 
 
+def test_the_layout_check_sees_overlaps_and_what_leaves_the_page():
+    from tacitarm.plots._layout import panels
+
+    fig, axes = panels(1, 2, (6.0, 3.0))
+    for ax in axes[0]:
+        ax.plot([0, 1], [0, 1], label="a line")
+        ax.set(title="a title", xlabel="x [m]", ylabel="y [m]")
+    assert layout_problems(fig) == []
+    fig, axes = panels(1, 2, (6.0, 3.0), (0.5, 0.2, 0.5, 0.3, 0.0, 0.5))  # no gap: labels meet
+    for ax in axes[0]:
+        ax.set(ylabel="y [m]")
+    assert any("overlaps" in p and "y axis" in p for p in layout_problems(fig))
+    fig = Figure(figsize=(4.0, 3.0))
+    ax = fig.add_axes((0.2, 0.2, 0.6, 0.6))
+    ax.plot([0, 1], [0, 1], label="a legend beyond the right edge")
+    ax.legend(loc="upper left", bbox_to_anchor=(1.2, 1.0))
+    fig.colorbar(LineCollection([[(0, 0), (1, 1)]]), ax=ax)
+    problems = layout_problems(fig)
+    assert any("legend leaves the figure" in p for p in problems)
+    assert any("overlaps panel 1's" in p for p in problems)  # the legend over the colour bar
+
+
 @pytest.mark.parametrize("name", list(FIGURES))
 def test_no_panel_overlaps_another_or_leaves_the_figure(small_runs, name):
     # the figures are laid out at fixed margins (not constrained layout): every label,

@@ -124,15 +124,21 @@ def ik_desired(
     T = task.period
     h = T / (K * sub)
 
-    # the target at each RK4 step's start, middle and end, then the integration compiled
-    # (:func:`tacitarm.arm.inverse.resolved_rate_path`; a loop of numpy operations took 0.8 s)
+    # the target at each RK4 step's start, middle and end (compiled: tacitarm.arm.inverse)
     t = np.arange((warm + 1) * K * sub) * h
-    times = np.stack([t, t + h / 2, t + h], axis=1)
-    R, RD, _ = task.evaluate(times)
-    out_q = np.empty((K, n))
-    out_qd = np.empty((K, n))
-    inverse.resolved_rate_path(
-        np.ascontiguousarray(L), q, q0, kappa, alpha, h, R, RD, warm * K * sub, sub, out_q, out_qd
+    R, RD, _ = task.evaluate(np.stack([t, t + h / 2, t + h], axis=1))
+    out_q, out_qd = inverse.resolved_rate_path(
+        L,
+        q,
+        q0,
+        correction=kappa,
+        pull=alpha,
+        h=h,
+        targets=R,
+        velocities=RD,
+        first_row=warm * K * sub,
+        every=sub,
+        rows=K,
     )
     return DesiredTrajectory(out_q, out_qd, T, "ik-nullspace")
 

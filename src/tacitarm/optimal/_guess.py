@@ -39,21 +39,7 @@ def ik_guess(arm: ArmParams, targets: np.ndarray, q_start) -> np.ndarray:
     ``q_start`` the posture [rad] the first node starts from; returns the
     nodes' postures [rad], shape ``(N, n_joints)``.
     """
-    targets = np.ascontiguousarray(targets, dtype=float)
-    out = np.empty((targets.shape[0], arm.n_joints))
-    # up to 100 steps a node, damped by 1e-6 m^2, pulled at 0.05 a step (compiled: about
-    # 0.3 s of numpy operations took a millisecond)
-    inverse.dls_path(
-        np.ascontiguousarray(arm.lengths, dtype=float),
-        targets,
-        np.array(q_start, dtype=float),
-        0.05,
-        1e-6,
-        100,
-        1e-12,
-        out,
-    )
-    return out
+    return inverse.dls_path(arm.lengths, targets, q_start, pull=0.05, damping=1e-6)
 
 
 def periodic_derivative(x: np.ndarray, h: float) -> np.ndarray:

@@ -22,6 +22,7 @@ from tacitarm.plots._layout import grid
 
 __all__ = [
     "CONTRAST_FORMATS",
+    "contrast_figure",
     "make_contrast_figures",
     "plot_contrast_energy",
     "plot_contrast_error",

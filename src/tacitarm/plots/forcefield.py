@@ -118,13 +118,14 @@ def make_forcefield_figures(result, out_dir, formats=("png",)) -> dict[str, list
     return paths
 
 
-def forcefield_figure(result: Any, name: str) -> Any:
+def forcefield_figure(result: Any, controller: str) -> Any:
     """One controller's learning curves (top) and hand paths at four moments (bottom).
 
     Parameters
     ----------
     result : ForceFieldResult
-    name : str
+        From :func:`tacitarm.experiments.forcefield.forcefield`.
+    controller : str
         A controller of ``result.curves``.
 
     Returns
@@ -142,7 +143,7 @@ def forcefield_figure(result: Any, name: str) -> Any:
         [["curve", "curve", "curve", "curve"], ["base", "early", "late", "after"]],
         gridspec_kw=grid(fig, 2, 4),
     )
-    plot_learning_curves(result, name, ax=axes["curve"])
+    plot_learning_curves(result, controller, ax=axes["curve"])
     picks = {
         "base": (base[-8:], "baseline"),
         "early": (field[:8], "early in the field"),
@@ -150,5 +151,5 @@ def forcefield_figure(result: Any, name: str) -> Any:
         "after": (wash[:8], "after-effect"),
     }
     for key, (trials, label) in picks.items():
-        plot_hand_paths(result, name, trials, ax=axes[key], label=f"{name}: {label}")
+        plot_hand_paths(result, controller, trials, ax=axes[key], label=f"{controller}: {label}")
     return fig
