@@ -214,3 +214,88 @@ def test_the_package_imports_with_numba_disabled():
     env = {**os.environ, "NUMBA_DISABLE_JIT": "1"}
     out = run_python("import tacitarm, tacitarm.envs; print('ok')", env)
     assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr
+
+
+# --- one compile of a loop between processes ------------------------------------------------
+def test_the_compile_lock_is_reentrant_and_released_at_the_last_hold(tmp_path):
+    fcntl = pytest.importorskip("fcntl")
+    from tacitarm._cache import CompileLock
+
+    lock = CompileLock(tmp_path / "loop_x.lock")
+    lock.acquire()
+    lock.acquire()  # a loop's function compiling inside another's
+    other = os.open(tmp_path / "loop_x.lock", os.O_RDWR)
+    try:
+        with pytest.raises(BlockingIOError):  # another open file (another process) must wait
+            fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        lock.release_to(1)
+        with pytest.raises(BlockingIOError):
+            fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        lock.release_to(0)
+        fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)  # free now
+        fcntl.flock(other, fcntl.LOCK_UN)
+        lock.release_to(0)  # nothing held: nothing happens
+        assert lock.depth == 0
+    finally:
+        os.close(other)
+
+
+def test_a_wait_for_a_lock_never_freed_is_given_up_with_a_warning(tmp_path, caplog):
+    import logging
+
+    fcntl = pytest.importorskip("fcntl")
+    from tacitarm._cache import CompileLock
+
+    path = tmp_path / "loop_y.lock"
+    holder = os.open(path, os.O_RDWR | os.O_CREAT)
+    fcntl.flock(holder, fcntl.LOCK_EX)  # a process stuck in its compile
+    try:
+        lock = CompileLock(path, wait_s=0.3)
+        with caplog.at_level(logging.INFO, logger="tacitarm"):
+            lock.acquire()  # returns after about 0.3 s: it compiles too
+        assert "waiting for another process compiling loop_y" in caplog.text
+        assert "waited 0 s for another process compiling loop_y; compiling here too" in (
+            caplog.text
+        )
+        lock.release_to(0)
+    finally:
+        os.close(holder)
+
+
+LOOP_STATS = """
+import json, sys, warnings
+warnings.simplefilter("ignore")
+import tacitarm as ta
+ta.simulate(ta.RunSpec(controller="pd", duration_s=2.0))
+loops = [m for n, m in sys.modules.items() if n.startswith("tacitarm_generated_loop_")]
+print(json.dumps([[sum(m.run.stats.cache_hits.values()), sum(m.run.stats.cache_misses.values())]
+                  for m in loops]))
+"""
+
+
+@pytest.mark.slow
+def test_two_processes_on_an_empty_cache_compile_the_loop_once(tmp_path):
+    # without the lock both compile (each misses); with it the second waits for the first,
+    # then loads what it saved
+    import json
+
+    env = dict(
+        os.environ,
+        TACITARM_CACHE_DIR=str(tmp_path / "cache"),
+        NUMBA_CACHE_DIR=str(tmp_path / "numba"),
+    )
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", LOOP_STATS],
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for _ in range(2)
+    ]
+    outs = [p.communicate(timeout=900) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], [err for _, err in outs]
+    stats = [json.loads(out) for out, _ in outs]
+    assert [len(s) for s in stats] == [1, 1]  # one loop each, the same one
+    assert sorted(tuple(s[0]) for s in stats) == [(0, 1), (1, 0)]  # one miss, one hit

@@ -30,18 +30,26 @@ umask).
 from __future__ import annotations
 
 import atexit
+import contextlib
 import functools
 import logging
 import os
 import shutil
 import stat
 import tempfile
+import threading
+import time
 import warnings
 from pathlib import Path
 
+try:  # POSIX; elsewhere processes do not wait for one another's compiles
+    import fcntl
+except ImportError:  # pragma: no cover - Windows
+    fcntl = None  # type: ignore[assignment]
+
 from tacitarm import _validation as v
 
-__all__ = ["FOLDER_MODE", "cache_dir", "require_private"]
+__all__ = ["FOLDER_MODE", "CompileLock", "cache_dir", "require_private"]
 
 log = logging.getLogger(__name__)
 
@@ -174,3 +182,81 @@ def cache_dir() -> Path:
         stacklevel=3,
     )
     return tmp
+
+
+class CompileLock:
+    """One process at a time compiles what ``path`` names; the others wait, then load it.
+
+    An exclusive ``flock`` on the file ``path`` in the cache folder, taken when a
+    process finds no compiled code to load and held until its compile ends: a
+    process that finds the lock held waits, then loads what the first one
+    saved instead of compiling the same code again (two test workers, or a
+    sweep's local processes, starting on an empty cache). The operating
+    system drops the lock of a process that dies; a wait longer than
+    ``wait_s`` [s] is given up with a logged warning and the process compiles
+    too. Re-entrant within a process (a loop's functions compile one inside
+    another). Where ``flock`` is missing (Windows) it does nothing.
+
+    Parameters
+    ----------
+    path : pathlib.Path
+        The lock file (created empty, never removed: removing it would let
+        two processes hold locks on two files of one name).
+    wait_s : float
+        The longest wait [s] for another process's compile.
+    """
+
+    def __init__(self, path: Path, wait_s: float = 900.0) -> None:
+        self.path = Path(path)
+        self.wait_s = float(wait_s)
+        self.depth = 0
+        self._fd: int | None = None
+        self._guard = threading.Lock()
+
+    def acquire(self) -> None:
+        """Take the lock (or count one more hold); waits while another process holds it."""
+        with self._guard:
+            self.depth += 1
+            if self.depth > 1 or fcntl is None:
+                return
+            try:
+                fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o600)
+            except OSError as exc:
+                log.warning("compile lock %s: %s; compiling without it", self.path, exc)
+                return
+            deadline = time.monotonic() + self.wait_s
+            told = False
+            while True:
+                try:
+                    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                    self._fd = fd
+                    return
+                except BlockingIOError:
+                    if not told:
+                        log.info("waiting for another process compiling %s", self.path.stem)
+                        told = True
+                    if time.monotonic() > deadline:
+                        os.close(fd)
+                        log.warning(
+                            "waited %.0f s for another process compiling %s; compiling here too",
+                            self.wait_s,
+                            self.path.stem,
+                        )
+                        return
+                    time.sleep(0.05)
+                except OSError as exc:  # a file system without locks
+                    os.close(fd)
+                    log.warning("compile lock %s: %s; compiling without it", self.path, exc)
+                    return
+
+    def release_to(self, depth: int) -> None:
+        """Drop holds down to ``depth``; the lock is released at 0."""
+        with self._guard:
+            if self.depth <= depth:
+                return
+            self.depth = max(depth, 0)
+            if self.depth == 0 and self._fd is not None:
+                fd, self._fd = self._fd, None
+                with contextlib.suppress(OSError):
+                    fcntl.flock(fd, fcntl.LOCK_UN)
+                os.close(fd)

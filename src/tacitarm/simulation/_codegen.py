@@ -72,6 +72,16 @@ package's ``_generated/`` folder, else the user cache folder), which must be
 private (see :mod:`tacitarm._cache`). numba's compiled files go to numba's own
 cache folder for the loop, which is ``__pycache__`` inside the cache folder
 unless ``$NUMBA_CACHE_DIR`` is set; it is checked in the same way.
+
+Compiled once between processes
+-------------------------------
+A process that finds no compiled code for a loop takes the loop's lock file
+(``loop_<hash>.lock``, :class:`tacitarm._cache.CompileLock`) before it
+compiles, and holds it until the compile has been saved; another process
+that needs the same loop meanwhile waits, then loads it (two test workers, or
+a sweep's local processes, starting on an empty cache compiled every loop
+twice, each on its own core). A test starts two processes on an empty cache
+and finds one compile and one load.
 """
 
 from __future__ import annotations
@@ -90,7 +100,7 @@ import numpy as np
 
 from tacitarm import _io
 from tacitarm import _validation as v
-from tacitarm._cache import FOLDER_MODE, cache_dir, require_private
+from tacitarm._cache import FOLDER_MODE, CompileLock, cache_dir, require_private
 from tacitarm._jit import source_digest
 from tacitarm.arm.kinematics import endpoint_jacobian_kernel, trig_kernel
 from tacitarm.kernel import fma
@@ -143,7 +153,7 @@ def _discard_compiled(folders: set[Path], base: str) -> None:
                 file.unlink()
 
 
-def _guard_compiled(disps, stem: str) -> None:
+def _guard_compiled(disps, stem: str, lock: CompileLock | None = None) -> None:
     """Make a failed load of numba's compiled files a recompile, with one warning.
 
     numba loads a function's compiled code from its cache on the first call
@@ -159,6 +169,10 @@ def _guard_compiled(disps, stem: str) -> None:
         The loop's compiled functions (``cache=True``).
     stem : str
         The generated file's name without ``.py`` (``loop_<hash>``).
+    lock : CompileLock, optional
+        Taken when a function finds nothing to load, and held until its
+        compile ends: another process compiling the same loop is waited for,
+        and what it saved is loaded instead of compiled again.
     """
     warned = False
 
@@ -167,7 +181,7 @@ def _guard_compiled(disps, stem: str) -> None:
         folder = Path(cache.cache_path)
         base = getattr(getattr(cache, "_impl", None), "filename_base", stem)
 
-        def load_overload(sig, target_context):
+        def checked_load(sig, target_context):
             nonlocal warned
             try:
                 return load(sig, target_context)
@@ -184,12 +198,33 @@ def _guard_compiled(disps, stem: str) -> None:
                     )
                 return None
 
+        def load_overload(sig, target_context):
+            found = checked_load(sig, target_context)
+            if found is not None or lock is None:
+                return found
+            # nothing to load: wait for another process compiling this loop, or compile it
+            # here under the lock (released when this function's compile ends)
+            lock.acquire()
+            return checked_load(sig, target_context)
+
         return load_overload
+
+    def compile_once(compile_fn):
+        def compile(sig):
+            depth = lock.depth
+            try:
+                return compile_fn(sig)
+            finally:  # saved (or failed): the other processes may load it (or try)
+                lock.release_to(depth)
+
+        return compile
 
     for disp in disps:
         cache = getattr(disp, "_cache", None)
         if getattr(cache, "load_overload", None) is not None and cache.cache_path:
             cache.load_overload = guard(cache)
+            if lock is not None:
+                disp.compile = compile_once(disp.compile)
 
 
 def _verified_source(path: Path, source: str) -> bool:
@@ -340,7 +375,7 @@ def loop_entry(
             v.TacitarmWarning,
             stacklevel=3,
         )
-    _guard_compiled(disps, path.stem)
+    _guard_compiled(disps, path.stem, CompileLock(folder / f"{path.stem}.lock"))
     sys.modules[modname] = module
     log.debug(
         "loop %s: n=%d, parallel=%s, lanes=%d, session=%s", path.name, n, parallel, lanes, session
