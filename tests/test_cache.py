@@ -161,6 +161,7 @@ def read():
 """
 
 
+@pytest.mark.slow  # three fresh interpreters, each compiling
 def test_a_cached_function_compiles_afresh_when_a_function_it_calls_in_another_file_changes(
     tmp_path,
 ):
